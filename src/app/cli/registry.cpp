@@ -43,6 +43,15 @@ void add_all_commands(CLI::App& app) {
   for (int i = 0; i < count(); ++i) e[static_cast<std::size_t>(i)].fn(app);
 }
 
+CLI::App* subcommand_group(CLI::App& app, const char* name, const char* description) {
+  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) {
+    if (sub->get_name() == name) return sub;
+  }
+  CLI::App* sub = app.add_subcommand(name, description);
+  sub->require_subcommand(1);
+  return sub;
+}
+
 void set_exit_code(int c) { code() = c; }
 int exit_code() { return code(); }
 

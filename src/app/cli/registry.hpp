@@ -16,6 +16,10 @@ bool register_command(const char* name, RegisterFn fn);
 // Adds every registered command group to `app`, sorted by name so --help is stable.
 void add_all_commands(CLI::App& app);
 
+// The subcommand `name` of `app`, created with `description` if it does not exist yet. Several
+// files may add commands to one group (`relazy gnss decode`, `relazy gnss path-error`).
+CLI::App* subcommand_group(CLI::App& app, const char* name, const char* description);
+
 void set_exit_code(int code);
 int exit_code();
 
