@@ -1,0 +1,50 @@
+# relazy on a Clearpath Grizzly-class skid-steer robot with a Bumblebee XB3 and a NovAtel SMART6-L
+# (the paper's platform). Adjust node ids, gear ratio and extrinsics to your robot.
+robot:
+  name: grizzly
+  T_vehicle_camera: {xyz: [0.85, 0.12, 1.25], rpy_deg: [-105, 0, -90]}  # pitched 15 deg down
+  T_vehicle_antenna: {xyz: [-0.30, 0.0, 1.45], rpy_deg: [0, 0, 0]}
+camera:
+  source: v4l2:/dev/video0
+  calibration: /etc/relazy/xb3-calibration.yaml
+  pool_frames: 8
+  max_features: 2000
+gnss:
+  device: /dev/ttyUSB0
+  baud: 115200
+  min_fix: rtk_float
+  window_width_m: 1.0
+  sigma: [0.04, 0.04, 1.0, 10.0, 10.0, 1.5]
+can:
+  bus: socketcan:can0
+  drives:
+    - {node_id: 1, side: left}
+    - {node_id: 2, side: right, inverted: true}
+  period_ms: 20
+  heartbeat_ms: 100
+  drive_heartbeat_ms: 100
+  gear_ratio: 50.0
+  wheel_radius_m: 0.33
+  velocity_units_per_rps: 1.0
+  track_width_m: 1.2   # effective (slip-inclusive) track width, calibrate on site
+tracker:
+  max_speed_mps: 1.0
+  max_accel_mps2: 0.4
+  max_lateral_error_m: 0.5
+safety:
+  estimate_timeout_s: 0.5
+  max_position_sigma_m: 0.5
+  stop_decel_mps2: 1.0
+  deadman_device: /dev/input/js0
+  deadman_button: 4
+map:
+  path: /var/lib/relazy/map.db
+  cache_vertices: 64
+runtime:
+  mlockall: true
+  log_dir: /var/log/relazy
+  threads:
+    camera: {priority: 40, cpu: 1}
+    gnss: {priority: 45, cpu: 0}
+    localization: {priority: 30, cpu: 1}
+    motor: {priority: 80, cpu: 0}

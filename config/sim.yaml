@@ -1,0 +1,40 @@
+# relazy on the simulated robot (relazy-sim): the `make demo` default.
+# Every key is optional; unknown keys are errors. Units: metres, seconds, degrees where named _deg.
+robot:
+  name: sim-skidsteer
+  # Left camera of the stereo pair: optical frame (z forward, x right, y down) in the vehicle frame
+  # (x forward, y left, z up), 0.4 m ahead of the axle centre and 0.8 m up.
+  T_vehicle_camera: {xyz: [0.4, 0.06, 0.8], rpy_deg: [-90, 0, -90]}
+  T_vehicle_antenna: {xyz: [0.0, 0.0, 1.0], rpy_deg: [0, 0, 0]}
+camera:
+  source: shm:relazy-sim
+  pool_frames: 8
+  max_features: 1500
+gnss:
+  device: /tmp/relazy-sim-gnss   # the simulator's pseudo-terminal
+  baud: 115200
+  min_fix: rtk_float
+  window_width_m: 1.0
+  sigma: [0.05, 0.05, 1.0, 10.0, 10.0, 2.0]
+can:
+  bus: udp:20000:127.0.0.1:20001   # cannelloni-style UDP to the simulator's drives
+  drives:
+    - {node_id: 1, side: left}
+    - {node_id: 2, side: right, inverted: true}
+  period_ms: 20
+  heartbeat_ms: 100
+  drive_heartbeat_ms: 100
+  gear_ratio: 20.0
+  wheel_radius_m: 0.165
+  velocity_units_per_rps: 1.0
+  track_width_m: 0.55
+tracker:
+  max_speed_mps: 1.0
+  max_accel_mps2: 0.5
+safety:
+  estimate_timeout_s: 1.0
+  max_position_sigma_m: 0.5
+map:
+  path: /tmp/relazy-sim-map.db
+runtime:
+  mlockall: false

@@ -1,0 +1,129 @@
+#pragma once
+// RelazyConfig: everything an operator sets for one robot, loaded once at start-up from YAML
+// (config/sim.yaml is the demo default, config/grizzly.yaml a real robot).
+//
+// Loading is strict, because a typo on a robot is a crash later: an unknown key, a wrong type or
+// an out-of-range value is an error naming the file, line and key path
+// ("config/grizzly.yaml:14: gnss.baud: expected an integer"). Every buffer relazy preallocates is
+// sized from here. Nothing reads the YAML after start-up.
+#include <array>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace relazy::app {
+
+struct ConfigError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// A rigid transform given as translation (m) and roll/pitch/yaw (deg, applied Z-Y-X) in YAML:
+//   T_vehicle_camera: {xyz: [0.3, 0.0, 1.2], rpy_deg: [-90, 0, -90]}
+struct ExtrinsicConfig {
+  Eigen::Vector3d xyz = Eigen::Vector3d::Zero();
+  Eigen::Vector3d rpy_deg = Eigen::Vector3d::Zero();
+  Eigen::Matrix4d matrix() const;  // T_a_b, maps points in b into a
+};
+
+struct ThreadConfig {
+  int priority = 0;  // SCHED_FIFO priority 1..99; 0 keeps SCHED_OTHER
+  int cpu = -1;      // CPU affinity; -1 any
+};
+
+struct RobotConfig {
+  std::string name = "robot";
+  ExtrinsicConfig T_vehicle_camera;   // left camera in the vehicle frame (x fwd, y left, z up)
+  ExtrinsicConfig T_vehicle_antenna;  // GNSS antenna phase centre in the vehicle frame
+};
+
+struct CameraConfig {
+  std::string source;        // kitti:DIR, euroc:DIR, v4l2:/dev/videoN[,/dev/videoM], shm:NAME
+  std::string calibration;   // YAML calibration for v4l2 sources
+  int pool_frames = 8;       // preallocated stereo frames
+  int max_features = 2000;   // per image
+};
+
+struct GnssConfig {
+  bool enabled = true;
+  std::string device;        // serial device or capture file; empty: no GNSS
+  int baud = 115200;
+  std::string min_fix = "rtk_float";  // weakest fix type used by the path-tracking error
+  double window_width_m = 1.0;        // teach and live window length along the path
+  int min_points = 4;
+  double min_speed_mps = 0.05;
+  double max_gap_s = 1.0;
+  // Sigma of the GNSS path-tracking error: x, y, z (m), roll, pitch, yaw (deg). Liberal on z,
+  // roll and pitch (a weak prior), as in the paper.
+  std::array<double, 6> sigma = {0.05, 0.05, 1.0, 10.0, 10.0, 2.0};
+  double dcs_k = 2.0;
+};
+
+struct DriveConfig {
+  int node_id = 1;
+  std::string side = "left";  // left | right
+  bool inverted = false;      // motor mounted mirrored
+};
+
+struct CanConfig {
+  std::string bus = "socketcan:can0";  // or udp:LOCAL_PORT:PEER_HOST:PEER_PORT
+  std::vector<DriveConfig> drives;
+  double period_ms = 20.0;             // motor loop (50 Hz)
+  int heartbeat_ms = 100;              // relazy's heartbeat producer
+  int drive_heartbeat_ms = 100;        // drives' heartbeat producer
+  double gear_ratio = 1.0;             // motor revolutions per wheel revolution
+  double wheel_radius_m = 0.15;
+  double velocity_units_per_rps = 1.0; // drive velocity units (0x60FF) per motor rev/s
+  double track_width_m = 0.5;          // effective (skid-steer) track width
+};
+
+struct TrackerConfig {
+  double max_speed_mps = 1.0;
+  double max_accel_mps2 = 0.5;
+  double max_omega_rps = 1.0;
+  double max_lateral_error_m = 0.5;  // beyond this: stop
+  double lookahead_m = 1.5;
+};
+
+struct SafetyConfig {
+  double estimate_timeout_s = 1.0;
+  double max_position_sigma_m = 0.5;  // dead-reckoning uncertainty that stops the robot
+  double stop_decel_mps2 = 1.0;
+  std::string deadman_device;         // /dev/input/jsN; empty: no dead-man
+  int deadman_button = 0;
+};
+
+struct MapConfig {
+  std::string path = "relazy-map.db";
+  int cache_vertices = 64;
+  double keyframe_min_translation_m = 0.3;
+  double keyframe_max_translation_m = 2.0;
+  double keyframe_min_rotation_deg = 3.0;
+  double keyframe_max_rotation_deg = 20.0;
+};
+
+struct RuntimeConfig {
+  bool mlockall = false;
+  ThreadConfig camera, gnss, localization, motor;
+  std::string log_dir;  // raw-input log for replay; empty: no log
+};
+
+struct RelazyConfig {
+  std::string source_file;  // where it was loaded from
+  RobotConfig robot;
+  CameraConfig camera;
+  GnssConfig gnss;
+  CanConfig can;
+  TrackerConfig tracker;
+  SafetyConfig safety;
+  MapConfig map;
+  RuntimeConfig runtime;
+};
+
+// Throws ConfigError with "file:line: key: what" on any problem.
+RelazyConfig load_config(const std::string& path);
+RelazyConfig parse_config(const std::string& yaml_text, const std::string& name_for_errors);
+
+}  // namespace relazy::app

@@ -1,0 +1,82 @@
+#include "src/app/config.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+
+namespace relazy::app {
+
+TEST(Config, ExampleConfigsLoad) {
+  for (const char* f : {"config/sim.yaml", "config/grizzly.yaml"}) {
+    SCOPED_TRACE(f);
+    const RelazyConfig c = load_config(std::string(RELAZY_SOURCE_DIR) + "/" + f);
+    EXPECT_EQ(c.can.drives.size(), 2u);
+    EXPECT_EQ(c.can.drives[1].side, "right");
+    EXPECT_GT(c.can.track_width_m, 0.0);
+    EXPECT_EQ(c.gnss.min_fix, "rtk_float");
+  }
+  const RelazyConfig g = load_config(std::string(RELAZY_SOURCE_DIR) + "/config/grizzly.yaml");
+  EXPECT_EQ(g.runtime.motor.priority, 80);
+  EXPECT_EQ(g.camera.source, "v4l2:/dev/video0");
+}
+
+TEST(Config, EmptyDocumentGivesDefaults) {
+  const RelazyConfig c = parse_config("", "empty.yaml");
+  EXPECT_EQ(c.can.period_ms, 20.0);
+  EXPECT_EQ(c.gnss.window_width_m, 1.0);
+  EXPECT_TRUE(c.can.drives.empty());
+}
+
+void expect_error(const std::string& yaml, const std::string& expected) {
+  try {
+    parse_config(yaml, "robot.yaml");
+    FAIL() << "no error for:\n" << yaml;
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(std::string(e.what()), expected);
+  }
+}
+
+TEST(Config, UnknownKeyNamesFileLineAndPath) {
+  expect_error("gnss:\n  baud: 9600\n  buad: 9600\n", "robot.yaml:3: gnss.buad: unknown key");
+  expect_error("gnsss:\n  baud: 9600\n", "robot.yaml:1: gnsss: unknown key");
+}
+
+TEST(Config, WrongTypeAndRangeAreErrors) {
+  expect_error("gnss:\n  baud: fast\n", "robot.yaml:2: gnss.baud: expected an integer");
+  expect_error("can:\n  period_ms: -5\n", "robot.yaml:2: can.period_ms: must be > 0");
+  expect_error("can:\n  drives:\n    - {node_id: 200, side: left}\n",
+               "robot.yaml:3: can.drives[0].node_id: must be 1..127");
+  expect_error("can:\n  drives:\n    - {node_id: 2, side: middle}\n",
+               "robot.yaml:3: can.drives[0].side: must be one of: left, right");
+  expect_error("gnss:\n  sigma: [1, 2]\n", "robot.yaml:2: gnss.sigma: expected a list of 6 numbers");
+  expect_error("gnss:\n  min_fix: great\n",
+               "robot.yaml:2: gnss.min_fix: must be one of: single, dgps, ppp, rtk_float, rtk_fixed");
+  expect_error("camera: [1, 2]\n", "robot.yaml:1: camera: expected a mapping");
+}
+
+TEST(Config, SyntaxErrorNamesLine) {
+  try {
+    parse_config("gnss:\n  baud: [1, 2\n", "robot.yaml");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("robot.yaml:"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Config, ExtrinsicMatchesAxisAngleComposition) {
+  ExtrinsicConfig e;
+  e.xyz = {1, 2, 3};
+  e.rpy_deg = {-90, 0, -90};  // camera optical frame in a vehicle frame: z_cam -> x_vehicle
+  const Eigen::Matrix4d T = e.matrix();
+  // The optical axis (camera z) points along vehicle x; camera x (right) along vehicle -y.
+  const Eigen::Vector3d z_cam = T.block(0, 2, 3, 1);
+  const Eigen::Vector3d x_cam = T.block(0, 0, 3, 1);
+  const Eigen::Vector3d t = T.block(0, 3, 3, 1);
+  EXPECT_LT((z_cam - Eigen::Vector3d::UnitX()).norm(), 1e-12);
+  EXPECT_LT((x_cam + Eigen::Vector3d::UnitY()).norm(), 1e-12);
+  EXPECT_LT((t - Eigen::Vector3d(1, 2, 3)).norm(), 1e-12);
+  const Eigen::Matrix3d C = T.block(0, 0, 3, 3);
+  EXPECT_NEAR(C.determinant(), 1.0, 1e-12);
+}
+
+}  // namespace relazy::app
