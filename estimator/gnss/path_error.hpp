@@ -1,0 +1,111 @@
+#pragma once
+// The lazy GNSS path-tracking error (paper, section III-B/C; DESIGN.md section 4).
+//
+// In:  the teach window (GNSS points within ±width/2 of map vertex m along the teach edges) with
+// the
+//      vertex time t_m, the live window (the last `width` metres of repeat odometry) with the
+//      keyframe time t_q, the driving direction in each window (sign of the odometry speed), and
+//      the antenna lever arm T_vehicle_antenna.
+// Out: T̂_qm (eq. 8), the pose of the map vertex's vehicle frame m in the live vehicle frame q,
+//      planar (zero z, roll, pitch), with the 3x3 covariance of (x, y, yaw) propagated from the
+//      two regressions; or, when there is no GNSS term this time, the reason and the window.
+//
+// Per window: seeded, deterministic RANSAC on the constant-velocity model (x(t), y(t) jointly;
+// minimal sample: two fixes, one from each half of the window in time), inlier threshold
+// `inlier_sigma_multiple` times each fix's σ; then σ-weighted least squares on the inliers,
+// x̂ = x̄ + β_x (t − t̄), ŷ = ȳ + β_y (t − t̄) (eqs. 3-4, t̄ the weighted mean time), refined until
+// the inlier set is stable; extrapolation to the keyframe time; heading θ = atan2(β_y, β_x)
+// (eq. 5), plus π when reversing; the antenna position moved to the vehicle origin.
+// Then r_q^{mq} = C_q0 (p_m − p_q) (eq. 7) and θ_qm from the two headings.
+//
+// Sign conventions (UTM: x east, y north, θ from east towards north; vehicle: x forward, y left):
+// x, y = C_q0 (p_m − p_q) is the map vertex's position in the live vehicle frame, and
+// yaw = θ_m − θ_q wrapped to (−π, π], so that C_qm = Rz(yaw) (the paper's θ_qm in eq. 8 is −yaw).
+//
+// Pure computation: no I/O, no allocation, fixed-size Eigen.
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+
+#include "estimator/gnss/gnss_window.hpp"
+
+namespace relazy::gnss {
+
+// Why there is no GNSS term (ok when there is one).
+enum class PathErrorStatus : std::uint8_t {
+  ok = 0,
+  too_few_points,             // fewer than min_points usable fixes in a window
+  too_little_motion,          // distance travelled or fitted speed below the minimum: no heading
+  all_outliers,               // RANSAC found no consensus of min_points fixes
+  fix_quality_below_minimum,  // enough fixes, but too few of at least min_fix quality
+  time_gap_too_large,         // a gap between fixes, or keyframe time too far outside the window
+};
+const char* to_string(PathErrorStatus s);
+
+enum class WindowSide : std::uint8_t { none = 0, teach, live };
+const char* to_string(WindowSide s);
+
+// Direction of travel relative to the vehicle's x axis, from the sign of the odometry speed.
+enum class DriveDirection : std::int8_t { forward = 1, reverse = -1 };
+inline DriveDirection drive_direction_from_speed(double odometry_speed_mps) {
+  return odometry_speed_mps < 0.0 ? DriveDirection::reverse : DriveDirection::forward;
+}
+
+struct PathErrorConfig {
+  double width_m = 1.0;        // live window length; the teach window is ±width/2
+  int min_points = 4;          // usable fixes per window (and RANSAC inliers)
+  double min_travel_m = 0.3;   // distance spanned by a window, odometry and fitted
+  double min_speed_mps = 0.1;  // fitted speed, below which the heading is noise
+  msg::FixType min_fix = msg::FixType::single;
+  double max_time_gap_s = 1.0;         // between consecutive usable fixes
+  double max_extrapolation_s = 1.0;    // keyframe time outside the window's time span
+  double default_sigma_m = 0.05;       // σ of fixes that report none
+  double min_sigma_m = 0.005;          // floor on a reported σ
+  double inlier_sigma_multiple = 3.5;  // 2-dof χ² at 99.8 %: 3.5 σ
+  int ransac_max_iterations = 64;
+  double ransac_confidence = 0.999;
+  std::uint64_t ransac_seed = 0x9E3779B97F4A7C15ull;
+  Eigen::Matrix4d T_vehicle_antenna = Eigen::Matrix4d::Identity();
+};
+
+// One window's regression and the vehicle pose it implies at the keyframe time.
+struct WindowFit {
+  PathErrorStatus status = PathErrorStatus::too_few_points;
+  int points = 0;   // usable fixes (quality at least min_fix)
+  int inliers = 0;  // RANSAC + least-squares consensus
+  std::array<std::uint8_t, GnssWindow::kCapacity> inlier{};  // per window point, 1 = inlier
+  // eqs. (3)-(4) in UTM: x̂(t) = x_bar + beta_x (t − t_bar), ŷ(t) = y_bar + beta_y (t − t_bar).
+  double t_bar = 0.0, x_bar = 0.0, y_bar = 0.0, beta_x = 0.0, beta_y = 0.0;
+  // Covariance of (x_bar, y_bar, beta_x, beta_y) from the fixes' σ, scaled up by the reduced χ²
+  // when the residuals exceed the σ (block-diagonal: x̄ and β are uncorrelated about t̄).
+  Eigen::Matrix4d cov_fit = Eigen::Matrix4d::Zero();
+  // The vehicle frame at t_key (lever arm removed): UTM position and heading (eq. 5).
+  double t_key = 0.0, x = 0.0, y = 0.0, theta = 0.0;
+  Eigen::Matrix3d cov_pose = Eigen::Matrix3d::Zero();  // (x, y, theta)
+};
+
+struct PathError {
+  PathErrorStatus status = PathErrorStatus::too_few_points;
+  WindowSide side = WindowSide::none;  // the window that failed (none when ok)
+  WindowFit teach, live;
+  // Valid when status == ok:
+  Eigen::Matrix4d T_qm = Eigen::Matrix4d::Identity();  // eq. (8)
+  double x = 0.0, y = 0.0, yaw = 0.0;                  // r_q^{mq} (eq. 7) and θ_m − θ_q
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();       // (x, y, yaw)
+  bool valid() const { return status == PathErrorStatus::ok; }
+};
+
+// Fits one window and extrapolates it to t_key. Deterministic: the same inputs give the same
+// result (the RANSAC generator is re-seeded from cfg.ransac_seed on every call).
+WindowFit fit_window(const GnssWindow& window, double t_key, DriveDirection direction,
+                     const PathErrorConfig& cfg);
+
+// The path-tracking error between map vertex m (teach time t_m) and live keyframe q (time t_q).
+PathError compute_path_error(const GnssWindow& teach, double t_m, DriveDirection teach_direction,
+                             const GnssWindow& live, double t_q, DriveDirection live_direction,
+                             const PathErrorConfig& cfg);
+
+// Wraps an angle to (−π, π].
+double wrap_angle(double a);
+
+}  // namespace relazy::gnss
