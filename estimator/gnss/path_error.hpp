@@ -52,16 +52,16 @@ inline DriveDirection drive_direction_from_speed(double odometry_speed_mps) {
 }
 
 struct PathErrorConfig {
-  double width_m = 1.0;        // live window length; the teach window is ±width/2
-  int min_points = 4;          // usable fixes per window (and RANSAC inliers)
-  double min_travel_m = 0.3;   // distance spanned by a window, odometry and fitted
-  double min_speed_mps = 0.1;  // fitted speed, below which the heading is noise
-  msg::FixType min_fix = msg::FixType::single;
-  double max_time_gap_s = 1.0;         // between consecutive usable fixes
-  double max_extrapolation_s = 1.0;    // keyframe time outside the window's time span
-  double default_sigma_m = 0.05;       // σ of fixes that report none
-  double min_sigma_m = 0.005;          // floor on a reported σ
-  double inlier_sigma_multiple = 3.5;  // 2-dof χ² at 99.8 %: 3.5 σ
+  double width_m = 1.0;         // live window length; the teach window is ±width/2
+  int min_points = 4;           // usable fixes per window (and RANSAC inliers)
+  double min_travel_m = 0.3;    // distance spanned by a window, odometry and fitted
+  double min_speed_mps = 0.05;  // fitted speed, below which the heading is noise
+  msg::FixType min_fix = msg::FixType::rtk_float;  // weakest fix type used
+  double max_time_gap_s = 1.0;                     // between consecutive usable fixes
+  double max_extrapolation_s = 1.0;                // keyframe time outside the window's time span
+  double default_sigma_m = 0.05;                   // σ of fixes that report none
+  double min_sigma_m = 0.005;                      // floor on a reported σ
+  double inlier_sigma_multiple = 3.5;              // 2-dof χ² at 99.8 %: 3.5 σ
   int ransac_max_iterations = 64;
   double ransac_confidence = 0.999;
   std::uint64_t ransac_seed = 0x9E3779B97F4A7C15ull;
