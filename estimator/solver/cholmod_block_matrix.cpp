@@ -43,33 +43,40 @@ bool BlockCscMatrix::set_structure(std::span<const int> block_sizes,
   const std::size_t ns = scratch_.size();
   slot_row_.resize(ns);
   slot_col_.resize(ns);
-  slot_pos_.resize(ns);
+  slot_data_.resize(ns);
   col_slot_begin_.assign(nb + 1, 0);
   col_ptr_.assign(n + 1, 0);
   row_idx_.clear();
+  source_.clear();
 
+  int data = 0;
   std::size_t s = 0;
   for (int j = 0; j < nb; ++j) {
     col_slot_begin_[j] = static_cast<int>(s);
     const std::size_t first = s;
-    int above = 0;  // rows of the off-diagonal blocks in this block column
     for (; s < ns && scratch_[s].first == j; ++s) {
       slot_col_[s] = j;
       slot_row_[s] = scratch_[s].second;
-      slot_pos_[s] = above;
-      if (scratch_[s].second != j) above += block_size_[scratch_[s].second];
+      slot_data_[s] = data;
+      data += block_size_[slot_row_[s]] * block_size_[j];
     }
-    // The diagonal block is the last slot of its column (largest row block), as CSC order needs.
+    // In CSC order each column lists its off-diagonal blocks' rows, then the diagonal block's
+    // upper part (the diagonal block is the last slot of its block column).
     for (int c = 0; c < block_size_[j]; ++c) {
       for (std::size_t k = first; k < s; ++k) {
         const int bi = slot_row_[k];
-        const int nr = bi == j ? c + 1 : block_size_[bi];
-        for (int r = 0; r < nr; ++r) row_idx_.push_back(block_offset_[bi] + r);
+        const int nr = block_size_[bi];
+        const int rmax = bi == j ? c + 1 : nr;
+        for (int r = 0; r < rmax; ++r) {
+          row_idx_.push_back(block_offset_[bi] + r);
+          source_.push_back(slot_data_[k] + c * nr + r);
+        }
       }
       col_ptr_[block_offset_[j] + c + 1] = static_cast<int>(row_idx_.size());
     }
   }
   col_slot_begin_[nb] = static_cast<int>(s);
+  blocks_.assign(data, 0.0);
   values_.assign(row_idx_.size(), 0.0);
   return true;
 }
@@ -85,42 +92,58 @@ int BlockCscMatrix::slot(int i, int j) const {
 }
 
 void BlockCscMatrix::set_zero() {
-  std::fill(values_.begin(), values_.end(), 0.0);
+  std::fill(blocks_.begin(), blocks_.end(), 0.0);
 }
 
-void BlockCscMatrix::add_diagonal(std::span<const double> d) {
-  const int n = rows();
-  for (int c = 0; c < n; ++c) values_[col_ptr_[c + 1] - 1] += d[c];  // diagonal ends each column
+std::span<const double> BlockCscMatrix::assemble(double lambda, double min_diagonal) {
+  const std::size_t nnz = values_.size();
+  for (std::size_t k = 0; k < nnz; ++k) values_[k] = blocks_[source_[k]];
+  if (lambda != 0.0) {
+    const int n = rows();
+    for (int c = 0; c < n; ++c) {
+      double& d = values_[col_ptr_[c + 1] - 1];  // the diagonal ends each column
+      d += lambda * std::max(d, min_diagonal);
+    }
+  }
+  return values_;
 }
 
 void BlockCscMatrix::diagonal(std::span<double> d) const {
-  const int n = rows();
-  for (int c = 0; c < n; ++c) d[c] = values_[col_ptr_[c + 1] - 1];
+  for (int j = 0; j < blocks(); ++j) {
+    const int s = col_slot_begin_[j + 1] - 1;  // diagonal slot
+    const int nj = block_size_[j];
+    for (int c = 0; c < nj; ++c) d[block_offset_[j] + c] = block(s)[c * nj + c];
+  }
 }
 
 void BlockCscMatrix::multiply(std::span<const double> x, std::span<double> y) const {
-  const int n = rows();
-  std::fill(y.begin(), y.begin() + n, 0.0);
-  for (int c = 0; c < n; ++c) {
-    double acc = 0.0;
-    for (int k = col_ptr_[c]; k < col_ptr_[c + 1]; ++k) {
-      const int r = row_idx_[k];
-      const double v = values_[k];
-      acc += v * x[r];
-      if (r != c) y[r] += v * x[c];
+  using Eigen::Map;
+  using Eigen::MatrixXd;
+  using Eigen::VectorXd;
+  std::fill(y.begin(), y.begin() + rows(), 0.0);
+  for (int s = 0; s < slots(); ++s) {
+    const int i = slot_row_[s];
+    const int j = slot_col_[s];
+    const Map<const MatrixXd> B(block(s), block_size_[i], block_size_[j]);
+    Map<VectorXd>(y.data() + block_offset_[i], block_size_[i]).noalias() +=
+        B * Map<const VectorXd>(x.data() + block_offset_[j], block_size_[j]);
+    if (i != j) {
+      Map<VectorXd>(y.data() + block_offset_[j], block_size_[j]).noalias() +=
+          B.transpose() * Map<const VectorXd>(x.data() + block_offset_[i], block_size_[i]);
     }
-    y[c] += acc;
   }
 }
 
 Eigen::MatrixXd BlockCscMatrix::to_dense() const {
   const int n = rows();
   Eigen::MatrixXd H = Eigen::MatrixXd::Zero(n, n);
-  for (int c = 0; c < n; ++c) {
-    for (int k = col_ptr_[c]; k < col_ptr_[c + 1]; ++k) {
-      H(row_idx_[k], c) = values_[k];
-      H(c, row_idx_[k]) = values_[k];
-    }
+  for (int s = 0; s < slots(); ++s) {
+    const int i = slot_row_[s];
+    const int j = slot_col_[s];
+    const Eigen::Map<const Eigen::MatrixXd> B(block(s), block_size_[i], block_size_[j]);
+    H.block(block_offset_[i], block_offset_[j], block_size_[i], block_size_[j]) = B;
+    if (i != j)
+      H.block(block_offset_[j], block_offset_[i], block_size_[j], block_size_[i]) = B.transpose();
   }
   return H;
 }

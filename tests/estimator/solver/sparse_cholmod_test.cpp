@@ -40,12 +40,18 @@ RandomBlockProblem make_problem(int nblocks, int nterms, unsigned seed) {
     const int a = pick(rng);
     const int c = pick(rng);
     p.pairs.push_back({a, c});
-    Eigen::MatrixXd J = Eigen::MatrixXd::Zero(4, n);
-    for (int r = 0; r < 4; ++r) {
-      for (int k = 0; k < p.sizes[a]; ++k) J(r, offset[a] + k) = g(rng);
-      for (int k = 0; k < p.sizes[c]; ++k) J(r, offset[c] + k) += g(rng);
+    // J restricted to the columns of blocks a and c (the term's Jacobian is zero elsewhere).
+    Eigen::MatrixXd Ja = Eigen::MatrixXd::NullaryExpr(4, p.sizes[a], [&] { return g(rng); });
+    Eigen::MatrixXd Jc = Eigen::MatrixXd::NullaryExpr(4, p.sizes[c], [&] { return g(rng); });
+    if (a == c) {
+      Ja += Jc;
+      p.H.block(offset[a], offset[a], p.sizes[a], p.sizes[a]) += Ja.transpose() * Ja;
+    } else {
+      p.H.block(offset[a], offset[a], p.sizes[a], p.sizes[a]) += Ja.transpose() * Ja;
+      p.H.block(offset[c], offset[c], p.sizes[c], p.sizes[c]) += Jc.transpose() * Jc;
+      p.H.block(offset[a], offset[c], p.sizes[a], p.sizes[c]) += Ja.transpose() * Jc;
+      p.H.block(offset[c], offset[a], p.sizes[c], p.sizes[a]) += Jc.transpose() * Ja;
     }
-    p.H += J.transpose() * J;
   }
   p.b = Eigen::VectorXd::NullaryExpr(n, [&] { return g(rng); });
   return p;
@@ -94,6 +100,24 @@ TEST(SparseCholmod, BlockLayoutReproducesDenseMatrix) {
   EXPECT_EQ((A.to_dense() - p.H).cwiseAbs().maxCoeff(), 0.0);
 }
 
+TEST(SparseCholmod, AssemblesDampedSystemWithoutChangingBlocks) {
+  const RandomBlockProblem p = make_problem(15, 30, 2);
+  BlockCscMatrix A;
+  ASSERT_TRUE(A.set_structure(p.sizes, p.pairs));
+  fill(A, p);
+  const double lambda = 0.3;
+  CholmodLlt llt;
+  ASSERT_EQ(llt.set_pattern(A.rows(), A.col_ptr(), A.row_idx()), SparseStatus::kOk);
+  ASSERT_EQ(llt.factorize(A.assemble(lambda, 1e-12)), SparseStatus::kOk);
+  Eigen::MatrixXd damped = p.H;
+  damped.diagonal() *= 1.0 + lambda;  // diag(H) > 1e-12 here, so D = diag(H)
+  std::vector<double> x(A.rows());
+  ASSERT_EQ(llt.solve(std::span<const double>(p.b.data(), p.b.size()), x), SparseStatus::kOk);
+  const Eigen::VectorXd ref = damped.llt().solve(p.b);
+  EXPECT_LT((Eigen::Map<Eigen::VectorXd>(x.data(), x.size()) - ref).norm(), 1e-10 * ref.norm());
+  EXPECT_EQ((A.to_dense() - p.H).cwiseAbs().maxCoeff(), 0.0);  // blocks untouched
+}
+
 TEST(SparseCholmod, RejectsInvalidStructure) {
   BlockCscMatrix A;
   const std::vector<int> sizes{3, 0};
@@ -108,7 +132,7 @@ TEST(SparseCholmod, RejectsInvalidStructure) {
 // condition numbers around 1e4, so double-precision Cholesky gives ~1e-12).
 void expect_solves(const RandomBlockProblem& p, CholmodLlt& llt, BlockCscMatrix& A) {
   fill(A, p);
-  ASSERT_EQ(llt.factorize(A.values()), SparseStatus::kOk);
+  ASSERT_EQ(llt.factorize(A.assemble()), SparseStatus::kOk);
   std::vector<double> x(A.rows());
   ASSERT_EQ(llt.solve(std::span<const double>(p.b.data(), p.b.size()), x), SparseStatus::kOk);
   const Eigen::VectorXd ref = p.H.llt().solve(p.b);
@@ -173,9 +197,10 @@ TEST(SparseCholmod, ReportsIndefiniteMatrixAndRecovers) {
   std::vector<double> x(A.rows());
   EXPECT_EQ(llt.solve(std::span<const double>(p.b.data(), p.b.size()), x), SparseStatus::kNoFactor);
   fill(A, p);
-  std::vector<double> minus(A.rows(), -1e6);
-  A.add_diagonal(minus);
-  EXPECT_EQ(llt.factorize(A.values()), SparseStatus::kNotPositiveDefinite);
+  for (int j = 0; j < A.blocks(); ++j) {
+    A.add(j, j, -1e6 * Eigen::MatrixXd::Identity(A.block_size(j), A.block_size(j)));
+  }
+  EXPECT_EQ(llt.factorize(A.assemble()), SparseStatus::kNotPositiveDefinite);
   EXPECT_EQ(llt.solve(std::span<const double>(p.b.data(), p.b.size()), x), SparseStatus::kNoFactor);
   const std::vector<double> short_values(3, 1.0);
   EXPECT_EQ(llt.factorize(short_values), SparseStatus::kSizeMismatch);
@@ -217,7 +242,7 @@ TEST(SparseCholmod, NoAllocationAfterFirstSolve) {
               Eigen::Matrix<double, 6, 6>::Identity().topLeftCorner(A.block_size(j),
                                                                     A.block_size(j)));
       }
-      EXPECT_EQ(llt.factorize(A.values()), SparseStatus::kOk);
+      EXPECT_EQ(llt.factorize(A.assemble()), SparseStatus::kOk);
       EXPECT_EQ(llt.solve(b, x), SparseStatus::kOk);
     };
     iteration();  // warm-up: layout, analysis, factor storage, solve workspace
