@@ -49,6 +49,9 @@ class BlockCscMatrix {
   const double* block(int s) const { return blocks_.data() + slot_data_[s]; }
 
   void set_zero();
+  // All blocks' storage, slot after slot (two matrices of the same structure share the layout).
+  std::span<double> block_values() { return blocks_; }
+  std::span<const double> block_values() const { return blocks_; }
 
   // Adds M (block_size(i) x block_size(j)) to block (i, j); for i > j adds Mᵀ to block (j, i);
   // for i == j M must be symmetric. Returns false when the pair is not in the structure.
