@@ -1,8 +1,10 @@
 #include "estimator/gnss/path_error.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <numeric>
 
 namespace relazy::gnss {
 namespace {
@@ -202,25 +204,28 @@ WindowFit fit_window(const GnssWindow& window, double t_key, DriveDirection dire
   if (s_max - s_min < cfg.min_travel_m) return fail(f, PathErrorStatus::too_little_motion);
 
   // RANSAC. Minimal sample: one fix from each half of the window, so that the two are well apart
-  // in time and the hypothesis' velocity is well conditioned. Exhaustive when that is cheaper.
+  // in time and the hypothesis' velocity is well conditioned. The pairs are visited in a seeded
+  // pseudo-random order without repetition, p_k = (offset + k stride) mod pairs with
+  // gcd(stride, pairs) = 1, and the search stops once the best consensus so far makes an
+  // all-inlier sample likely enough (standard adaptive RANSAC), or all pairs were tried.
   const int half = s.n / 2;
   const int pairs = half * (s.n - half);
-  const bool exhaustive = pairs <= cfg.ransac_max_iterations;
-  const int iterations = exhaustive ? pairs : cfg.ransac_max_iterations;
+  const int iterations = std::min(pairs, std::max(cfg.ransac_max_iterations, 1));
   const double log_fail = std::log(std::max(1.0 - cfg.ransac_confidence, 1e-12));
   SplitMix64 rng{cfg.ransac_seed};
+  long long offset = 0, stride = 1;
+  if (pairs > 1) {
+    offset = rng.below(pairs);
+    stride = 1 + rng.below(pairs - 1);
+    while (std::gcd(stride, static_cast<long long>(pairs)) != 1) stride = stride % (pairs - 1) + 1;
+  }
   double best_cost = std::numeric_limits<double>::infinity();
   Line best{};
   int needed = iterations;
-  for (int it = 0; it < iterations && it < needed; ++it) {
-    int i, j;
-    if (exhaustive) {
-      i = it / (s.n - half);
-      j = half + it % (s.n - half);
-    } else {
-      i = rng.below(half);
-      j = half + rng.below(s.n - half);
-    }
+  for (int it = 0; it < needed; ++it) {
+    const int p = static_cast<int>((offset + it * stride) % pairs);
+    const int i = p / (s.n - half);
+    const int j = half + p % (s.n - half);
     const double dt = s.t[j] - s.t[i];
     if (!(dt > 1e-6)) continue;
     const Line h{s.t[i], s.x[i], s.y[i], (s.x[j] - s.x[i]) / dt, (s.y[j] - s.y[i]) / dt};
@@ -228,16 +233,13 @@ WindowFit fit_window(const GnssWindow& window, double t_key, DriveDirection dire
     if (cost < best_cost) {
       best_cost = cost;
       best = h;
-      if (!exhaustive) {
-        const int count = classify(s, h, s.in);
-        const double eps = static_cast<double>(count) / s.n;
-        const double p_good = eps * eps;
-        if (p_good >= 1.0 - 1e-12) {
-          needed = it + 1;
-        } else if (p_good > 0.0) {
-          needed =
-              std::min(iterations, static_cast<int>(std::ceil(log_fail / std::log(1.0 - p_good))));
-        }
+      const double eps = static_cast<double>(classify(s, h, s.in)) / s.n;
+      const double p_good = eps * eps;  // both fixes of a sample are inliers
+      if (p_good >= 1.0 - 1e-12) {
+        needed = it + 1;
+      } else if (p_good > 0.0) {
+        const double k = std::ceil(log_fail / std::log(1.0 - p_good));
+        needed = static_cast<int>(std::min<double>(iterations, std::max(k, it + 1.0)));
       }
     }
   }
