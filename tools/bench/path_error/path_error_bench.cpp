@@ -1,11 +1,10 @@
 // path_error_bench: the lazy GNSS path-tracking error per live keyframe (10 teach + 10 live fixes,
 // RTK noise, one gross outlier per window), estimator/gnss/path_error.hpp against a naive
 // implementation of the same algorithm that a first version might use: std::vector copies of the
-// windows and the inlier sets, RANSAC over every pair of the same minimal samples (one fix from
-// each half of the window),
-// and Eigen dynamic-size least squares (QR) with a dynamic inverse for the covariance. Both are
-// checked to give the same answer before timing. Prints time per evaluation, the ratio, and the
-// heap allocations per evaluation of each.
+// windows and inlier sets, RANSAC over every pair of the same minimal samples (one fix from each
+// half of the window), and Eigen dynamic-size least squares (QR) with a dynamic inverse for the
+// covariance. Both are checked to give the same answer before timing. Prints CPU time per
+// evaluation, the ratio, and the heap allocations per evaluation of each.
 #include <benchmark/benchmark.h>
 
 #include <Eigen/Dense>

@@ -1,0 +1,32 @@
+#pragma once
+// The GNSS cost term of the repeat localizer (paper, eq. 10; DESIGN.md section 4, step 5).
+//
+// In:  T̂_qm from compute_path_error() (path_error.hpp), the state T_qm (the live vehicle frame q
+//      relative to the map vertex's vehicle frame m, perturbed on the left: T_qm <- exp(δ^) T_qm).
+// Out: e_GNSS = ln(T̂_qm T_qm⁻¹)^∨ (6: [ρ; φ]) and its analytic Jacobian
+//      de/dδ = −J(−e)⁻¹ (J the SE(3) left Jacobian): with T_qm⁻¹ <- T_qm⁻¹ exp(−δ^),
+//      ln(exp(e^) exp(−δ^)) = e − J_r(e)⁻¹ δ + O(δ²) and J_r(e) = J(−e).
+// Σ_GNSS comes from the configuration, not from the regression (the paper finds empirical values
+// better): tight on x, y, yaw, liberal on z, roll, pitch (the planar T̂_qm says nothing about
+// them; a weak prior). The solver applies the DCS loss with k = 2 to the whitened error.
+#include <numbers>
+
+#include "estimator/lie/se3.hpp"
+
+namespace relazy::gnss {
+
+struct GnssCostConfig {
+  // 1-σ of e_GNSS: x, y, z (m), roll, pitch, yaw (rad), in the order of ξ = [ρ; φ].
+  lie::Vec6 sigma = (lie::Vec6() << 0.05, 0.05, 1.0, 10.0 * std::numbers::pi / 180.0,
+                     10.0 * std::numbers::pi / 180.0, 2.0 * std::numbers::pi / 180.0)
+                        .finished();
+  double dcs_k = 2.0;
+};
+
+// L with Lᵀ L = Σ_GNSS⁻¹ = diag(1/σ²).
+lie::Mat6 gnss_sqrt_information(const GnssCostConfig& cfg);
+
+// e = ln(T̂_qm T_qm⁻¹)^∨; when J != nullptr also de/dδ for the left perturbation of T_qm.
+lie::Vec6 gnss_error(const lie::Mat4& T_qm_hat, const lie::Mat4& T_qm, lie::Mat6* J = nullptr);
+
+}  // namespace relazy::gnss
