@@ -85,6 +85,7 @@ void EpochAssembler::add(const Observation& o, msg::MonoNs t_mono) {
       !differs(emitted_has_tow_, emitted_tow_ms_, o.has_tow, o.tow_ms) &&
       ((emitted_has_tod_ && o.has_tod) || (emitted_has_tow_ && o.has_tow))) {
     ++counters_.late;
+    ender_ = ender_candidate_ = MessageId::unknown;  // the ender closed too early: relearn it
     if (o.has_date && o.has_tod) {
       date_known_ = true;
       date_days_ = o.days;
@@ -150,7 +151,11 @@ void EpochAssembler::close(bool by_time_change) {
     ++counters_.untimed_discarded;
     return;
   }
-  if (by_time_change) ender_ = p.last_timed_id;
+  if (by_time_change) {
+    // Two consecutive epochs that ended with the same message confirm it as the ender.
+    if (p.last_timed_id == ender_candidate_) ender_ = ender_candidate_;
+    ender_candidate_ = p.last_timed_id;
+  }
 
   emitted_ = true;
   emitted_has_tod_ = p.has_tod;

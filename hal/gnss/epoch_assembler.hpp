@@ -8,11 +8,11 @@
 // Epochs. An observation belongs to the pending epoch unless one of its time keys (UTC ms of
 // day, GPS ms of week) is known on both sides and differs; then the pending epoch is complete.
 // Messages without time (GSA, VTG) join the pending epoch. A UBX NAV-EOE completes its epoch at
-// once. Otherwise the assembler learns the receiver's "epoch ender": the last time-bearing
-// message of an epoch that was completed by a time change; from the next epoch on, that message
-// completes the epoch when it arrives, so a fix leaves one message after its last byte instead of
-// one epoch later. A message with the time of an epoch already emitted is late: it only updates
-// the date and is counted.
+// once. Otherwise the assembler learns the receiver's "epoch ender": when two consecutive epochs
+// completed by a time change ended with the same time-bearing message, that message completes
+// the epoch as soon as it arrives, so a fix leaves with its last sentence instead of one epoch
+// later. A message with the time of an epoch already emitted is late: it only updates the date,
+// is counted, and makes the assembler relearn the ender (it fired too early).
 //
 // Merging (within one epoch). Position (lat/lon as a pair), altitude, satellites, HDOP and the
 // sigmas: the last message that carries a value wins, as in gpsd, so a receiver sending UBX
@@ -80,6 +80,7 @@ class EpochAssembler {
 
   Pending p_;
   MessageId ender_ = MessageId::unknown;
+  MessageId ender_candidate_ = MessageId::unknown;
   // Date carried across epochs (for NMEA receivers that send the date only in some sentences).
   bool date_known_ = false;
   std::int64_t date_days_ = 0;

@@ -3,6 +3,7 @@
 // gpsd's flat JSON reference objects.
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <ctime>
 #include <fstream>
@@ -39,6 +40,7 @@ inline std::optional<std::string> json_field(const std::string& line, const std:
   const auto at = line.find(k);
   if (at == std::string::npos) return std::nullopt;
   std::size_t b = at + k.size();
+  while (b < line.size() && line[b] == ' ') ++b;
   if (b < line.size() && line[b] == '"') {
     const auto e = line.find('"', b + 1);
     return line.substr(b + 1, e - b - 1);
@@ -46,6 +48,15 @@ inline std::optional<std::string> json_field(const std::string& line, const std:
   std::size_t e = b;
   while (e < line.size() && line[e] != ',' && line[e] != '}') ++e;
   return line.substr(b, e - b);
+}
+
+// Appends "*hh" (XOR of the bytes after '$') to a sentence body, for hand-written test input.
+inline std::string with_checksum(const std::string& body) {
+  unsigned x = 0;
+  for (std::size_t i = 1; i < body.size(); ++i) x ^= static_cast<unsigned char>(body[i]);
+  char buf[8];
+  std::snprintf(buf, sizeof buf, "*%02X", x);
+  return body + buf;
 }
 
 // "2020-03-18T13:28:19.600Z" -> Unix seconds.
