@@ -1,0 +1,321 @@
+#include "estimator/solver/solver.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace relazy::solver {
+namespace {
+constexpr double kCostResolution = 8.0 * std::numeric_limits<double>::epsilon();
+}  // namespace
+
+const char* to_string(StopReason reason) {
+  switch (reason) {
+    case StopReason::kNotRun:
+      return "not run";
+    case StopReason::kGradientTolerance:
+      return "gradient below tolerance";
+    case StopReason::kStepTolerance:
+      return "step below tolerance";
+    case StopReason::kNoFurtherReduction:
+      return "model predicts no further reduction";
+    case StopReason::kAbsoluteCostChange:
+      return "absolute cost change below threshold";
+    case StopReason::kRelativeCostChange:
+      return "relative cost change below threshold";
+    case StopReason::kMaxIterations:
+      return "maximum iterations reached";
+    case StopReason::kTrustRegionExhausted:
+      return "trust region shrunk too many times";
+    case StopReason::kLinearSolverFailed:
+      return "normal equations not positive definite";
+    case StopReason::kEvaluationFailed:
+      return "a cost term could not be evaluated";
+    case StopReason::kNothingToSolve:
+      return "no free variables";
+  }
+  return "unknown";
+}
+
+bool is_converged(StopReason reason) {
+  switch (reason) {
+    case StopReason::kGradientTolerance:
+    case StopReason::kStepTolerance:
+    case StopReason::kNoFurtherReduction:
+    case StopReason::kAbsoluteCostChange:
+    case StopReason::kRelativeCostChange:
+      return true;
+    default:
+      return false;
+  }
+}
+
+void Solver::ensure_workspace(int n) {
+  for (Eigen::VectorXd* v : {&h_gn_, &h_sd_, &h_, &Hx_, &rhs_}) {
+    if (v->size() < n) v->resize(n);
+  }
+}
+
+double Solver::predicted_reduction(const LinearSolver& linear, Eigen::Ref<const Eigen::VectorXd> g,
+                                   Eigen::Ref<const Eigen::VectorXd> h) {
+  auto Hh = Hx_.head(h.size());
+  linear.multiply(h, Hh);
+  return -(g.dot(h) + 0.5 * h.dot(Hh));
+}
+
+SolverReport Solver::solve(Problem& problem, LinearSolver& linear) {
+  factorized_problem_ = nullptr;
+  factorized_linear_ = nullptr;
+  SolverReport report;
+  problem.prepare(linear);
+  ensure_workspace(problem.total_dim());
+  if (problem.total_dim() == 0) {
+    double c = 0.0;
+    const bool ok = problem.evaluate_cost(&c);
+    report.initial_cost = report.final_cost = c;
+    report.cost_evaluations = 1;
+    report.stop_reason = ok ? StopReason::kNothingToSolve : StopReason::kEvaluationFailed;
+    return report;
+  }
+  if (options_.method == SolverOptions::Method::kGaussNewton) {
+    return solve_gauss_newton(problem, linear, report);
+  }
+  return solve_trust_region(problem, linear, report);
+}
+
+SolverReport Solver::solve_gauss_newton(Problem& problem, LinearSolver& linear,
+                                        SolverReport report) {
+  const int n = problem.total_dim();
+  auto h = h_gn_.head(n);
+  auto rhs = rhs_.head(n);
+  double cost = 0.0;
+  ++report.linearizations;
+  if (!problem.linearize(linear, &cost)) {
+    report.stop_reason = StopReason::kEvaluationFailed;
+    return report;
+  }
+  report.initial_cost = report.final_cost = cost;
+  while (true) {
+    const auto g = problem.gradient();
+    if (g.lpNorm<Eigen::Infinity>() <= options_.gradient_tolerance) {
+      report.stop_reason = StopReason::kGradientTolerance;
+      break;
+    }
+    if (report.iterations >= options_.max_iterations) {
+      report.stop_reason = StopReason::kMaxIterations;
+      break;
+    }
+    ++report.iterations;
+    if (!linear.factorize(0.0)) {
+      report.stop_reason = StopReason::kLinearSolverFailed;
+      break;
+    }
+    factorized_problem_ = &problem;
+    factorized_linear_ = &linear;
+    rhs = -g;
+    linear.solve(rhs, h);
+    if (h.norm() <= options_.step_tolerance) {
+      report.stop_reason = StopReason::kStepTolerance;
+      break;
+    }
+    problem.save();
+    problem.plus(h);
+    factorized_problem_ = nullptr;
+    double new_cost = 0.0;
+    ++report.linearizations;
+    if (!problem.linearize(linear, &new_cost)) {
+      problem.restore();
+      report.stop_reason = StopReason::kEvaluationFailed;
+      break;
+    }
+    const double change = std::abs(cost - new_cost);
+    const double previous = cost;
+    cost = report.final_cost = new_cost;
+    if (change <= options_.absolute_cost_change) {
+      report.stop_reason = StopReason::kAbsoluteCostChange;
+      break;
+    }
+    if (change <= options_.relative_cost_change * previous) {
+      report.stop_reason = StopReason::kRelativeCostChange;
+      break;
+    }
+  }
+  return report;
+}
+
+SolverReport Solver::solve_trust_region(Problem& problem, LinearSolver& linear,
+                                        SolverReport report) {
+  const bool dogleg = options_.method == SolverOptions::Method::kDogleg;
+  const int n = problem.total_dim();
+  auto h_gn = h_gn_.head(n);
+  auto h_sd = h_sd_.head(n);
+  auto h = h_.head(n);
+  auto rhs = rhs_.head(n);
+  double radius = options_.initial_trust_radius;
+  double lambda = options_.lm_initial_lambda;
+
+  double cost = 0.0;
+  ++report.linearizations;
+  if (!problem.linearize(linear, &cost)) {
+    report.stop_reason = StopReason::kEvaluationFailed;
+    return report;
+  }
+  report.initial_cost = report.final_cost = cost;
+
+  while (true) {
+    const auto g = problem.gradient();
+    if (g.lpNorm<Eigen::Infinity>() <= options_.gradient_tolerance) {
+      report.stop_reason = StopReason::kGradientTolerance;
+      break;
+    }
+    if (report.iterations >= options_.max_iterations) {
+      report.stop_reason = StopReason::kMaxIterations;
+      break;
+    }
+    ++report.iterations;
+
+    if (dogleg) {
+      // Gauss-Newton step and Cauchy point (minimiser of the model along -g).
+      if (!linear.factorize(0.0)) {
+        report.stop_reason = StopReason::kLinearSolverFailed;
+        break;
+      }
+      factorized_problem_ = &problem;
+      factorized_linear_ = &linear;
+      rhs = -g;
+      linear.solve(rhs, h_gn);
+      if (h_gn.norm() <= options_.step_tolerance) {
+        report.stop_reason = StopReason::kStepTolerance;
+        break;
+      }
+      auto Hg = Hx_.head(n);
+      linear.multiply(g, Hg);
+      const double gg = g.squaredNorm();
+      const double gHg = g.dot(Hg);
+      h_sd = -(gg / gHg) * g;
+      if (radius <= 0.0) radius = h_gn.norm();
+    }
+
+    bool accepted = false;
+    bool stop = false;
+    double new_cost = cost;
+    for (int shrinks = 0; !accepted; ++shrinks) {
+      if (shrinks >= options_.max_shrink_steps) {
+        report.stop_reason = StopReason::kTrustRegionExhausted;
+        stop = true;
+        break;
+      }
+      if (dogleg) {
+        const double gn_norm = h_gn.norm();
+        const double sd_norm = h_sd.norm();
+        if (gn_norm <= radius) {
+          h = h_gn;
+        } else if (sd_norm >= radius) {
+          h = (radius / sd_norm) * h_sd;
+        } else {
+          // h = h_sd + beta (h_gn - h_sd) with |h| = radius, beta in [0, 1].
+          const auto d = h_gn - h_sd;
+          const double a = d.squaredNorm();
+          const double b = h_sd.dot(d);
+          const double c = h_sd.squaredNorm() - radius * radius;
+          const double beta = (-b + std::sqrt(std::max(0.0, b * b - a * c))) / a;
+          h = h_sd + beta * d;
+        }
+      } else {
+        if (!linear.factorize(lambda)) {
+          lambda *= options_.lm_grow_coeff;
+          continue;
+        }
+        rhs = -g;
+        linear.solve(rhs, h);
+        if (h.norm() <= options_.step_tolerance) {
+          report.stop_reason = StopReason::kStepTolerance;
+          stop = true;
+          break;
+        }
+      }
+      const double predicted = predicted_reduction(linear, g, h);
+      // Below a few ulps of the cost, actual reductions are rounding noise: nothing to gain.
+      if (!(predicted > kCostResolution * cost)) {
+        report.stop_reason = StopReason::kNoFurtherReduction;
+        stop = true;
+        break;
+      }
+      problem.save();
+      problem.plus(h);
+      ++report.cost_evaluations;
+      double trial = 0.0;
+      const bool ok = problem.evaluate_cost(&trial);
+      const double ratio = ok ? (cost - trial) / predicted : -1.0;
+      const double threshold =
+          dogleg ? options_.ratio_threshold_shrink : options_.lm_ratio_threshold;
+      if (ok && std::isfinite(trial) && ratio >= threshold) {
+        accepted = true;
+        new_cost = trial;
+        if (dogleg) {
+          if (ratio > options_.ratio_threshold_grow) {
+            radius = std::max(radius, options_.grow_coeff * h.norm());
+          }
+        } else {
+          lambda *= options_.lm_shrink_coeff;
+        }
+      } else {
+        problem.restore();
+        if (dogleg) {
+          radius *= options_.shrink_coeff;
+        } else {
+          lambda *= options_.lm_grow_coeff;
+        }
+      }
+    }
+    if (stop) break;
+
+    // Accepted: the values moved, so the factorisation no longer matches them.
+    factorized_problem_ = nullptr;
+    const double change = cost - new_cost;
+    const double previous = cost;
+    cost = report.final_cost = new_cost;
+    if (change <= options_.absolute_cost_change) {
+      report.stop_reason = StopReason::kAbsoluteCostChange;
+      break;
+    }
+    if (change <= options_.relative_cost_change * previous) {
+      report.stop_reason = StopReason::kRelativeCostChange;
+      break;
+    }
+    ++report.linearizations;
+    if (!problem.linearize(linear, &cost)) {
+      report.stop_reason = StopReason::kEvaluationFailed;
+      break;
+    }
+  }
+  report.trust_radius = dogleg ? radius : lambda;
+  // An LM factorisation is damped: not usable for covariances.
+  if (!dogleg) factorized_problem_ = nullptr;
+  return report;
+}
+
+bool Solver::covariance(Problem& problem, LinearSolver& linear, const StateVar& a,
+                        const StateVar& b, Eigen::Ref<Eigen::MatrixXd> out) {
+  if (out.rows() != a.dim() || out.cols() != b.dim()) return false;
+  const bool in_a = std::find(problem.variables().begin(), problem.variables().end(), &a) !=
+                    problem.variables().end();
+  const bool in_b = std::find(problem.variables().begin(), problem.variables().end(), &b) !=
+                    problem.variables().end();
+  if (!in_a || !in_b) return false;
+  if (factorized_problem_ != &problem || factorized_linear_ != &linear) {
+    problem.prepare(linear);
+    double cost;
+    if (!problem.linearize(linear, &cost)) return false;
+    if (problem.total_dim() > 0 && !linear.factorize(0.0)) return false;
+    factorized_problem_ = &problem;
+    factorized_linear_ = &linear;
+  }
+  if (a.index() < 0 || b.index() < 0) {
+    out.setZero();
+    return true;
+  }
+  return linear.inverse_block(a.index(), b.index(), out);
+}
+
+}  // namespace relazy::solver

@@ -1,0 +1,68 @@
+#include "estimator/solver/stereo_cost.hpp"
+
+namespace relazy::solver {
+
+bool StereoCamera::project(const lie::Vec3& p, lie::Vec3* uvu, lie::Mat3* jacobian) const {
+  const double z = p.z();
+  if (!(z >= min_depth)) return false;
+  const double iz = 1.0 / z;
+  const double xl = p.x() * iz, y = p.y() * iz, xr = (p.x() - baseline) * iz;
+  *uvu << fx * xl + cx, fy * y + cy, fx * xr + cx;
+  if (jacobian) {
+    *jacobian << fx * iz, 0.0, -fx * xl * iz,  //
+        0.0, fy * iz, -fy * y * iz,            //
+        fx * iz, 0.0, -fx * xr * iz;
+  }
+  return true;
+}
+
+StereoReprojectionCost::StereoReprojectionCost(PoseVar* T_cam_world, PointVar* p_world,
+                                               const StereoCamera& camera,
+                                               const lie::Vec3& measurement,
+                                               const lie::Mat3& sqrt_info, const RobustLoss& loss)
+    : SizedCostTerm({T_cam_world, p_world}, sqrt_info, loss),
+      camera_(camera),
+      measurement_(measurement) {}
+
+bool StereoReprojectionCost::evaluate(Residual& residual, Jacobians* jacobians) const {
+  const lie::Mat4& T = var<PoseVar>(0).value();
+  const lie::Vec3& p_world = var<PointVar>(1).value();
+  const lie::Mat3 C = T.topLeftCorner<3, 3>();
+  const lie::Vec3 p_cam = C * p_world + T.topRightCorner<3, 1>();
+  lie::Vec3 uvu;
+  lie::Mat3 P;
+  if (!camera_.project(p_cam, &uvu, jacobians ? &P : nullptr)) return false;
+  residual = measurement_ - uvu;
+  if (jacobians) {
+    auto& Jp = std::get<0>(*jacobians);
+    Jp.leftCols<3>() = -P;
+    Jp.rightCols<3>() = P * lie::so3_hat(p_cam);
+    std::get<1>(*jacobians) = -P * C;
+  }
+  return true;
+}
+
+StereoLandmarkCost::StereoLandmarkCost(PoseVar* T_cam_world, const lie::Vec3& p_world,
+                                       const StereoCamera& camera, const lie::Vec3& measurement,
+                                       const lie::Mat3& sqrt_info, const RobustLoss& loss)
+    : SizedCostTerm({T_cam_world}, sqrt_info, loss),
+      camera_(camera),
+      p_world_(p_world),
+      measurement_(measurement) {}
+
+bool StereoLandmarkCost::evaluate(Residual& residual, Jacobians* jacobians) const {
+  const lie::Mat4& T = var<PoseVar>(0).value();
+  const lie::Vec3 p_cam = T.topLeftCorner<3, 3>() * p_world_ + T.topRightCorner<3, 1>();
+  lie::Vec3 uvu;
+  lie::Mat3 P;
+  if (!camera_.project(p_cam, &uvu, jacobians ? &P : nullptr)) return false;
+  residual = measurement_ - uvu;
+  if (jacobians) {
+    auto& Jp = std::get<0>(*jacobians);
+    Jp.leftCols<3>() = -P;
+    Jp.rightCols<3>() = P * lie::so3_hat(p_cam);
+  }
+  return true;
+}
+
+}  // namespace relazy::solver

@@ -1,0 +1,67 @@
+#pragma once
+// Rectified-stereo reprojection cost terms.
+//
+// StereoCamera: a rectified stereo pair, left camera frame: x right, y down, z forward (optical
+// axis); the right camera sits at +baseline along x. A point p = (x, y, z) in the left camera
+// frame projects to the measurement (u_l, v, u_r) in pixels:
+//   u_l = fx x / z + cx,   v = fy y / z + cy,   u_r = fx (x - baseline) / z + cx.
+// Points closer than min_depth (or behind the camera) do not project.
+//
+// StereoReprojectionCost (3 residuals; a PoseVar T_cam_world and a PointVar p_world):
+//   r = y_meas - project(T_cam_world p_world),
+//   dr/d(dxi) = -P (T p)-odot[0:3] = -P [I  -(p_cam)^],   dr/dp_world = -P C_cam_world,
+//   P = d project / d p_cam. Use it for bundle adjustment (landmarks are unknowns).
+// StereoLandmarkCost (3 residuals; only the pose): the same with a known landmark p_world (map
+//   landmarks during localisation). Both evaluate() return false when the point does not project.
+// sqrt_info is 3x3 in 1/pixels (e.g. identity / sigma_px).
+#include "estimator/lie/se3.hpp"
+#include "estimator/solver/cost_term.hpp"
+
+namespace relazy::solver {
+
+struct StereoCamera {
+  double fx = 0.0, fy = 0.0, cx = 0.0, cy = 0.0;
+  double baseline = 0.0;  // metres, right camera at +baseline along the left camera's x axis
+  double min_depth = 1e-3;
+
+  // (u_l, v, u_r) of p_cam, and optionally d(u_l, v, u_r)/d p_cam. False if p_cam.z < min_depth.
+  bool project(const lie::Vec3& p_cam, lie::Vec3* uvu, lie::Mat3* jacobian = nullptr) const;
+};
+
+class StereoReprojectionCost final : public SizedCostTerm<3, 6, 3> {
+ public:
+  StereoReprojectionCost(PoseVar* T_cam_world, PointVar* p_world, const StereoCamera& camera,
+                         const lie::Vec3& measurement, const lie::Mat3& sqrt_info,
+                         const RobustLoss& loss = RobustLoss::l2());
+  bool evaluate(Residual& residual, Jacobians* jacobians) const override;
+
+  const lie::Vec3& measurement() const { return measurement_; }
+  void set_measurement(const lie::Vec3& y) { measurement_ = y; }
+
+ private:
+  StereoCamera camera_;
+  lie::Vec3 measurement_;
+};
+
+class StereoLandmarkCost final : public SizedCostTerm<3, 6> {
+ public:
+  StereoLandmarkCost(PoseVar* T_cam_world, const lie::Vec3& p_world, const StereoCamera& camera,
+                     const lie::Vec3& measurement, const lie::Mat3& sqrt_info,
+                     const RobustLoss& loss = RobustLoss::l2());
+  bool evaluate(Residual& residual, Jacobians* jacobians) const override;
+
+  const lie::Vec3& landmark() const { return p_world_; }
+  const lie::Vec3& measurement() const { return measurement_; }
+  // Re-targets a pooled term at another landmark and measurement (no structure change).
+  void set(const lie::Vec3& p_world, const lie::Vec3& measurement) {
+    p_world_ = p_world;
+    measurement_ = measurement;
+  }
+
+ private:
+  StereoCamera camera_;
+  lie::Vec3 p_world_;
+  lie::Vec3 measurement_;
+};
+
+}  // namespace relazy::solver
