@@ -1,5 +1,6 @@
 #include "estimator/gnss/gnss_window.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace relazy::gnss {
@@ -23,6 +24,31 @@ int fix_quality_rank(msg::FixType t) {
       return 5;
   }
   return 0;
+}
+
+double path_distance_at(double t, std::span<const double> vertex_t,
+                        std::span<const double> vertex_s) {
+  const std::size_t n = std::min(vertex_t.size(), vertex_s.size());
+  if (n == 0) return 0.0;
+  if (n == 1) return vertex_s[0];
+  // The edge [k, k+1] containing t (binary search), or the first / last edge to extrapolate.
+  std::size_t lo = 0, hi = n - 1;
+  while (hi - lo > 1) {
+    const std::size_t mid = (lo + hi) / 2;
+    if (vertex_t[mid] <= t) {
+      lo = mid;
+    } else {
+      hi = mid;
+    }
+  }
+  const double dt = vertex_t[hi] - vertex_t[lo];
+  if (!(dt > 0.0)) return vertex_s[lo];
+  return vertex_s[lo] + (vertex_s[hi] - vertex_s[lo]) * (t - vertex_t[lo]) / dt;
+}
+
+void assign_path_distance(std::span<GnssPoint> fixes, std::span<const double> vertex_t,
+                          std::span<const double> vertex_s, double s_origin) {
+  for (GnssPoint& p : fixes) p.s = path_distance_at(p.t, vertex_t, vertex_s) - s_origin;
 }
 
 void GnssWindow::insert_sorted_by_time(const GnssPoint& p) {

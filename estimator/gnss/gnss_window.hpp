@@ -34,6 +34,16 @@ struct GnssPoint {
 // minimum can be compared. `manual` and `dead_reckoning` rank 0: they carry no GNSS information.
 int fix_quality_rank(msg::FixType t);
 
+// Distance along the teach path at time t, from the teach vertices' times (ascending) and their
+// distances along the path (the cumulative lengths of the privileged edges' translations),
+// interpolated linearly in time between vertices and extrapolated at the ends with the nearest
+// edge's speed. With a single vertex, every time maps to its distance. Sets each fix's s to this
+// distance minus s_origin (the map vertex m's distance), ready for recall_teach().
+double path_distance_at(double t, std::span<const double> vertex_t,
+                        std::span<const double> vertex_s);
+void assign_path_distance(std::span<GnssPoint> fixes, std::span<const double> vertex_t,
+                          std::span<const double> vertex_s, double s_origin);
+
 class GnssWindow {
  public:
   static constexpr int kCapacity = 128;

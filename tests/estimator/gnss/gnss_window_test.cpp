@@ -86,6 +86,31 @@ TEST(GnssWindow, LateFixIsInsertedInTimeOrder) {
   EXPECT_EQ(w[1].t, 2.0);
 }
 
+TEST(PathDistance, InterpolatesTheTeachEdgesInTime) {
+  // Vertices at t = 0, 1, 3 with distances 0, 0.5, 2.5 (edges of 0.5 m and 2 m).
+  const std::vector<double> vt{0.0, 1.0, 3.0}, vs{0.0, 0.5, 2.5};
+  EXPECT_DOUBLE_EQ(path_distance_at(0.5, vt, vs), 0.25);
+  EXPECT_DOUBLE_EQ(path_distance_at(1.0, vt, vs), 0.5);
+  EXPECT_DOUBLE_EQ(path_distance_at(2.0, vt, vs), 1.5);
+  EXPECT_DOUBLE_EQ(path_distance_at(-1.0, vt, vs), -0.5);  // extrapolated with the first edge
+  EXPECT_DOUBLE_EQ(path_distance_at(4.0, vt, vs), 3.5);    // and the last
+  EXPECT_DOUBLE_EQ(path_distance_at(7.0, std::span<const double>(vt).first(1),
+                                    std::span<const double>(vs).first(1)),
+                   0.0);
+  // Relative to vertex 1, then recalled within ±0.5 m of it.
+  std::vector<GnssPoint> fixes;
+  for (int k = 0; k <= 30; ++k) fixes.push_back(point(0.1 * k, 0.0));
+  assign_path_distance(fixes, vt, vs, 0.5);
+  EXPECT_DOUBLE_EQ(fixes[10].s, 0.0);
+  EXPECT_NEAR(fixes[20].s, 1.0, 1e-12);
+  GnssWindow w;
+  w.recall_teach(fixes, 0.501);  // (a hair over 0.5 m: the end fixes are exactly at ±0.5 m)
+  // t in [0, 1] covers s in [-0.5, 0]; t in [1, 1.5] covers s in [0, 0.5].
+  ASSERT_EQ(w.size(), 16);
+  EXPECT_NEAR(w[0].t, 0.0, 1e-12);
+  EXPECT_NEAR(w[w.size() - 1].t, 1.5, 1e-12);
+}
+
 TEST(FixQualityRank, OrdersFixTypesByPositionQuality) {
   using msg::FixType;
   EXPECT_LT(fix_quality_rank(FixType::none), fix_quality_rank(FixType::single));
