@@ -1,0 +1,75 @@
+#include "control/safety/safety_supervisor.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+namespace relazy::control {
+
+int format_stop_reasons(std::uint32_t r, char* buf, std::size_t size) {
+  static constexpr const char* kNames[] = {"estimate-stale", "estimate-unsafe", "drive-fault",
+                                           "heartbeat-lost", "bus-off",         "deadman-released",
+                                           "operator-stop",  "tracker-fault"};
+  int n = 0;
+  if (size) buf[0] = '\0';
+  for (int i = 0; i < 8; ++i) {
+    if (!(r & (1u << i))) continue;
+    const int w =
+        std::snprintf(buf + n, size - static_cast<std::size_t>(n), "%s%s", n ? "|" : "", kNames[i]);
+    if (w < 0 || static_cast<std::size_t>(n + w) >= size) break;
+    n += w;
+  }
+  return n;
+}
+
+std::uint32_t SafetySupervisor::evaluate(const SafetyInputs& in) const {
+  std::uint32_t r = 0;
+  if (in.need_estimate) {
+    const auto timeout = static_cast<msg::MonoNs>(cfg_.estimate_timeout_s * 1e9);
+    if (in.estimate_t == 0 || in.now - in.estimate_t > timeout) r |= stop_reason::kEstimateStale;
+    if (!in.estimate_safe || !(in.position_sigma_m <= cfg_.max_position_sigma_m)) {
+      r |= stop_reason::kEstimateUnsafe;
+    }
+  }
+  if (in.drive_fault) r |= stop_reason::kDriveFault;
+  if (in.drive_heartbeat_lost) r |= stop_reason::kHeartbeatLost;
+  if (in.bus_off) r |= stop_reason::kBusOff;
+  if (cfg_.deadman_required && !in.deadman_pressed) r |= stop_reason::kDeadmanReleased;
+  if (in.tracker_fault) r |= stop_reason::kTrackerFault;
+  return r;
+}
+
+bool SafetySupervisor::resume() {
+  if (active_ != 0) return false;
+  latched_ = 0;
+  return true;
+}
+
+msg::DriveCommand SafetySupervisor::apply(const msg::DriveCommand& requested,
+                                          const SafetyInputs& in, double dt_s) {
+  active_ = evaluate(in);
+  latched_ |= active_;
+  if (latched_ == 0) {
+    out_ = requested;
+    return out_;
+  }
+  // Ramp down: v at stop_decel, omega keeping the curvature it had (so the robot stays on the
+  // arc it was following); with v ~ 0, omega ramps on its own limit.
+  const double v0 = out_.v_mps, w0 = out_.omega_rps;
+  const double dv = cfg_.stop_decel_mps2 * dt_s;
+  const double v1 = std::abs(v0) <= dv ? 0.0 : v0 - std::copysign(dv, v0);
+  double w1 = 0.0;
+  if (std::abs(v0) > 1e-3) {
+    w1 = w0 * (v1 / v0);
+  } else {
+    const double dw = cfg_.stop_yaw_decel_rps2 * dt_s;
+    w1 = std::abs(w0) <= dw ? 0.0 : w0 - std::copysign(dw, w0);
+  }
+  out_.t_mono = in.now;
+  out_.v_mps = v1;
+  out_.omega_rps = w1;
+  out_.source = msg::CommandSource::safety_stop;
+  return out_;
+}
+
+}  // namespace relazy::control

@@ -1,0 +1,80 @@
+#pragma once
+// SafetySupervisor: the last word on every drive command (DESIGN.md section 3, issue 6).
+//
+// Consumes, every motor cycle: the command the tracker (or joystick) asks for, and the facts
+// that make driving unsafe — estimate age and its `safe` flag, position uncertainty, drive
+// fault, drive heartbeat lost, bus-off, the dead-man button.
+// Produces: the command to send. While any stop reason is active, and after it until an
+// explicit resume, the output ramps down at the configured deceleration (keeping the path's
+// curvature while it slows) and then holds zero. A stop is *latched*: a reason going away
+// does not restart the robot; resume() does, and only when no reason is active any more.
+// No allocation, no exceptions: reasons are bits.
+#include <cstdint>
+
+#include "src/msg/drive_command.hpp"
+
+namespace relazy::control {
+
+namespace stop_reason {
+constexpr std::uint32_t kEstimateStale = 1u << 0;   // no estimate for estimate_timeout
+constexpr std::uint32_t kEstimateUnsafe = 1u << 1;  // the localizer says unsafe / sigma too big
+constexpr std::uint32_t kDriveFault = 1u << 2;
+constexpr std::uint32_t kHeartbeatLost = 1u << 3;  // a drive's heartbeat
+constexpr std::uint32_t kBusOff = 1u << 4;
+constexpr std::uint32_t kDeadmanReleased = 1u << 5;
+constexpr std::uint32_t kOperatorStop = 1u << 6;
+constexpr std::uint32_t kTrackerFault = 1u << 7;  // off the path, end of path reached
+}  // namespace stop_reason
+// "estimate-stale|drive-fault" into buf (no allocation).
+int format_stop_reasons(std::uint32_t reasons, char* buf, std::size_t size);
+
+struct SafetyConfig {
+  double estimate_timeout_s = 1.0;
+  double max_position_sigma_m = 0.5;
+  double stop_decel_mps2 = 1.0;
+  double stop_yaw_decel_rps2 = 2.0;  // for turning on the spot (v ~ 0)
+  bool deadman_required = false;
+  bool start_latched = true;  // after power-up the robot waits for a resume
+};
+
+struct SafetyInputs {
+  msg::MonoNs now = 0;
+  msg::MonoNs estimate_t = 0;  // time of the newest estimate (0: none yet)
+  bool estimate_safe = false;
+  double position_sigma_m = 0.0;
+  bool need_estimate = true;  // false in manual (joystick) driving
+  bool drive_fault = false;
+  bool drive_heartbeat_lost = false;
+  bool bus_off = false;
+  bool deadman_pressed = false;
+  bool tracker_fault = false;
+};
+
+class SafetySupervisor {
+ public:
+  explicit SafetySupervisor(const SafetyConfig& cfg) : cfg_(cfg) {
+    if (cfg_.start_latched) latched_ = stop_reason::kOperatorStop;
+  }
+
+  // One cycle: evaluates the inputs, latches any reason, returns the command to send.
+  msg::DriveCommand apply(const msg::DriveCommand& requested, const SafetyInputs& in, double dt_s);
+
+  // Explicit resume: accepted (true) only when no reason is active right now.
+  bool resume();
+  void stop() { latched_ |= stop_reason::kOperatorStop; }
+
+  std::uint32_t active() const { return active_; }    // reasons true this cycle
+  std::uint32_t latched() const { return latched_; }  // reasons since the last resume
+  bool stopping() const { return latched_ != 0; }
+  bool standstill() const { return out_.v_mps == 0.0 && out_.omega_rps == 0.0; }
+
+ private:
+  std::uint32_t evaluate(const SafetyInputs& in) const;
+
+  SafetyConfig cfg_;
+  std::uint32_t active_ = 0;
+  std::uint32_t latched_ = 0;
+  msg::DriveCommand out_{};
+};
+
+}  // namespace relazy::control

@@ -1,0 +1,155 @@
+// SafetySupervisor: every stop reason latches, ramps down at the configured deceleration, and
+// only an explicit resume (with nothing active) lets the robot drive again.
+#include "control/safety/safety_supervisor.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+#include "tests/support/alloc_counter.hpp"
+
+namespace relazy::control {
+namespace {
+
+constexpr msg::MonoNs kMs = 1'000'000;
+
+SafetyInputs healthy(msg::MonoNs now) {
+  SafetyInputs in;
+  in.now = now;
+  in.estimate_t = now - 50 * kMs;
+  in.estimate_safe = true;
+  in.position_sigma_m = 0.05;
+  in.deadman_pressed = true;
+  return in;
+}
+
+msg::DriveCommand drive(double v, double w) {
+  msg::DriveCommand c;
+  c.v_mps = v;
+  c.omega_rps = w;
+  c.source = msg::CommandSource::tracker;
+  return c;
+}
+
+SafetyConfig config() {
+  SafetyConfig c;
+  c.stop_decel_mps2 = 1.0;
+  c.deadman_required = true;
+  c.start_latched = false;
+  return c;
+}
+
+TEST(SafetySupervisor, PassesCommandsWhenHealthyAndStartsLatchedByDefault) {
+  SafetySupervisor s(config());
+  const auto out = s.apply(drive(0.8, 0.1), healthy(1000 * kMs), 0.02);
+  EXPECT_EQ(out.v_mps, 0.8);
+  EXPECT_EQ(out.omega_rps, 0.1);
+  SafetySupervisor fresh{SafetyConfig{}};
+  EXPECT_EQ(fresh.apply(drive(0.8, 0.1), healthy(1000 * kMs), 0.02).v_mps, 0.0);
+  EXPECT_TRUE(fresh.resume());
+}
+
+struct Case {
+  const char* name;
+  std::uint32_t reason;
+  void (*breaks)(SafetyInputs&);
+};
+
+class EveryReason : public ::testing::TestWithParam<Case> {};
+
+TEST_P(EveryReason, RampsDownLatchesAndResumesOnlyOnCommand) {
+  const Case& c = GetParam();
+  SafetySupervisor s(config());
+  msg::MonoNs t = 1000 * kMs;
+  s.apply(drive(1.0, 0.2), healthy(t), 0.02);
+  // The fault appears for one cycle only, then goes away.
+  SafetyInputs bad = healthy(t += 20 * kMs);
+  c.breaks(bad);
+  auto out = s.apply(drive(1.0, 0.2), bad, 0.02);
+  EXPECT_TRUE(s.active() & c.reason) << c.name;
+  EXPECT_EQ(out.source, msg::CommandSource::safety_stop);
+  EXPECT_NEAR(out.v_mps, 1.0 - 0.02, 1e-12);           // 1 m/s^2 ramp
+  EXPECT_NEAR(out.omega_rps / out.v_mps, 0.2, 1e-12);  // same curvature while stopping
+  int cycles = 1;
+  while (out.v_mps > 0.0 && cycles < 1000) {
+    out = s.apply(drive(1.0, 0.2), healthy(t += 20 * kMs), 0.02);
+    ++cycles;
+  }
+  EXPECT_EQ(cycles, 50) << "1 m/s at 1 m/s^2 in 20 ms cycles";
+  EXPECT_EQ(out.omega_rps, 0.0);
+  EXPECT_TRUE(s.latched() & c.reason);
+  EXPECT_EQ(s.active(), 0u);
+  // Still latched although everything is healthy again.
+  for (int i = 0; i < 100; ++i) out = s.apply(drive(1.0, 0.2), healthy(t += 20 * kMs), 0.02);
+  EXPECT_EQ(out.v_mps, 0.0);
+  EXPECT_TRUE(s.resume());
+  out = s.apply(drive(1.0, 0.2), healthy(t += 20 * kMs), 0.02);
+  EXPECT_EQ(out.v_mps, 1.0);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    SafetySupervisor, EveryReason,
+    ::testing::Values(
+        Case{"stale", stop_reason::kEstimateStale,
+             [](SafetyInputs& i) { i.estimate_t = i.now - 1500 * kMs; }},
+        Case{"no estimate", stop_reason::kEstimateStale, [](SafetyInputs& i) { i.estimate_t = 0; }},
+        Case{"unsafe", stop_reason::kEstimateUnsafe,
+             [](SafetyInputs& i) { i.estimate_safe = false; }},
+        Case{"sigma", stop_reason::kEstimateUnsafe,
+             [](SafetyInputs& i) { i.position_sigma_m = 0.6; }},
+        Case{"fault", stop_reason::kDriveFault, [](SafetyInputs& i) { i.drive_fault = true; }},
+        Case{"heartbeat", stop_reason::kHeartbeatLost,
+             [](SafetyInputs& i) { i.drive_heartbeat_lost = true; }},
+        Case{"bus-off", stop_reason::kBusOff, [](SafetyInputs& i) { i.bus_off = true; }},
+        Case{"deadman", stop_reason::kDeadmanReleased,
+             [](SafetyInputs& i) { i.deadman_pressed = false; }},
+        Case{"tracker", stop_reason::kTrackerFault,
+             [](SafetyInputs& i) { i.tracker_fault = true; }}),
+    [](const auto& info) {
+      std::string n = info.param.name;
+      for (auto& ch : n)
+        if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';
+      return n;
+    });
+
+TEST(SafetySupervisor, RefusesToResumeWhileAReasonIsActive) {
+  SafetySupervisor s(config());
+  SafetyInputs in = healthy(1000 * kMs);
+  in.bus_off = true;
+  s.apply(drive(0.5, 0), in, 0.02);
+  EXPECT_FALSE(s.resume());
+  s.apply(drive(0.5, 0), in, 0.02);
+  EXPECT_FALSE(s.resume());
+  EXPECT_TRUE(s.stopping());
+}
+
+TEST(SafetySupervisor, OperatorStopAndSpinInPlaceRamp) {
+  SafetySupervisor s(config());
+  msg::MonoNs t = 1000 * kMs;
+  s.apply(drive(0.0, 1.0), healthy(t), 0.02);
+  s.stop();
+  auto out = s.apply(drive(0.0, 1.0), healthy(t += 20 * kMs), 0.02);
+  EXPECT_NEAR(out.omega_rps, 1.0 - 2.0 * 0.02, 1e-12);  // yaw ramp 2 rad/s^2
+  EXPECT_TRUE(s.latched() & stop_reason::kOperatorStop);
+}
+
+TEST(SafetySupervisor, ManualDrivingDoesNotNeedAnEstimate) {
+  SafetySupervisor s(config());
+  SafetyInputs in = healthy(1000 * kMs);
+  in.estimate_t = 0;
+  in.need_estimate = false;
+  EXPECT_EQ(s.apply(drive(0.3, 0), in, 0.02).v_mps, 0.3);
+}
+
+TEST(SafetySupervisor, FormatsReasonsWithoutAllocating) {
+  char buf[96];
+  test::AllocCounter c;
+  format_stop_reasons(stop_reason::kEstimateStale | stop_reason::kBusOff, buf, sizeof buf);
+  SafetySupervisor s(config());
+  for (int i = 0; i < 100; ++i) s.apply(drive(1, 0), healthy(1000 * kMs + i * 20 * kMs), 0.02);
+  EXPECT_EQ(c.count(), 0u);
+  EXPECT_STREQ(buf, "estimate-stale|bus-off");
+}
+
+}  // namespace
+}  // namespace relazy::control
