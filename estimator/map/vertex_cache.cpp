@@ -1,0 +1,76 @@
+#include "estimator/map/vertex_cache.hpp"
+
+#include <algorithm>
+
+namespace relazy::map {
+
+VertexCache::VertexCache(MapStore& store, std::size_t slots, std::size_t max_landmarks,
+                         std::size_t max_gnss)
+    : store_(store), slots_(slots), max_landmarks_(max_landmarks), max_gnss_(max_gnss) {
+  for (Slot& s : slots_) {
+    s.v.vertex.landmarks.reserve(max_landmarks);
+    s.v.vertex.gnss.reserve(max_gnss);
+  }
+}
+
+std::size_t VertexCache::size() const {
+  return static_cast<std::size_t>(
+      std::count_if(slots_.begin(), slots_.end(), [](const Slot& s) { return s.used; }));
+}
+
+const CachedVertex* VertexCache::find(VertexId id) const {
+  for (const Slot& s : slots_)
+    if (s.used && s.v.vertex.id == id) return &s.v;
+  return nullptr;
+}
+
+bool VertexCache::prefetch(std::uint32_t run, std::uint32_t first, std::uint32_t last) {
+  const std::uint32_t n = store_.vertex_count(run);
+  if (n == 0 || first >= n) return true;  // nothing of that range exists
+  last = std::min(last, n - 1);
+  if (last < first) return true;
+  if (last - first + 1 > slots_.size()) {
+    error_ = "prefetch of " + std::to_string(last - first + 1) + " vertices exceeds the cache's " +
+             std::to_string(slots_.size()) + " slots";
+    return false;
+  }
+  auto distance = [&](const Slot& s) -> std::uint64_t {
+    if (!s.used) return 0;
+    const VertexId id = s.v.vertex.id;
+    if (id.run != run) return UINT64_MAX;
+    if (id.index < first) return first - id.index;
+    if (id.index > last) return id.index - last;
+    return 0;
+  };
+  for (std::uint32_t i = first; i <= last; ++i) {
+    const VertexId id{run, i};
+    if (find(id)) continue;
+    // Victim: a free slot, else the slot farthest outside [first, last].
+    Slot* victim = nullptr;
+    std::uint64_t worst = 0;
+    for (Slot& s : slots_) {
+      if (!s.used) {
+        victim = &s;
+        break;
+      }
+      const std::uint64_t d = distance(s);
+      if (d > worst) worst = d, victim = &s;
+    }
+    if (!victim) {  // cannot happen when the range fits, kept as a guard
+      error_ = "no cache slot outside the requested range";
+      return false;
+    }
+    if (victim->used) ++evictions_;
+    victim->used = false;
+    if (!store_.load_vertex(id, victim->v.vertex, max_landmarks_, max_gnss_)) {
+      error_ = store_.last_error();
+      return false;
+    }
+    victim->v.T_k_km1 = i > 0 ? store_.temporal_edge(id) : std::nullopt;
+    victim->used = true;
+    ++loads_;
+  }
+  return true;
+}
+
+}  // namespace relazy::map
