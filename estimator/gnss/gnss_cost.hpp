@@ -8,10 +8,14 @@
 //      ln(exp(e^) exp(−δ^)) = e − J_r(e)⁻¹ δ + O(δ²) and J_r(e) = J(−e).
 // Σ_GNSS comes from the configuration, not from the regression (the paper finds empirical values
 // better): tight on x, y, yaw, liberal on z, roll, pitch (the planar T̂_qm says nothing about
-// them; a weak prior). The solver applies the DCS loss with k = 2 to the whitened error.
+// them; a weak prior). The solver applies the DCS loss with k = 2 to the whitened error
+// (solver/loss.hpp), which bounds a GNSS error that disagrees with vision or the VO prior.
 #include <numbers>
 
+#include "estimator/gnss/path_error.hpp"
 #include "estimator/lie/se3.hpp"
+#include "estimator/solver/cost_term.hpp"
+#include "estimator/solver/variables.hpp"
 
 namespace relazy::gnss {
 
@@ -28,5 +32,25 @@ lie::Mat6 gnss_sqrt_information(const GnssCostConfig& cfg);
 
 // e = ln(T̂_qm T_qm⁻¹)^∨; when J != nullptr also de/dδ for the left perturbation of T_qm.
 lie::Vec6 gnss_error(const lie::Mat4& T_qm_hat, const lie::Mat4& T_qm, lie::Mat6* J = nullptr);
+
+// The solver's cost term: residual e_GNSS of one PoseVar T_qm, whitened by gnss_sqrt_information,
+// under the DCS loss with cfg.dcs_k. Built once (e.g. in a pool sized at start-up) and re-armed
+// per keyframe with set_measurement(); no allocation.
+class GnssPathErrorCost final : public solver::SizedCostTerm<6, 6> {
+ public:
+  GnssPathErrorCost(solver::PoseVar* T_qm, const lie::Mat4& T_qm_hat, const GnssCostConfig& cfg);
+  GnssPathErrorCost(solver::PoseVar* T_qm, const GnssCostConfig& cfg)
+      : GnssPathErrorCost(T_qm, lie::Mat4::Identity(), cfg) {}
+
+  void set_measurement(const lie::Mat4& T_qm_hat) { T_qm_hat_ = T_qm_hat; }
+  // Takes T̂_qm of a valid path error; false (measurement unchanged) when there is no GNSS term.
+  bool set_measurement(const PathError& e);
+  const lie::Mat4& measurement() const { return T_qm_hat_; }
+
+  bool evaluate(Residual& residual, Jacobians* jacobians) const override;
+
+ private:
+  lie::Mat4 T_qm_hat_;
+};
 
 }  // namespace relazy::gnss
