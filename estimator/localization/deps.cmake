@@ -1,0 +1,2 @@
+target_link_libraries(${RELAZY_MODULE} PUBLIC relazy_estimator_lie relazy_estimator_solver
+  relazy_estimator_gnss relazy_estimator_vision)

@@ -1,0 +1,122 @@
+#include "estimator/localization/repeat_localizer.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+
+namespace relazy::localization {
+namespace {
+
+// L with Lᵀ L = Σ⁻¹ (upper-triangular Cholesky factor of the information matrix).
+lie::Mat6 sqrt_information(const lie::Mat6& cov) {
+  const lie::Mat6 info = cov.inverse();
+  Eigen::LLT<lie::Mat6> llt(0.5 * (info + info.transpose()));
+  return llt.matrixU();
+}
+
+}  // namespace
+
+double position_sigma(const lie::Mat6& cov) {
+  const Eigen::Matrix3d P = 0.5 * (cov.topLeftCorner<3, 3>() + cov.topLeftCorner<3, 3>().transpose());
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(P, Eigen::EigenvaluesOnly);
+  return std::sqrt(std::max(0.0, es.eigenvalues().maxCoeff()));
+}
+
+RepeatLocalizer::RepeatLocalizer(const LocalizerConfig& config)
+    : config_(config),
+      T_cv_(lie::se3_inverse(config.T_vehicle_camera)),
+      T_vc_(config.T_vehicle_camera),
+      Ad_vc_(lie::se3_adjoint(config.T_vehicle_camera)),
+      Ad_cv_(lie::se3_adjoint(lie::se3_inverse(config.T_vehicle_camera))),
+      prior_(&T_cc_, lie::Mat4::Identity(), lie::Mat6::Identity()),
+      gnss_(&T_cc_, lie::Mat4::Identity(), lie::Mat6::Identity(),
+            solver::RobustLoss::dcs(config.gnss.dcs_k)),
+      linear_(6) {
+  const lie::Mat3 L_px = lie::Mat3::Identity() / config_.pixel_sigma;
+  vision_.reserve(static_cast<std::size_t>(config_.max_matches));
+  for (int i = 0; i < config_.max_matches; ++i) {
+    vision_.emplace_back(&T_cc_, lie::Vec3::Zero(), config_.camera, lie::Vec3::Zero(), L_px,
+                         solver::RobustLoss::dcs(config_.vision_dcs_k));
+  }
+  problem_.reserve(1, config_.max_matches + 2, config_.max_matches + 2);
+}
+
+LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
+  LocalizationResult out;
+  out.T_qm = in.T_qm_prior;
+  out.cov = in.cov_prior;
+  out.source = msg::LocalizationSource::dead_reckoning;
+
+  const bool have_gnss = in.gnss != nullptr && in.gnss->valid();
+  const int n_matches = std::min<int>(static_cast<int>(in.matches.size()), config_.max_matches);
+  if (!have_gnss && n_matches == 0) {
+    out.safe = position_sigma(out.cov) <= config_.max_position_sigma_m;
+    return out;
+  }
+
+  // State and prior, in camera frames.
+  T_cc_.set_value(T_cv_ * in.T_qm_prior * T_vc_);
+  prior_.set_measurement(T_cv_ * in.T_qm_prior * T_vc_);
+  prior_.set_sqrt_information(sqrt_information(in.cov_prior) * Ad_vc_);
+
+  problem_.clear();
+  problem_.add_variable(&T_cc_);
+  problem_.add_cost_term(&prior_);
+
+  if (have_gnss) {
+    lie::Mat6 cov_gnss = lie::Mat6::Zero();
+    cov_gnss.diagonal() = config_.gnss.sigma.cwiseProduct(config_.gnss.sigma);
+    // The regression's (x, y, yaw) covariance on top of the configured floor: a poorly
+    // conditioned window weighs less.
+    constexpr int kIdx[3] = {0, 1, 5};
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) cov_gnss(kIdx[r], kIdx[c]) += in.gnss->cov(r, c);
+    gnss_.set_measurement(T_cv_ * in.gnss->T_qm * T_vc_);
+    gnss_.set_sqrt_information(sqrt_information(cov_gnss) * Ad_vc_);
+    problem_.add_cost_term(&gnss_);
+  }
+  for (int i = 0; i < n_matches; ++i) {
+    const VisionMatch& m = in.matches[static_cast<std::size_t>(i)];
+    vision_[static_cast<std::size_t>(i)].set(m.p_in_map_camera, m.uvu);
+    problem_.add_cost_term(&vision_[static_cast<std::size_t>(i)]);
+  }
+
+  out.report = solver_.solve(problem_, linear_);
+  if (out.report.stop_reason == solver::StopReason::kLinearSolverFailed ||
+      out.report.stop_reason == solver::StopReason::kEvaluationFailed) {
+    out.safe = position_sigma(out.cov) <= config_.max_position_sigma_m;
+    return out;  // the prior stands; the report says why
+  }
+  lie::Mat6 cov_cc;
+  if (!solver_.covariance(problem_, linear_, T_cc_, T_cc_, cov_cc)) {
+    out.safe = position_sigma(out.cov) <= config_.max_position_sigma_m;
+    return out;
+  }
+
+  out.T_qm = T_vc_ * T_cc_.value() * T_cv_;
+  out.cov = Ad_vc_ * cov_cc * Ad_vc_.transpose();  // δξ_v = Ad(T_vc) δξ_c
+
+  const double k2v = config_.vision_dcs_k * config_.vision_dcs_k;
+  for (int i = 0; i < n_matches; ++i) {
+    const auto& term = vision_[static_cast<std::size_t>(i)];
+    solver::StereoLandmarkCost::Residual r;
+    if (term.evaluate(r, nullptr) && (term.sqrt_information() * r).squaredNorm() <= k2v)
+      ++out.vision_inliers;
+  }
+  out.vision_used = out.vision_inliers >= config_.min_vision_inliers;
+  if (have_gnss) {
+    solver::PosePriorCost::Residual r;
+    if (gnss_.evaluate(r, nullptr)) {
+      out.gnss_whitened_error = (gnss_.sqrt_information() * r).norm();
+      out.gnss_used = out.gnss_whitened_error <= config_.gnss.dcs_k;
+    }
+  }
+  if (out.vision_used && out.gnss_used) out.source = msg::LocalizationSource::vision_gnss;
+  else if (out.vision_used) out.source = msg::LocalizationSource::vision;
+  else if (out.gnss_used) out.source = msg::LocalizationSource::gnss;
+  else out.source = msg::LocalizationSource::dead_reckoning;
+  out.safe = position_sigma(out.cov) <= config_.max_position_sigma_m;
+  return out;
+}
+
+}  // namespace relazy::localization

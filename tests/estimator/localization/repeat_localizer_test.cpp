@@ -1,0 +1,300 @@
+#include "estimator/localization/repeat_localizer.hpp"
+
+#include <gtest/gtest.h>
+
+#include <random>
+#include <vector>
+
+#include "estimator/localization/localization_chain.hpp"
+#include "tests/support/alloc_counter.hpp"
+
+namespace relazy::localization {
+namespace {
+
+using lie::Mat4;
+using lie::Mat6;
+using lie::Vec3;
+using lie::Vec6;
+
+constexpr double kDeg = M_PI / 180.0;
+
+Mat4 planar(double x, double y, double yaw) {
+  Mat4 T = Mat4::Identity();
+  T.topLeftCorner<3, 3>() = lie::so3_exp(Vec3(0, 0, yaw));
+  T(0, 3) = x;
+  T(1, 3) = y;
+  return T;
+}
+
+// The left camera of a robot: optical frame (z forward, x right, y down) 0.5 m ahead, 1 m up,
+// pitched 10 degrees down.
+Mat4 vehicle_camera() {
+  const lie::Mat3 C_optical = (lie::Mat3() << 0, 0, 1, -1, 0, 0, 0, -1, 0).finished();
+  Mat4 T = Mat4::Identity();
+  T.topLeftCorner<3, 3>() = lie::so3_exp(Vec3(0, 10 * kDeg, 0)) * C_optical;
+  T.topRightCorner<3, 1>() = Vec3(0.5, 0.1, 1.0);
+  return T;
+}
+
+LocalizerConfig make_config() {
+  LocalizerConfig c;
+  c.T_vehicle_camera = vehicle_camera();
+  c.camera.fx = c.camera.fy = 500.0;
+  c.camera.cx = 320.0;
+  c.camera.cy = 240.0;
+  c.camera.baseline = 0.24;
+  c.pixel_sigma = 1.0;
+  c.max_matches = 300;
+  return c;
+}
+
+// Landmarks in the map camera frame and their stereo measurements in the live camera, for a
+// true T_qm (vehicle frames).
+std::vector<VisionMatch> make_matches(const LocalizerConfig& c, const Mat4& T_qm_true, int n,
+                                      double pixel_noise, std::mt19937& rng) {
+  const Mat4 T_cc = lie::se3_inverse(c.T_vehicle_camera) * T_qm_true * c.T_vehicle_camera;
+  std::uniform_real_distribution<double> ux(-6, 6), uy(-2, 2), uz(3, 25);
+  std::normal_distribution<double> noise(0.0, pixel_noise);
+  std::vector<VisionMatch> out;
+  while (static_cast<int>(out.size()) < n) {
+    const Vec3 p_m(ux(rng), uy(rng), uz(rng));
+    const Vec3 p_q = T_cc.topLeftCorner<3, 3>() * p_m + T_cc.topRightCorner<3, 1>();
+    Vec3 uvu;
+    if (!c.camera.project(p_q, &uvu)) continue;
+    out.push_back({p_m, uvu + Vec3(noise(rng), noise(rng), noise(rng))});
+  }
+  return out;
+}
+
+Mat6 diag6(double pos, double rot) {
+  Vec6 d;
+  d << pos * pos, pos * pos, pos * pos, rot * rot, rot * rot, rot * rot;
+  return d.asDiagonal();
+}
+
+double translation_error(const Mat4& a, const Mat4& b) {
+  return (a.topRightCorner<3, 1>() - b.topRightCorner<3, 1>()).norm();
+}
+double rotation_error(const Mat4& a, const Mat4& b) {
+  return lie::so3_log(a.topLeftCorner<3, 3>() * b.topLeftCorner<3, 3>().transpose()).norm();
+}
+
+TEST(RepeatLocalizer, VisionOnlyRecoversTruthFromNoiseFreeMatches) {
+  const LocalizerConfig cfg = make_config();
+  RepeatLocalizer loc(cfg);
+  std::mt19937 rng(1);
+  Vec6 xi;
+  xi << 0.3, -0.25, 0.02, 0.01, -0.02, 6 * kDeg;
+  const Mat4 T_true = lie::se3_exp(xi);
+  const auto matches = make_matches(cfg, T_true, 200, 0.0, rng);
+  LocalizationInput in;
+  in.T_qm_prior = planar(0.0, 0.0, 0.0);  // 0.4 m and 6 degrees off
+  in.cov_prior = diag6(100.0, 10.0);      // so weak its pull is below 1e-7 m
+  in.matches = matches;
+  const LocalizationResult r = loc.localize(in);
+  EXPECT_TRUE(r.report.converged()) << solver::to_string(r.report.stop_reason);
+  EXPECT_LT(translation_error(r.T_qm, T_true), 1e-6);
+  EXPECT_LT(rotation_error(r.T_qm, T_true), 1e-7);
+  EXPECT_EQ(r.vision_inliers, 200);
+  EXPECT_TRUE(r.vision_used);
+  EXPECT_FALSE(r.gnss_used);
+  EXPECT_EQ(r.source, msg::LocalizationSource::vision);
+  EXPECT_TRUE(r.safe);
+}
+
+// The solver works in camera frames; the covariance it reports must describe the error of T_qm
+// in vehicle frames: the normalised estimation error squared averages 6 (6 DoF).
+TEST(RepeatLocalizer, VisionCovarianceIsConsistentInVehicleFrames) {
+  const LocalizerConfig cfg = make_config();
+  RepeatLocalizer loc(cfg);
+  std::mt19937 rng(7);
+  Vec6 xi;
+  xi << 0.1, 0.2, 0.0, 0.0, 0.0, -4 * kDeg;
+  const Mat4 T_true = lie::se3_exp(xi);
+  constexpr int kTrials = 300;
+  double nees = 0.0;
+  for (int t = 0; t < kTrials; ++t) {
+    const auto matches = make_matches(cfg, T_true, 60, 1.0, rng);
+    LocalizationInput in;
+    in.T_qm_prior = T_true;
+    in.cov_prior = diag6(1e3, 1e2);  // uninformative
+    in.matches = matches;
+    const LocalizationResult r = loc.localize(in);
+    const Vec6 e = lie::se3_log(T_true * lie::se3_inverse(r.T_qm));  // left perturbation
+    nees += e.dot(r.cov.inverse() * e);
+  }
+  nees /= kTrials;
+  // Mean of 300 chi-square(6) samples: 6 +- 3 * sqrt(12 / 300) = 6 +- 0.6.
+  EXPECT_NEAR(nees, 6.0, 0.6);
+}
+
+TEST(RepeatLocalizer, GnssOnlyFusesWithPriorLikeTheClosedForm) {
+  const LocalizerConfig cfg = make_config();
+  RepeatLocalizer loc(cfg);
+  gnss::PathError pe;
+  pe.status = gnss::PathErrorStatus::ok;
+  pe.x = 0.10;
+  pe.y = -0.20;
+  pe.yaw = 2 * kDeg;
+  pe.T_qm = planar(pe.x, pe.y, pe.yaw);
+  pe.cov = Eigen::Matrix3d::Zero();
+  LocalizationInput in;
+  in.T_qm_prior = planar(0.0, 0.0, 0.0);
+  in.cov_prior = diag6(0.2, 0.05);
+  in.gnss = &pe;
+  const LocalizationResult r = loc.localize(in);
+  ASSERT_TRUE(r.report.converged());
+  // Independent closed form: with the prior at the identity, the information-weighted mean of
+  // the two measurements per axis, in the Lie algebra (xi = [rho; phi]) where both terms are
+  // linear to first order. The remainder is the BCH term ½[ξ_gnss, ξ]: the axes fuse with different
+  // weights (x, y 0.94, yaw 0.67), so ξ is not parallel to ξ_gnss and |½ φ × ρ (w_ρ − w_φ)| ≈ 1e-3 m.
+  auto fuse = [](double prior, double sp, double meas, double sm) {
+    return (prior / (sp * sp) + meas / (sm * sm)) / (1 / (sp * sp) + 1 / (sm * sm));
+  };
+  const double sx = cfg.gnss.sigma(0), syaw = cfg.gnss.sigma(5);
+  const Vec6 xi_gnss = lie::se3_log(pe.T_qm);
+  const Vec6 xi = lie::se3_log(r.T_qm);
+  EXPECT_NEAR(xi(0), fuse(0.0, 0.2, xi_gnss(0), sx), 2e-3);
+  EXPECT_NEAR(xi(1), fuse(0.0, 0.2, xi_gnss(1), sx), 2e-3);
+  EXPECT_NEAR(xi(5), fuse(0.0, 0.05, xi_gnss(5), syaw), 1e-4);
+  EXPECT_NEAR(xi(2), 0.0, 1e-6);  // z, roll, pitch: both say zero
+  EXPECT_NEAR(xi(3), 0.0, 1e-6);
+  EXPECT_NEAR(xi(4), 0.0, 1e-6);
+  const double post_sx = 1.0 / std::sqrt(1 / (0.2 * 0.2) + 1 / (sx * sx));
+  EXPECT_NEAR(std::sqrt(r.cov(0, 0)), post_sx, 0.05 * post_sx);
+  EXPECT_TRUE(r.gnss_used);
+  EXPECT_FALSE(r.vision_used);
+  EXPECT_EQ(r.source, msg::LocalizationSource::gnss);
+}
+
+// The solver's state is in camera frames; the answer must not depend on where the camera is.
+TEST(RepeatLocalizer, ResultIsIndependentOfTheCameraExtrinsics) {
+  gnss::PathError pe;
+  pe.status = gnss::PathErrorStatus::ok;
+  pe.T_qm = planar(0.3, -0.4, 5 * kDeg);
+  pe.cov = Eigen::Vector3d(1e-4, 2e-4, 1e-4).asDiagonal();
+  LocalizationInput in;
+  Vec6 xi;
+  xi << 0.05, 0.02, 0.1, 0.02, -0.01, 0.0;
+  in.T_qm_prior = lie::se3_exp(xi);
+  in.cov_prior = diag6(0.3, 0.05);
+  in.gnss = &pe;
+  LocalizerConfig a = make_config();
+  LocalizerConfig b = make_config();
+  b.T_vehicle_camera = Mat4::Identity();
+  RepeatLocalizer la(a), lb(b);
+  const LocalizationResult ra = la.localize(in), rb = lb.localize(in);
+  EXPECT_LT((ra.T_qm - rb.T_qm).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT((ra.cov - rb.cov).cwiseAbs().maxCoeff(), 1e-9);
+}
+
+TEST(RepeatLocalizer, DcsRejectsGnssThatDisagreesWithVision) {
+  const LocalizerConfig cfg = make_config();
+  RepeatLocalizer loc(cfg);
+  std::mt19937 rng(3);
+  const Mat4 T_true = planar(0.05, 0.15, 1 * kDeg);
+  const auto matches = make_matches(cfg, T_true, 150, 0.5, rng);
+  gnss::PathError pe;  // multipath jump: 3 m to the side
+  pe.status = gnss::PathErrorStatus::ok;
+  pe.x = 0.05;
+  pe.y = 3.15;
+  pe.yaw = 1 * kDeg;
+  pe.T_qm = planar(pe.x, pe.y, pe.yaw);
+  LocalizationInput in;
+  in.T_qm_prior = planar(0, 0, 0);
+  in.cov_prior = diag6(0.5, 0.1);
+  in.matches = matches;
+  in.gnss = &pe;
+  const LocalizationResult r = loc.localize(in);
+  EXPECT_LT(translation_error(r.T_qm, T_true), 0.01);
+  EXPECT_FALSE(r.gnss_used);
+  EXPECT_TRUE(r.vision_used);
+  EXPECT_GT(r.gnss_whitened_error, cfg.gnss.dcs_k);
+  EXPECT_EQ(r.source, msg::LocalizationSource::vision);
+}
+
+TEST(RepeatLocalizer, NoSensorsDeadReckonsAndFlagsUnsafeUncertainty) {
+  const LocalizerConfig cfg = make_config();
+  RepeatLocalizer loc(cfg);
+  LocalizationInput in;
+  in.T_qm_prior = planar(0.1, 0.0, 0.0);
+  in.cov_prior = diag6(0.1, 0.01);
+  LocalizationResult r = loc.localize(in);
+  EXPECT_EQ(r.source, msg::LocalizationSource::dead_reckoning);
+  EXPECT_EQ(r.T_qm, in.T_qm_prior);
+  EXPECT_TRUE(r.safe);
+  in.cov_prior = diag6(0.6, 0.01);  // beyond max_position_sigma_m = 0.5
+  r = loc.localize(in);
+  EXPECT_FALSE(r.safe);
+  gnss::PathError invalid;  // status too_few_points
+  in.gnss = &invalid;
+  r = loc.localize(in);
+  EXPECT_EQ(r.source, msg::LocalizationSource::dead_reckoning);
+}
+
+TEST(RepeatLocalizer, SteadyStateMakesNoHeapAllocation) {
+  const LocalizerConfig cfg = make_config();
+  RepeatLocalizer loc(cfg);
+  std::mt19937 rng(5);
+  const Mat4 T_true = planar(0.2, -0.1, 3 * kDeg);
+  const auto a = make_matches(cfg, T_true, 120, 0.5, rng);
+  const auto b = make_matches(cfg, T_true, 80, 0.5, rng);
+  gnss::PathError pe;
+  pe.status = gnss::PathErrorStatus::ok;
+  pe.T_qm = T_true;
+  LocalizationInput in;
+  in.T_qm_prior = Mat4::Identity();
+  in.cov_prior = diag6(0.5, 0.1);
+  in.gnss = &pe;
+  in.matches = a;
+  loc.localize(in);  // warm-up at the largest shape
+  test::AllocCounter count;
+  for (int i = 0; i < 10; ++i) {
+    in.matches = (i % 2) ? std::span<const VisionMatch>(a) : std::span<const VisionMatch>(b);
+    const auto r = loc.localize(in);
+    ASSERT_LT(translation_error(r.T_qm, T_true), 0.02);
+  }
+  EXPECT_EQ(count.count(), 0u);
+}
+
+// A straight teach path with a vertex every metre: T_{k+1,k} moves points 1 m back along x.
+struct StraightPath {
+  int vertices = 10;
+  bool operator()(std::uint32_t k, lie::TransformWithCovariance& e) const {
+    if (static_cast<int>(k) + 1 >= vertices) return false;
+    e.T = planar(-1.0, 0.0, 0.0);
+    e.cov = diag6(0.01, 0.001);
+    return true;
+  }
+};
+
+TEST(LocalizationChain, CarriesPriorForwardAndSwitchesToNearestVertex) {
+  LocalizationChain chain;
+  chain.reset(0, planar(0.0, 0.05, 0.0), diag6(0.01, 0.001));
+  const lie::TransformWithCovariance step{planar(-0.4, 0.0, 0.0), diag6(0.005, 0.0005)};
+  for (int i = 0; i < 3; ++i) chain.propagate(step);  // drove 1.2 m
+  EXPECT_EQ(chain.advance_to_nearest(StraightPath{}), 1);
+  EXPECT_EQ(chain.vertex(), 1u);
+  EXPECT_NEAR(chain.T_qm()(0, 3), -0.2, 1e-12);  // vertex 1 is 0.2 m behind the robot
+  EXPECT_NEAR(chain.T_qm()(1, 3), 0.05, 1e-12);
+  // Covariance grew by three VO edges and one teach edge: at least their position variances.
+  EXPECT_GT(chain.cov()(0, 0), 0.01 * 0.01 + 3 * 0.005 * 0.005 + 0.01 * 0.01 - 1e-12);
+  // Drive back 1.6 m: vertex 0 again, 0.4 m ahead of the robot.
+  const lie::TransformWithCovariance back{planar(0.4, 0.0, 0.0), diag6(0.005, 0.0005)};
+  for (int i = 0; i < 4; ++i) chain.propagate(back);
+  EXPECT_EQ(chain.advance_to_nearest(StraightPath{}), -1);
+  EXPECT_EQ(chain.vertex(), 0u);
+  EXPECT_NEAR(chain.T_qm()(0, 3), 0.4, 1e-12);
+}
+
+TEST(LocalizationChain, StopsAtTheEndOfThePath) {
+  LocalizationChain chain;
+  chain.reset(0, Mat4::Identity(), diag6(0.01, 0.001));
+  chain.propagate({planar(-25.0, 0.0, 0.0), diag6(0.01, 0.001)});
+  EXPECT_EQ(chain.advance_to_nearest(StraightPath{}), 9);
+  EXPECT_EQ(chain.vertex(), 9u);
+  EXPECT_NEAR(chain.T_qm()(0, 3), -16.0, 1e-9);
+}
+
+}  // namespace
+}  // namespace relazy::localization
