@@ -223,8 +223,9 @@ DecodeStatus decode_novatel(FrameType type, const std::uint8_t* frame, std::size
   s = NovatelSolution{};
   if (type == FrameType::novatel_binary || type == FrameType::novatel_binary_short) {
     const bool shrt = type == FrameType::novatel_binary_short;
+    if (size < 16) return DecodeStatus::invalid;
     const std::size_t hlen = shrt ? 12 : frame[3];
-    if (size < hlen + 4) return DecodeStatus::invalid;
+    if (hlen < (shrt ? 12u : 20u) || size < hlen + 4) return DecodeStatus::invalid;
     h.message_id = get<std::uint16_t>(frame, 4);
     h.time_status = shrt ? 180 : frame[13];  // the short header has no time status
     h.week = get<std::uint16_t>(frame, shrt ? 6 : 14);
@@ -232,7 +233,8 @@ DecodeStatus decode_novatel(FrameType type, const std::uint8_t* frame, std::size
     if (h.message_id != kBestPos && h.message_id != kBestUtm) return DecodeStatus::unsupported;
     return decode_binary_body(h.message_id, frame + hlen, size - hlen - 4, s);
   }
-  if (type != FrameType::novatel_ascii && type != FrameType::novatel_ascii_short)
+  if ((type != FrameType::novatel_ascii && type != FrameType::novatel_ascii_short) || size < 11 ||
+      frame[size - 9] != '*')
     return DecodeStatus::invalid;
   const char* b = reinterpret_cast<const char*>(frame) + 1;
   const char* star = reinterpret_cast<const char*>(frame) + size - 9;
