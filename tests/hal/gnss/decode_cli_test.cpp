@@ -1,7 +1,11 @@
 // `relazy gnss decode` end to end: the binary run on real captures and on stdin; its JSON lines
 // checked key by key and against gpsd's reference decode.
 #include <gtest/gtest.h>
+#include <pty.h>
 #include <sys/wait.h>
+#include <unistd.h>
+
+#include <csignal>
 
 #include <cmath>
 #include <cstdio>
@@ -175,6 +179,71 @@ TEST(GnssDecodeCli, MissingInputIsAnErrorWithItsPath) {
   EXPECT_TRUE(r.lines.empty());
   EXPECT_NE(r.err.find("/nonexistent/capture.log: No such file or directory"), std::string::npos)
       << r.err;
+}
+
+}  // namespace
+}  // namespace relazy::hal::gnss
+
+namespace relazy::hal::gnss {
+namespace {
+
+// True once process `pid` holds `path` open (its /proc/PID/fd links).
+bool holds_open(pid_t pid, const std::string& path) {
+  std::error_code ec;
+  for (const auto& e :
+       std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/fd", ec)) {
+    std::error_code ec2;
+    if (std::filesystem::read_symlink(e.path(), ec2).string() == path) return true;
+  }
+  return false;
+}
+
+TEST(GnssDecodeCli, ReadsASerialDeviceUntilInterrupted) {
+  if (!have_binary()) GTEST_SKIP() << kBinary << " not built";
+  RELAZY_REQUIRE_DATA("gnss/gpsd/nmea-rtk.log");
+  int master = -1, slave = -1;
+  char name[256] = {};
+  ASSERT_EQ(openpty(&master, &slave, name, nullptr, nullptr), 0);
+  const std::string out_path = ::testing::TempDir() + "relazy_gnss_decode_dev.txt";
+  const std::string err_path = ::testing::TempDir() + "relazy_gnss_decode_dev.err";
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    if (!freopen(out_path.c_str(), "w", stdout) || !freopen(err_path.c_str(), "w", stderr))
+      _exit(126);
+    execl(kBinary.c_str(), kBinary.c_str(), "gnss", "decode", name, "--baud", "38400", "--stats",
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  for (int i = 0; i < 500 && !holds_open(pid, name); ++i) usleep(10'000);
+  ASSERT_TRUE(holds_open(pid, name)) << "relazy never opened " << name;
+  usleep(50'000);  // past its tcflush of pre-raw bytes
+  const auto bytes = test::read_file(relazy::test::shared_data_path("gnss/gpsd/nmea-rtk.log"));
+  for (std::size_t i = 0; i < bytes.size();) {
+    const ssize_t w =
+        ::write(master, bytes.data() + i, std::min<std::size_t>(512, bytes.size() - i));
+    ASSERT_GT(w, 0);
+    i += static_cast<std::size_t>(w);
+  }
+  usleep(600'000);  // the receiver goes quiet: the last epoch is flushed
+  kill(pid, SIGINT);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ::close(master);
+  ::close(slave);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
+  std::ifstream out(out_path);
+  std::vector<std::string> lines;
+  for (std::string l; std::getline(out, l);) lines.push_back(l);
+  // The capture's 9 '#' header lines are garbage on a device (no comment handling there), but the
+  // 244 sentences after them give all 122 fixes.
+  ASSERT_EQ(lines.size(), 122u);
+  EXPECT_EQ(*test::json_field(lines.front(), "time"), "2020-03-18T13:28:19.600Z");
+  for (const auto& l : lines) EXPECT_EQ(keys(l), kKeys) << l;
+  std::ifstream err(err_path);
+  std::stringstream ss;
+  ss << err.rdbuf();
+  EXPECT_NE(ss.str().find("fixes 122"), std::string::npos) << ss.str();
 }
 
 }  // namespace
