@@ -3,3 +3,7 @@
 add_library(relazy_sim_drive STATIC drive_emulator.cpp)
 target_compile_options(relazy_sim_drive PRIVATE ${RELAZY_WARNINGS})
 target_link_libraries(relazy_sim_drive PUBLIC relazy_control_drive relazy_hal_can relazy_msg)
+
+# relazy-sim: the world (scenario, plant, GNSS, camera renderer) and the executable.
+add_subdirectory(world)
+add_subdirectory(app)

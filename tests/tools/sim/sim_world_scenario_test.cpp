@@ -1,0 +1,70 @@
+// Scenario files: the shipped examples load; mistakes are reported with file and line.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "tools/sim/world/route.hpp"
+#include "tools/sim/world/scenario.hpp"
+
+namespace relazy::sim {
+namespace {
+
+TEST(Scenario, IndoorOutdoorExampleLoads) {
+  const Scenario s = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
+  EXPECT_EQ(s.name, "indoor_outdoor");
+  const Route r(s.start, s.route);
+  EXPECT_NEAR(r.length(), 30 + 50 + 22 + 46 + 3 * 8 * M_PI / 2, 1e-6);
+  ASSERT_EQ(s.indoor.size(), 1u);
+  EXPECT_TRUE(s.indoors(38.0, 30.0));
+  EXPECT_FALSE(s.indoors(38.0, 10.0));
+  // About 30 m of the route is indoors.
+  double indoor = 0.0;
+  for (double d = 0.0; d < r.length(); d += 0.1) {
+    const Pose2 p = r.at(d);
+    if (s.indoors(p.x, p.y)) indoor += 0.1;
+  }
+  EXPECT_NEAR(indoor, 30.0, 0.2);
+  // The camera mount is config/sim.yaml's: optical axis along the vehicle's x.
+  EXPECT_NEAR(s.camera.T_vehicle_camera(0, 2), 1.0, 1e-12);
+  EXPECT_NEAR(s.camera.T_vehicle_camera(1, 0), -1.0, 1e-12);
+  EXPECT_NEAR(s.camera.T_vehicle_camera(2, 1), -1.0, 1e-12);
+  EXPECT_DOUBLE_EQ(s.drives.gear_ratio, 20.0);
+  EXPECT_TRUE(s.drives.right_inverted);
+}
+
+TEST(Scenario, UnknownKeyIsAnErrorWithItsLine) {
+  try {
+    parse_scenario("route:\n  segments: [{line: 5}]\ngnss:\n  rate_hz: 10\n  sigmaa: 1\n",
+                   "x.yaml");
+    FAIL() << "no error";
+  } catch (const ScenarioError& e) {
+    EXPECT_STREQ(e.what(), "x.yaml:5: unknown key 'sigmaa'");
+  }
+}
+
+TEST(Scenario, BadValuesAreRejected) {
+  EXPECT_THROW(parse_scenario("route: {segments: []}\n", "a"), ScenarioError);
+  EXPECT_THROW(parse_scenario("route: {segments: [{arc: {radius: 0, angle_deg: 90}}]}\n", "a"),
+               ScenarioError);
+  EXPECT_THROW(parse_scenario("route: {segments: [{line: 5}]}\nplant: {rate_hz: 50}\n", "a"),
+               ScenarioError);
+  EXPECT_THROW(parse_scenario("route: {segments: [{line: 5}]}\ncamera: {width: foo}\n", "a"),
+               ScenarioError);
+  EXPECT_THROW(parse_scenario("route: [\n", "a"), ScenarioError);
+  EXPECT_THROW(load_scenario("/nonexistent/scenario.yaml"), ScenarioError);
+}
+
+TEST(Scenario, LightingIsPiecewiseLinearInTime) {
+  Scenario s = parse_scenario(
+      "route: {segments: [{line: 5}]}\nlighting: {outdoor: [[0, 1.0], [100, 0.2]], indoor: 0.5}\n",
+      "l");
+  EXPECT_DOUBLE_EQ(s.lighting.outdoor_at(-1.0), 1.0);
+  EXPECT_DOUBLE_EQ(s.lighting.outdoor_at(50.0), 0.6);
+  EXPECT_DOUBLE_EQ(s.lighting.outdoor_at(500.0), 0.2);
+  s.lighting.scale = 0.5;
+  EXPECT_DOUBLE_EQ(s.lighting.outdoor_at(50.0), 0.3);
+  EXPECT_DOUBLE_EQ(s.lighting.indoor, 0.5);
+}
+
+}  // namespace
+}  // namespace relazy::sim

@@ -1,0 +1,92 @@
+// The whole simulator in-process, as fast as it runs: a teach run is reproducible byte for byte
+// from its seed, follows the route, and loses GNSS in the building.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <atomic>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "tools/sim/world/simulator.hpp"
+
+namespace relazy::sim {
+namespace {
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+struct RunOutput {
+  std::string truth, nmea;
+  SimStats stats;
+  double max_lateral = 0.0;
+};
+
+RunOutput run_teach(std::uint64_t seed, double duration_s, const std::string& tag) {
+  const Scenario s = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
+  SimOptions o;
+  o.mode = SimMode::teach;
+  o.seed = seed;
+  o.realtime_factor = 0.0;
+  o.duration_s = duration_s;
+  o.can_uri = "none";
+  o.gnss_link = "none";
+  o.camera_shm = "none";
+  const std::string base = "/tmp/relazy-sim-test-" + std::to_string(::getpid()) + "-" + tag;
+  o.truth_csv = base + ".csv";
+  o.gnss_log = base + ".nmea";
+  o.verbose = false;
+  RunOutput out;
+  {
+    Simulator sim(s, o);
+    std::atomic<bool> stop{false};
+    double s_hint = 0.0;
+    while (!sim.done()) {
+      sim.step();
+      const Pose2& p = sim.plant().pose();
+      const RouteProjection pr = sim.route().project(p.x, p.y, s_hint, 2.0);
+      s_hint = pr.s;
+      out.max_lateral = std::max(out.max_lateral, std::abs(pr.lateral));
+    }
+    sim.run(stop);  // flushes the logs
+    out.stats = sim.stats();
+  }
+  out.truth = slurp(o.truth_csv);
+  out.nmea = slurp(o.gnss_log);
+  std::remove(o.truth_csv.c_str());
+  std::remove(o.gnss_log.c_str());
+  return out;
+}
+
+TEST(Simulator, TeachRunIsReproducibleFromItsSeed) {
+  const RunOutput a = run_teach(9, 30.0, "a"), b = run_teach(9, 30.0, "b"),
+                  c = run_teach(10, 30.0, "c");
+  EXPECT_EQ(a.truth, b.truth);
+  EXPECT_EQ(a.nmea, b.nmea);
+  EXPECT_EQ(a.truth, c.truth);  // the autopilot's drive does not depend on the noise seed
+  EXPECT_NE(a.nmea, c.nmea);
+  EXPECT_EQ(a.stats.steps, 6000u);
+  EXPECT_EQ(a.stats.gnss_epochs, 300u);
+  // Truth at the plant rate: a header and one line per step plus t = 0.
+  EXPECT_EQ(std::count(a.truth.begin(), a.truth.end(), '\n'), 6002);
+}
+
+TEST(Simulator, TeachAutopilotDrivesTheWholeRouteAndTheBuildingHasNoGnss) {
+  const RunOutput r = run_teach(1, 0.0, "full");
+  // 185.7 m at 0.8 m/s plus the ramps and 2 s standing at the end.
+  EXPECT_NEAR(r.stats.t_s, 185.7 / 0.8 + 2.0 + 2.0, 3.0);
+  EXPECT_NEAR(r.stats.distance_m, 185.7, 0.5);
+  EXPECT_LT(r.max_lateral, 0.06);
+  // 30 m indoors at 0.8 m/s: ~37 s without a fix (the antenna is 0 m ahead of the axle).
+  EXPECT_NEAR(static_cast<double>(r.stats.gnss_no_fix) / 10.0, 30.0 / 0.8, 1.5);
+  EXPECT_GT(r.stats.gnss_fixed, r.stats.gnss_epochs / 2);
+}
+
+}  // namespace
+}  // namespace relazy::sim

@@ -1,0 +1,113 @@
+// relazy-sim: the robot's stand-in for hardware-in-the-loop tests and `make demo`.
+//
+//   relazy-sim --scenario tools/sim/scenarios/indoor_outdoor.yaml --mode teach
+//
+// It serves relazy's drivers exactly as the robot does: CiA 402 drives on a CAN bus
+// (cannelloni-compatible UDP by default), a GNSS receiver writing NMEA into a pseudo-terminal,
+// and a stereo camera publishing into the shared-memory ring. Defaults match config/sim.yaml.
+// Exit status: 0 after a clean run or SIGINT/SIGTERM, 2 on a bad command line or scenario,
+// 1 when an output cannot be opened.
+#include <CLI/CLI.hpp>
+
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <exception>
+#include <string>
+
+#include "tools/sim/world/scenario.hpp"
+#include "tools/sim/world/simulator.hpp"
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+
+extern "C" void on_signal(int) {
+  g_stop.store(true);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "relazy-sim: the simulated robot (drives on CAN, GNSS on a pty, stereo camera in "
+      "shared memory)"};
+  std::string scenario_path;
+  std::string mode = "teach";
+  relazy::sim::SimOptions opt;
+  app.add_option("--scenario", scenario_path, "scenario YAML (tools/sim/scenarios/*.yaml)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  app.add_option("--mode", mode,
+                 "teach: the simulator drives the route itself; repeat: the vehicle moves only "
+                 "by the wheel speeds relazy commands")
+      ->check(CLI::IsMember({"teach", "repeat"}))
+      ->capture_default_str();
+  app.add_option("--seed", opt.seed, "run seed (noise); the place comes from world.seed")
+      ->capture_default_str();
+  app.add_option("--realtime-factor", opt.realtime_factor,
+                 "simulated seconds per wall second; <= 0 runs as fast as possible")
+      ->capture_default_str();
+  app.add_option("--duration", opt.duration_s,
+                 "stop after this many simulated seconds (0: teach stops after the route, repeat "
+                 "runs until SIGINT/SIGTERM)")
+      ->capture_default_str();
+  app.add_option("--linger", opt.linger_s, "teach: seconds standing still after the route end")
+      ->capture_default_str();
+  app.add_option("--can", opt.can_uri,
+                 "the drives' CAN bus (udp:LOCAL:PEER_HOST:PEER_PORT, "
+                 "socketcan:IFACE, or none)")
+      ->capture_default_str();
+  app.add_option("--gnss-link", opt.gnss_link,
+                 "symlink to the GNSS pseudo-terminal relazy opens (none: no pty)")
+      ->capture_default_str();
+  app.add_option("--gnss-log", opt.gnss_log, "also write the NMEA bytes to this file");
+  app.add_option("--camera-shm", opt.camera_shm, "stereo frame ring (shm:NAME, or none)")
+      ->capture_default_str();
+  app.add_option("--truth", opt.truth_csv, "ground truth CSV (t,x,y,yaw) at the plant rate");
+  app.add_option("--lighting-scale", opt.lighting_scale,
+                 "multiplies the scenario's outdoor lighting (1 midday, 0.1 night)")
+      ->capture_default_str();
+  bool quiet = false;
+  app.add_flag("--quiet", quiet, "no progress lines on stderr");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  opt.mode = mode == "repeat" ? relazy::sim::SimMode::repeat : relazy::sim::SimMode::teach;
+  opt.verbose = !quiet;
+
+  relazy::sim::Scenario scenario;
+  try {
+    scenario = relazy::sim::load_scenario(scenario_path);
+  } catch (const relazy::sim::ScenarioError& e) {
+    std::fprintf(stderr, "relazy-sim: %s\n", e.what());
+    return 2;
+  }
+
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+  std::signal(SIGPIPE, SIG_IGN);
+
+  try {
+    relazy::sim::Simulator sim(scenario, opt);
+    if (!quiet) {
+      std::fprintf(stderr,
+                   "relazy-sim: scenario '%s' (%s), %s, route %.1f m, seed %llu, CAN %s, GNSS %s, "
+                   "camera %s\n",
+                   scenario.name.c_str(), scenario.path.c_str(), mode.c_str(), sim.route().length(),
+                   static_cast<unsigned long long>(opt.seed), opt.can_uri.c_str(),
+                   opt.gnss_link.c_str(), opt.camera_shm.c_str());
+    }
+    sim.run(g_stop);
+    sim.print_summary(stderr);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "relazy-sim: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,111 @@
+#pragma once
+// GnssReceiverSim: an RTK receiver on the simulated vehicle, emitting NMEA 0183 per epoch:
+// GGA (position, quality 4 RTK fixed / 5 RTK float / 0 no fix), RMC (date, speed, course, FAA
+// mode R/F/N) and GST (the receiver's 1-sigma error estimates), with valid checksums.
+//
+// In:  run time t (s from the start, epoch times k / rate_hz), the vehicle's true pose and body
+//      velocity.
+// Out: the bytes of one epoch (lines ending CR LF) and what went into them (GnssEpochTruth).
+//
+// Error model of a reported position (UTM east/north of the antenna):
+//   true antenna position (lever arm applied)
+//   + multipath bias b(x, y): a smooth field of place, from the world seed — identical in teach
+//     and repeat, so the lazy path-tracking error cancels it
+//   + a slow run-specific drift (first-order Gauss-Markov, drift_sigma_m, drift_tau_s)
+//   + white noise of the current mode (RTK fixed sigma_fixed_m, float sigma_float_m)
+//   + rare outliers (outlier_prob per epoch, reported as fixed: the receiver does not know).
+// Indoors (antenna inside an indoor region) there is no fix: GGA quality 0 with empty position
+// fields, RMC status V. Within building_range_m of an indoor region the receiver is in float and
+// its multipath bias grows; after losing the sky it needs float_duration_s in float to fix again;
+// float episodes also start at random outdoors (float_rate_per_s).
+//
+// Worked example (tests/tools/sim/sim_world_gnss_test.cpp checks it against hal/gnss):
+//   $GNGGA,120000.00,4347.0400000,N,07927.9540000,W,4,18,0.7,181.000,M,-35.0,M,1.0,0000*hh
+// No allocation per epoch: the text is formatted into a fixed buffer inside the object.
+#include <GeographicLib/UTMUPS.hpp>
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+
+#include <Eigen/Core>
+
+#include "tools/sim/world/plant.hpp"
+#include "tools/sim/world/scenario.hpp"
+#include "tools/sim/world/sim_random.hpp"
+
+namespace relazy::sim {
+
+// The place-specific multipath bias b(x, y) (metres east, north): a sum of plane waves with
+// seeded directions, wavelengths and phases, rms `multipath_m` in the open, plus a
+// shorter-wavelength part that grows near indoor regions (reflections off walls).
+class MultipathField {
+ public:
+  MultipathField(const Scenario& s, std::uint64_t world_seed);
+  Eigen::Vector2d bias(double x, double y) const;
+
+ private:
+  static constexpr int kWaves = 6;
+  struct Wave {
+    double kx, ky, phase, amp;
+  };
+  const Scenario& scenario_;
+  std::array<Wave, 2 * kWaves> open_{}, walls_{};  // [0, kWaves) east, [kWaves, 2 kWaves) north
+};
+
+enum class SimFixQuality : std::uint8_t { none = 0, rtk_fixed = 4, rtk_float = 5 };
+
+struct GnssEpochTruth {
+  double t_s = 0.0;
+  SimFixQuality quality = SimFixQuality::none;
+  double antenna_x = 0.0, antenna_y = 0.0;    // true, world frame
+  double reported_x = 0.0, reported_y = 0.0;  // world frame (what the NMEA encodes)
+  double reported_alt_m = 0.0;
+  double lat_deg = 0.0, lon_deg = 0.0;
+  Eigen::Vector2d bias = Eigen::Vector2d::Zero();  // multipath part
+  double sigma_h_m = 0.0;
+  bool outlier = false;
+};
+
+class GnssReceiverSim {
+ public:
+  // run_seed drives the noise; the multipath field comes from scenario.world_seed.
+  GnssReceiverSim(const Scenario& scenario, std::uint64_t run_seed);
+
+  // Formats the epoch at run time t_s for the vehicle at `pose` moving at `vel`. The returned
+  // bytes stay valid until the next call.
+  const char* epoch(double t_s, const Pose2& pose, const BodyVelocity& vel, std::size_t& size);
+  const GnssEpochTruth& last_truth() const { return truth_; }
+  const MultipathField& multipath() const { return field_; }
+
+  // UTM of a world point (zone of the origin), and back: for tests and tools.
+  void world_to_latlon(double x, double y, double& lat_deg, double& lon_deg) const;
+  void latlon_to_world(double lat_deg, double lon_deg, double& x, double& y) const;
+  int utm_zone() const { return zone_; }
+  bool utm_north() const { return north_; }
+  double origin_easting() const { return e0_; }
+  double origin_northing() const { return n0_; }
+
+ private:
+  std::size_t append_sentence(std::size_t at, const char* body);
+
+  const Scenario& scenario_;
+  const GnssSimConfig& cfg_;
+  MultipathField field_;
+  Rng rng_;
+  int zone_ = 0;
+  bool north_ = true;
+  double e0_ = 0.0, n0_ = 0.0;
+  double last_t_ = -1.0;
+  Eigen::Vector2d drift_ = Eigen::Vector2d::Zero();
+  double float_until_ = -1.0;
+  bool had_fix_ = true;  // the receiver has been on: a run starting outdoors starts fixed
+  GnssEpochTruth truth_;
+  std::array<char, 1024> out_{};
+  std::array<char, 256> body_{};
+};
+
+// NMEA checksum: XOR of the bytes between '$' and '*'.
+std::uint8_t nmea_checksum(const char* body_without_dollar, std::size_t n);
+
+}  // namespace relazy::sim

@@ -1,0 +1,168 @@
+#pragma once
+// Scenario: everything relazy-sim simulates, read from one YAML file (tools/sim/scenarios/*.yaml).
+//
+// The world frame is planar ENU: x east, y north, z up, origin at `origin` (lat/lon), with its
+// axes along the UTM grid of the origin's zone, so UTM (E, N) = UTM(origin) + (x, y) exactly.
+// The vehicle frame is x forward, y left, z up on the ground; yaw is measured from world x
+// towards y. Units: metres, seconds, degrees where a key ends in _deg.
+//
+// Two seeds: `world.seed` fixes everything that belongs to the place (textures, the GNSS
+// multipath field) and is the same in teach and repeat; the run seed (--seed) drives the noise of
+// one run (GNSS noise, float episodes, outliers, image noise).
+//
+// Errors: load_scenario() throws ScenarioError "FILE:LINE: message" for a missing file, a YAML
+// syntax error, an unknown key, a wrong type or an out-of-range value.
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace relazy::sim {
+
+class ScenarioError : public std::runtime_error {
+ public:
+  explicit ScenarioError(const std::string& what) : std::runtime_error(what) {}
+};
+
+struct Pose2 {
+  double x = 0.0, y = 0.0, yaw = 0.0;
+};
+
+// One piece of the taught route: a straight line or a circular arc (angle > 0 turns left).
+struct RouteSegment {
+  enum class Kind : std::uint8_t { line, arc };
+  Kind kind = Kind::line;
+  double length_m = 0.0;   // line
+  double radius_m = 0.0;   // arc
+  double angle_rad = 0.0;  // arc, signed
+};
+
+// An axis-aligned rectangle of the ground plane.
+struct Rect {
+  double x_min = 0.0, y_min = 0.0, x_max = 0.0, y_max = 0.0;
+  bool contains(double x, double y) const {
+    return x >= x_min && x <= x_max && y >= y_min && y <= y_max;
+  }
+  // Distance from (x, y) to the rectangle (0 inside).
+  double distance(double x, double y) const;
+};
+
+// A section without sky view: no GNSS fix, artificial lighting, a ceiling at ceiling_m.
+struct IndoorRegion {
+  Rect area;
+  double ceiling_m = 4.0;
+};
+
+// A textured box standing on the ground (walls, shelves, buildings), yaw about its centre.
+struct Box {
+  double x = 0.0, y = 0.0;  // centre of the footprint
+  double size_x = 1.0, size_y = 1.0, height = 1.0;
+  double yaw = 0.0;
+  double albedo = 0.6;  // mean reflectance 0..1
+};
+
+// Piecewise-linear lighting factor over run time (1 = midday, ~0.05 = night), plus the constant
+// artificial lighting indoors.
+struct LightingProfile {
+  std::vector<std::pair<double, double>> points{{0.0, 1.0}};  // (t_s, factor), t ascending
+  double indoor = 0.6;
+  double scale = 1.0;  // --lighting-scale
+  double outdoor_at(double t_s) const;
+};
+
+struct PlantConfig {
+  double rate_hz = 200.0;
+  double track_width_m = 0.55;
+  // Skid-steer slip: the yaw rate realised is yaw_slip times the kinematic (v_r - v_l) / B, and
+  // the body creeps sideways (outwards in a turn) at v_y = -lateral_creep * v * omega.
+  double yaw_slip = 0.9;
+  double lateral_creep = 0.02;  // s/rad
+};
+
+struct DrivesConfig {
+  std::uint8_t left_node = 1, right_node = 2;
+  bool left_inverted = false, right_inverted = true;
+  double gear_ratio = 20.0;  // motor rev per wheel rev
+  double wheel_radius_m = 0.165;
+  double velocity_units_per_rps = 1.0;  // 0x60FF/0x606C units per motor rev/s
+  double time_constant_s = 0.05;        // drive velocity loop
+};
+
+struct GnssSimConfig {
+  double rate_hz = 10.0;
+  std::string talker = "GN";
+  Eigen::Vector3d lever_arm = Eigen::Vector3d(0.0, 0.0, 1.0);  // antenna in the vehicle frame
+  double sigma_fixed_m = 0.015;                                // horizontal, per axis, RTK fixed
+  double sigma_float_m = 0.15;                                 // RTK float
+  double sigma_vertical_factor = 2.0;
+  double float_rate_per_s = 0.01;  // chance per second of a float episode starting
+  double float_duration_s = 4.0;   // mean episode length
+  double outlier_prob = 0.003;     // per epoch, reported as fixed
+  double outlier_m = 1.5;          // outlier magnitude (uniform 0.5..1.5 x this)
+  // Place-specific multipath bias: a smooth field of position, the same every run.
+  double multipath_m = 0.12;           // rms of the open-sky field
+  double multipath_wavelength_m = 25;  // typical spatial period
+  double building_multipath_m = 0.35;  // extra amplitude next to indoor regions (walls)
+  double building_range_m = 6.0;       // within this of an indoor region: float, extra bias
+  // Slowly varying run-specific error (Gauss-Markov): does not cancel between runs.
+  double drift_sigma_m = 0.01;
+  double drift_tau_s = 60.0;
+  int satellites = 18;
+  double hdop = 0.7;
+  double geoid_separation_m = -35.0;
+};
+
+struct CameraSimConfig {
+  int width = 640, height = 480;
+  double fx = 400.0, fy = 400.0, cx = 319.5, cy = 239.5;
+  double baseline_m = 0.24;
+  double rate_hz = 10.0;
+  // Rectified left camera (optical: z forward, x right, y down) in the vehicle frame.
+  Eigen::Matrix4d T_vehicle_camera = Eigen::Matrix4d::Identity();
+  double noise_sigma = 1.0;        // grey levels at full light
+  double night_noise_sigma = 6.0;  // grey levels added as the light goes to zero
+  double max_range_m = 80.0;       // objects farther away are not drawn
+  int slots = 8;                   // shared-memory ring slots
+};
+
+struct Scenario {
+  std::string path;  // file it came from
+  std::string name;
+  double origin_lat_deg = 43.7840, origin_lon_deg = -79.4659, origin_alt_m = 180.0;
+  double start_utc_s = 1781870400.0;  // 2026-06-19 12:00:00 UTC
+  std::uint64_t world_seed = 1;
+
+  Pose2 start;
+  std::vector<RouteSegment> route;
+  double teach_speed_mps = 0.8;
+  // Repeat starts here relative to the teach start (vehicle frame of the start pose).
+  Pose2 repeat_start_offset;
+
+  std::vector<IndoorRegion> indoor;
+  std::vector<Box> boxes;
+  LightingProfile lighting;
+  double ground_albedo = 0.5;
+
+  PlantConfig plant;
+  DrivesConfig drives;
+  GnssSimConfig gnss;
+  CameraSimConfig camera;
+
+  bool indoors(double x, double y) const;
+  // Distance from (x, y) to the nearest indoor region (0 inside; +inf when there is none).
+  double distance_to_indoor(double x, double y) const;
+};
+
+Scenario load_scenario(const std::string& path);
+Scenario parse_scenario(const std::string& yaml_text, const std::string& origin);
+
+// The default camera mount of config/sim.yaml: 0.4 m ahead, 0.06 m left, 0.8 m up, optical axis
+// forward (rpy_deg [-90, 0, -90], R = Rz(yaw) Ry(pitch) Rx(roll)).
+Eigen::Matrix4d default_T_vehicle_camera();
+Eigen::Matrix4d transform_from_xyz_rpy_deg(const Eigen::Vector3d& xyz,
+                                           const Eigen::Vector3d& rpy_deg);
+
+}  // namespace relazy::sim

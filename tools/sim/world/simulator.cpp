@@ -1,0 +1,279 @@
+#include "tools/sim/world/simulator.hpp"
+
+#include <time.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include "hal/camera/shm_ring.hpp"
+#include "hal/can/can_bus.hpp"
+#include "tools/sim/drive_emulator.hpp"
+#include "tools/sim/world/pty_link.hpp"
+#include "tools/sim/world/renderer.hpp"
+
+namespace relazy::sim {
+namespace {
+
+std::int64_t mono_now_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000LL + ts.tv_nsec;
+}
+
+void sleep_until_ns(std::int64_t t) {
+  timespec ts{};
+  ts.tv_sec = static_cast<time_t>(t / 1'000'000'000LL);
+  ts.tv_nsec = static_cast<long>(t % 1'000'000'000LL);
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+  }
+}
+
+Pose2 compose(const Pose2& a, const Pose2& b) {
+  const double c = std::cos(a.yaw), s = std::sin(a.yaw);
+  return {a.x + c * b.x - s * b.y, a.y + s * b.x + c * b.y,
+          std::remainder(a.yaw + b.yaw, 2 * M_PI)};
+}
+
+Pose2 start_pose(const Scenario& s, SimMode mode) {
+  return mode == SimMode::repeat ? compose(s.start, s.repeat_start_offset) : s.start;
+}
+
+Scenario with_lighting_scale(Scenario s, double scale) {
+  s.lighting.scale = scale;
+  return s;
+}
+
+AutopilotConfig autopilot_config(const Scenario& s) {
+  AutopilotConfig c;
+  c.speed_mps = s.teach_speed_mps;
+  c.track_width_m = s.plant.track_width_m;
+  return c;
+}
+
+}  // namespace
+
+Simulator::Simulator(const Scenario& scenario, const SimOptions& options)
+    : scenario_(with_lighting_scale(scenario, options.lighting_scale)),
+      opt_(options),
+      route_(scenario_.start, scenario_.route),
+      plant_(scenario_.plant, start_pose(scenario_, options.mode)),
+      autopilot_(route_, autopilot_config(scenario_)),
+      gnss_(scenario_, options.seed) {
+  dt_ = 1.0 / scenario_.plant.rate_hz;
+  if (opt_.can_uri != "none") {
+    std::string err;
+    bus_ = hal::can::open_can_bus(opt_.can_uri, &err);
+    if (!bus_) throw std::runtime_error("--can " + opt_.can_uri + ": " + err);
+    DriveEmulatorConfig l, r;
+    l.node_id = scenario.drives.left_node;
+    r.node_id = scenario.drives.right_node;
+    l.time_constant_s = r.time_constant_s = scenario.drives.time_constant_s;
+    left_drive_ = std::make_unique<DriveEmulator>(l);
+    right_drive_ = std::make_unique<DriveEmulator>(r);
+    network_ = std::make_unique<DriveNetwork>(*bus_);
+    network_->add(*left_drive_);
+    network_->add(*right_drive_);
+  }
+  if (opt_.gnss_link != "none") pty_ = std::make_unique<PtyLink>(opt_.gnss_link);
+  if (opt_.camera_shm != "none") {
+    std::string name = opt_.camera_shm;
+    if (name.rfind("shm:", 0) == 0) name = name.substr(4);
+    if (name.empty()) throw std::runtime_error("--camera-shm: empty ring name");
+    renderer_ = std::make_unique<StereoRenderer>(scenario_, scenario_.world_seed);
+    hal::camera::StereoCalibration calib;
+    const CameraSimConfig& c = scenario.camera;
+    calib.fx = c.fx;
+    calib.fy = c.fy;
+    calib.cx = c.cx;
+    calib.cy = c.cy;
+    calib.baseline_m = c.baseline_m;
+    calib.width = c.width;
+    calib.height = c.height;
+    calib.T_body_left_rect = c.T_vehicle_camera;
+    ring_ = std::make_unique<hal::camera::ShmFrameRingWriter>(name, calib,
+                                                              static_cast<std::uint32_t>(c.slots));
+    const auto px = static_cast<std::size_t>(c.width) * static_cast<std::size_t>(c.height);
+    left_img_.assign(px, 0);
+    right_img_.assign(px, 0);
+  }
+  if (!opt_.truth_csv.empty()) {
+    truth_ = std::fopen(opt_.truth_csv.c_str(), "w");
+    if (!truth_)
+      throw std::runtime_error("--truth " + opt_.truth_csv + ": cannot open for writing");
+    std::fprintf(truth_, "t,x,y,yaw\n");
+    std::fprintf(truth_, "%.4f,%.5f,%.5f,%.6f\n", 0.0, plant_.pose().x, plant_.pose().y,
+                 plant_.pose().yaw);
+  }
+  if (!opt_.gnss_log.empty()) {
+    gnss_log_ = std::fopen(opt_.gnss_log.c_str(), "wb");
+    if (!gnss_log_) throw std::runtime_error("--gnss-log " + opt_.gnss_log + ": cannot open");
+  }
+  t0_mono_ = mono_now_ns();
+  if (network_) network_->power_on(t0_mono_);
+}
+
+Simulator::~Simulator() {
+  if (truth_) std::fclose(truth_);
+  if (gnss_log_) std::fclose(gnss_log_);
+}
+
+std::int64_t Simulator::mono_at(double t) const {
+  return t0_mono_ + static_cast<std::int64_t>(std::llround(t * 1e9));
+}
+
+void Simulator::wheel_speeds_from_drives(double& left, double& right) const {
+  const DrivesConfig& d = scenario_.drives;
+  // 0x606C units -> motor rev/s -> wheel rev/s -> surface speed.
+  const double k = 2.0 * M_PI * d.wheel_radius_m / (d.velocity_units_per_rps * d.gear_ratio);
+  left = left_drive_ ? k * left_drive_->velocity_units() * (d.left_inverted ? -1.0 : 1.0) : 0.0;
+  right = right_drive_ ? k * right_drive_->velocity_units() * (d.right_inverted ? -1.0 : 1.0) : 0.0;
+}
+
+bool Simulator::done() const {
+  if (opt_.duration_s > 0.0) return t_ >= opt_.duration_s - 1e-9;
+  if (opt_.mode == SimMode::teach)
+    return route_done_at_ >= 0.0 && t_ >= route_done_at_ + opt_.linger_s;
+  return false;
+}
+
+void Simulator::step() {
+  // Sensors sample the state at t (epoch k at exactly k / rate), then the plant moves to t + dt.
+  const double gnss_period = 1.0 / scenario_.gnss.rate_hz;
+  if (t_ + 1e-9 >= static_cast<double>(next_gnss_) * gnss_period) {
+    gnss_epoch();
+    ++next_gnss_;
+  }
+  if (renderer_) {
+    const double cam_period = 1.0 / scenario_.camera.rate_hz;
+    if (t_ + 1e-9 >= static_cast<double>(next_frame_) * cam_period) {
+      camera_frame();
+      ++next_frame_;
+    }
+  }
+  const std::int64_t now = mono_at(t_);
+  if (network_) {
+    stats_.can_frames_rx += network_->poll(now, 0);
+    network_->step(now);
+  }
+  double left = 0.0, right = 0.0;
+  if (opt_.mode == SimMode::teach) {
+    const WheelCommand cmd = autopilot_.update(plant_.pose(), dt_);
+    left = cmd.left_mps;
+    right = cmd.right_mps;
+    if (autopilot_.finished() && route_done_at_ < 0.0) {
+      route_done_at_ = t_;
+      if (opt_.verbose) std::fprintf(stderr, "relazy-sim: teach route done at t=%.2f s\n", t_);
+    }
+  } else {
+    wheel_speeds_from_drives(left, right);
+  }
+  plant_.step(left, right, dt_);
+  t_ = static_cast<double>(++step_) * dt_;
+  stats_.t_s = t_;
+  stats_.steps = step_;
+  stats_.distance_m = plant_.distance_travelled();
+  if (truth_) {
+    const Pose2& p = plant_.pose();
+    std::fprintf(truth_, "%.4f,%.5f,%.5f,%.6f\n", t_, p.x, p.y, p.yaw);
+  }
+}
+
+void Simulator::gnss_epoch() {
+  std::size_t n = 0;
+  const char* bytes = gnss_.epoch(t_, plant_.pose(), plant_.velocity(), n);
+  if (pty_) pty_->write(bytes, n);
+  if (gnss_log_) std::fwrite(bytes, 1, n, gnss_log_);
+  ++stats_.gnss_epochs;
+  switch (gnss_.last_truth().quality) {
+    case SimFixQuality::none:
+      ++stats_.gnss_no_fix;
+      break;
+    case SimFixQuality::rtk_float:
+      ++stats_.gnss_float;
+      break;
+    case SimFixQuality::rtk_fixed:
+      ++stats_.gnss_fixed;
+      break;
+  }
+}
+
+void Simulator::camera_frame() {
+  const Pose2& p = plant_.pose();
+  Eigen::Matrix4d T_wv = Eigen::Matrix4d::Identity();
+  T_wv.block<3, 3>(0, 0) = Eigen::AngleAxisd(p.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T_wv(0, 3) = p.x;
+  T_wv(1, 3) = p.y;
+  const Eigen::Matrix4d T_wc = T_wv * scenario_.camera.T_vehicle_camera;
+  const double light = scenario_.lighting.outdoor_at(t_);
+  const std::uint64_t seed = hash_combine(opt_.seed, 0x43414D00ull + next_frame_);
+  const auto w0 = std::chrono::steady_clock::now();
+  renderer_->render_stereo(T_wc, light, seed, left_img_.data(), right_img_.data());
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0).count();
+  ring_->publish(left_img_.data(), right_img_.data(),
+                 static_cast<std::size_t>(scenario_.camera.width), mono_at(t_), t_);
+  ++stats_.frames_rendered;
+  stats_.render_ms_total += ms;
+  stats_.render_ms_max = std::max(stats_.render_ms_max, ms);
+}
+
+void Simulator::run(const std::atomic<bool>& stop) {
+  const double F = opt_.realtime_factor;
+  const std::int64_t wall0 = mono_now_ns();
+  double next_report = 10.0;
+  while (!stop.load(std::memory_order_relaxed) && !done()) {
+    if (F > 0.0) {
+      const std::int64_t due = wall0 + static_cast<std::int64_t>(std::llround(t_ / F * 1e9));
+      const std::int64_t now = mono_now_ns();
+      if (now < due) {
+        sleep_until_ns(due);
+      } else {
+        stats_.late_s_max = std::max(stats_.late_s_max, static_cast<double>(now - due) * 1e-9);
+      }
+    }
+    step();
+    if (opt_.verbose && t_ >= next_report) {
+      next_report += 10.0;
+      const RouteProjection pr = route_.project(plant_.pose().x, plant_.pose().y);
+      std::fprintf(stderr,
+                   "relazy-sim: t=%.0f s  route s=%.1f/%.1f m  lateral=%+.3f m  gnss "
+                   "fixed/float/none=%llu/%llu/%llu  frames=%llu\n",
+                   t_, pr.s, route_.length(), pr.lateral,
+                   static_cast<unsigned long long>(stats_.gnss_fixed),
+                   static_cast<unsigned long long>(stats_.gnss_float),
+                   static_cast<unsigned long long>(stats_.gnss_no_fix),
+                   static_cast<unsigned long long>(stats_.frames_rendered));
+    }
+  }
+  if (truth_) std::fflush(truth_);
+  if (gnss_log_) std::fflush(gnss_log_);
+}
+
+void Simulator::print_summary(std::FILE* out) const {
+  std::fprintf(out,
+               "relazy-sim: %.2f s simulated, %llu steps, %.2f m driven, CAN frames in %llu, "
+               "GNSS epochs %llu (fixed %llu, float %llu, none %llu), frames %llu "
+               "(render mean %.1f ms, max %.1f ms), worst lag %.3f s\n",
+               stats_.t_s, static_cast<unsigned long long>(stats_.steps), stats_.distance_m,
+               static_cast<unsigned long long>(stats_.can_frames_rx),
+               static_cast<unsigned long long>(stats_.gnss_epochs),
+               static_cast<unsigned long long>(stats_.gnss_fixed),
+               static_cast<unsigned long long>(stats_.gnss_float),
+               static_cast<unsigned long long>(stats_.gnss_no_fix),
+               static_cast<unsigned long long>(stats_.frames_rendered),
+               stats_.frames_rendered
+                   ? stats_.render_ms_total / static_cast<double>(stats_.frames_rendered)
+                   : 0.0,
+               stats_.render_ms_max, stats_.late_s_max);
+  if (pty_) {
+    std::fprintf(out, "relazy-sim: gnss pty %s -> %s: %llu bytes written, %llu dropped unread\n",
+                 pty_->link_path().c_str(), pty_->slave_path().c_str(),
+                 static_cast<unsigned long long>(pty_->bytes_written()),
+                 static_cast<unsigned long long>(pty_->bytes_dropped()));
+  }
+}
+
+}  // namespace relazy::sim

@@ -1,0 +1,121 @@
+#pragma once
+// Simulator: relazy-sim's main loop — the robot relazy cannot tell from the real one.
+//
+// Each plant step (scenario plant.rate_hz, >= 100 Hz) it
+//   1. receives CAN frames from relazy and hands them to the emulated CiA 402 drives
+//      (tools/sim/drive_emulator.hpp), advances the drives;
+//   2. takes the wheel speeds: in repeat from the drives' actual motor velocity (the only way
+//      the vehicle moves), in teach from the autopilot driving the taught route;
+//   3. integrates the skid-steer plant and logs the ground truth (t, x, y, yaw) to CSV;
+//   4. at the GNSS rate writes an NMEA epoch into the pseudo-terminal;
+//   5. at the camera rate renders the stereo pair and publishes it to the shared-memory ring.
+//
+// Time: run time t advances by the plant step; with realtime_factor F > 0 the loop sleeps so
+// that t runs F times wall time (F = 1 for relazy in the loop), with F <= 0 it runs as fast as it
+// can (tests). Timestamps given to the drives and the camera ring are CLOCK_MONOTONIC of the
+// start plus t. Given the scenario, mode and seed, every output byte is reproducible (repeat:
+// as long as relazy's commands are).
+#include <atomic>
+#include <cstdint>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "tools/sim/world/autopilot.hpp"
+#include "tools/sim/world/gnss_receiver.hpp"
+#include "tools/sim/world/plant.hpp"
+#include "tools/sim/world/route.hpp"
+#include "tools/sim/world/scenario.hpp"
+
+namespace relazy::hal::can {
+class CanBus;
+}
+namespace relazy::hal::camera {
+class ShmFrameRingWriter;
+}
+
+namespace relazy::sim {
+
+class DriveEmulator;
+class DriveNetwork;
+class PtyLink;
+class StereoRenderer;
+
+enum class SimMode : std::uint8_t { teach, repeat };
+
+struct SimOptions {
+  SimMode mode = SimMode::teach;
+  std::uint64_t seed = 1;
+  double realtime_factor = 1.0;  // <= 0: as fast as possible
+  double duration_s = 0.0;       // 0: teach ends with the route (+ linger_s); repeat runs on
+  double linger_s = 2.0;         // teach: keep publishing, standing still, after the route end
+  std::string can_uri = "udp:20001:127.0.0.1:20000";  // "none": no CAN
+  std::string gnss_link = "/tmp/relazy-sim-gnss";     // "none": no pty
+  std::string camera_shm = "shm:relazy-sim";          // "none": no rendering
+  std::string truth_csv;                              // empty: no ground-truth log
+  std::string gnss_log;                               // copy of the NMEA bytes (tests)
+  double lighting_scale = 1.0;
+  bool verbose = true;  // progress on stderr every 10 s of run time
+};
+
+struct SimStats {
+  double t_s = 0.0;
+  std::uint64_t steps = 0;
+  std::uint64_t can_frames_rx = 0;
+  std::uint64_t gnss_epochs = 0, gnss_no_fix = 0, gnss_float = 0, gnss_fixed = 0;
+  std::uint64_t frames_rendered = 0;
+  double render_ms_total = 0.0, render_ms_max = 0.0;
+  double late_s_max = 0.0;  // worst lag behind the real-time schedule
+  double distance_m = 0.0;
+};
+
+class Simulator {
+ public:
+  // Throws std::runtime_error (with the URI/path) when an output cannot be opened.
+  Simulator(const Scenario& scenario, const SimOptions& options);
+  ~Simulator();
+
+  // Runs until `stop` is set, the duration passes, or (teach) the route is done.
+  void run(const std::atomic<bool>& stop);
+  // One plant step (the loop body without the pacing).
+  void step();
+  bool done() const;
+
+  const SkidSteerPlant& plant() const { return plant_; }
+  const Route& route() const { return route_; }
+  const SimStats& stats() const { return stats_; }
+  double time() const { return t_; }
+  void print_summary(std::FILE* out) const;
+
+ private:
+  std::int64_t mono_at(double t) const;
+  void wheel_speeds_from_drives(double& left, double& right) const;
+  void gnss_epoch();
+  void camera_frame();
+
+  Scenario scenario_;  // own copy: the GNSS model and renderer refer to it
+  SimOptions opt_;
+  Route route_;
+  SkidSteerPlant plant_;
+  TeachAutopilot autopilot_;
+  GnssReceiverSim gnss_;
+  std::unique_ptr<hal::can::CanBus> bus_;
+  std::unique_ptr<DriveEmulator> left_drive_, right_drive_;
+  std::unique_ptr<DriveNetwork> network_;
+  std::unique_ptr<PtyLink> pty_;
+  std::unique_ptr<StereoRenderer> renderer_;
+  std::unique_ptr<hal::camera::ShmFrameRingWriter> ring_;
+  std::vector<std::uint8_t> left_img_, right_img_;
+  std::FILE* truth_ = nullptr;
+  std::FILE* gnss_log_ = nullptr;
+  std::int64_t t0_mono_ = 0;
+  double dt_ = 0.005;
+  double t_ = 0.0;
+  std::uint64_t step_ = 0;
+  std::uint64_t next_gnss_ = 0, next_frame_ = 0;
+  double route_done_at_ = -1.0;
+  SimStats stats_;
+};
+
+}  // namespace relazy::sim
