@@ -4,6 +4,13 @@
 
 namespace relazy::app {
 
+GnssThreadConfig gnss_thread_config(const GnssConfig& c) {
+  GnssThreadConfig t;
+  t.serial.device = c.device;
+  t.serial.baud = c.baud;
+  return t;
+}
+
 GnssThread::GnssThread(GnssThreadConfig config, GnssQueue& out)
     : config_(std::move(config)), out_(out), port_(config_.serial) {}
 

@@ -18,6 +18,7 @@
 
 #include "hal/gnss/gnss_decoder.hpp"
 #include "hal/serial/serial_port.hpp"
+#include "src/app/config.hpp"
 #include "src/app/spsc_queue.hpp"
 #include "src/msg/gnss_fix.hpp"
 #include "src/msg/latency_histogram.hpp"
@@ -32,6 +33,9 @@ struct GnssThreadConfig {
   int read_timeout_ms = 100;
   int quiet_flush_ms = 300;
 };
+
+// The thread's settings from the `gnss:` section of the configuration (device, baud).
+GnssThreadConfig gnss_thread_config(const GnssConfig& c);
 
 struct GnssThreadStats {
   std::atomic<std::uint64_t> bytes{0};

@@ -207,5 +207,15 @@ TEST(GnssThread, FullQueueDropsTheOldestFixesAndCountsThem) {
   EXPECT_DOUBLE_EQ(kept.back().t_utc, ref.back().t_utc);
 }
 
+TEST(GnssThread, TakesDeviceAndBaudFromTheConfiguration) {
+  GnssConfig c;
+  c.device = "/dev/ttyUSB3";
+  c.baud = 460800;
+  const GnssThreadConfig t = gnss_thread_config(c);
+  EXPECT_EQ(t.serial.device, "/dev/ttyUSB3");
+  EXPECT_EQ(t.serial.baud, 460800);
+  EXPECT_NE(hal::baud_to_speed(t.serial.baud), 0u);
+}
+
 }  // namespace
 }  // namespace relazy::app
