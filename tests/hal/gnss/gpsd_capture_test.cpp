@@ -149,11 +149,17 @@ TEST(GpsdCaptures, EveryTpvIsMatchedByADecodedFix) {
          "lat/lon within 1e-8 deg, equivalent status (gpsd 2 = dgps, 3 = rtk_fixed, "
          "4 = rtk_float, 1/absent = single).\n\n"
       << md.str()
-      << "\nRegenerate: `RELAZY_GNSS_RESULTS=tools/gnss-results.md build/test_hal_gnss "
-         "--gtest_filter=GpsdCaptures.EveryTpvIsMatchedByADecodedFix`\n";
+      << "\ngpsd reports a TPV per message cycle, so receivers that send UBX and NMEA for one "
+         "epoch (ZED-F9R, F9T) or several cycles per epoch (Unicore) have more TPVs than epochs; "
+         "hal/gnss emits one fix per receiver epoch. A few more fixes than TPVs: gpsd did not "
+         "report the capture's first epoch(s). Bytes skipped: the sentence fragments around the "
+         "collision injected into isync.log, and a stray line feed after the last UBX frame.\n"
+      << "\nRegenerate (from the repository root): `cmake --build build --target test_hal_gnss && "
+         "RELAZY_GNSS_RESULTS=tools/gnss-results.md build/test_hal_gnss "
+         "--gtest_filter=GpsdCaptures.EveryTpvIsMatchedByADecodedFix` (set RELAZY_DATA_DIR if the "
+         "data is not in ../shared/data).\n";
   }
 }
-
 // Same captures fed one byte at a time and in odd chunks: framing must not depend on how the
 // serial driver splits the stream.
 TEST(GpsdCaptures, ResultsDoNotDependOnReadSize) {
