@@ -1,0 +1,195 @@
+#pragma once
+// VisualOdometry: frame-to-keyframe stereo visual odometry with windowed bundle adjustment.
+//
+// Consumes, per frame (process()):
+//   - a rectified stereo pair (8-bit grayscale, the StereoCamera's size), its time;
+//   - optionally wheel odometry (the motor thread's latest WheelOdometry), used as the motion
+//     prior when valid; otherwise the prior is constant velocity.
+// Produces, per frame (VoResult):
+//   - T_ck: the current left camera frame c relative to the reference keyframe k it was tracked
+//     against (T_ck maps points in k into c), with its 6x6 covariance (left perturbation, in c);
+//   - T_c_world: the same frame relative to the first frame ("world"; VO drift included);
+//   - whether a new keyframe was created at this frame and, if so, the Keyframe: its id and time,
+//     its landmarks (3D points in the keyframe's left camera frame, 32-byte descriptors, 3x3
+//     covariances, stereo measurements) and the privileged edge T_{k,k-1} (new keyframe relative
+//     to the previous one) with its 6x6 covariance. This is what teach stores as a map vertex.
+// All frames are left camera frames (x right, y down, z forward); the caller applies its own
+// T_vehicle_camera. Poses follow DESIGN.md section 5 (Barfoot, left perturbations).
+//
+// Pipeline: grid FAST+BRIEF in both images -> stereo matching + triangulation -> projection of the
+// keyframe's landmarks through the predicted T_ck, matching inside windows -> 3-point RANSAC ->
+// pose refinement with the stereo reprojection cost under DCS (k = 2) -> keyframe rules
+// (keyframe_rules.hpp) -> on a new keyframe, windowed bundle adjustment over the last
+// `window_keyframes` keyframes (the oldest held fixed) refines the newest keyframe's pose.
+//
+// Failure: when too few landmarks survive (lost tracking, a blank image) the status is kLost:
+// the frame becomes a new keyframe whose edge is the motion prior with the lost_covariance
+// (dead reckoning), never a made-up pose. A wrongly sized or typed image gives kBadInput.
+//
+// Memory: all buffers are sized in the constructor (features, landmarks, keyframe window,
+// solver workspaces). After the first frames, process() allocates only inside OpenCV's cv::FAST
+// (a few row buffers per image) and inside the solver if it does; see the README of
+// tools/bench/vision for the measured counts. Not thread-safe: one VO per thread.
+// The Keyframe pointer in a VoResult stays valid until the next process() call.
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "estimator/lie/se3.hpp"
+#include "estimator/vision/features.hpp"
+#include "estimator/vision/keyframe_rules.hpp"
+#include "estimator/vision/stereo_camera.hpp"
+#include "estimator/vision/stereo_matcher.hpp"
+#include "estimator/vision/stereo_ransac.hpp"
+#include "estimator/vision/vo_timings.hpp"
+#include "src/msg/time.hpp"
+#include "src/msg/wheel_odometry.hpp"
+
+namespace relazy::vision {
+
+struct VoConfig {
+  FeatureConfig features;
+  StereoMatchConfig stereo;
+  RansacConfig ransac;
+  KeyframeRules keyframes;
+  // Tracking windows: radius around the predicted projection of each landmark.
+  double search_radius_px = 24.0;            // with a motion prior (constant velocity / wheels)
+  double search_radius_no_prior_px = 160.0;  // first tracked frame, or after the prior failed
+  int track_max_hamming = 64;
+  double track_ratio = 0.9;
+  int min_tracked = 20;  // fewer inliers: lost
+  // Refinement: stereo reprojection noise (px) and the DCS constant on whitened residuals.
+  double pixel_sigma = 1.0;
+  double dcs_k = 2.0;
+  double inlier_chi2 = 16.0;  // whitened squared residual gate after refinement
+  int window_keyframes = 7;   // windowed BA size (5-10), including the fixed oldest
+  int ba_max_iterations = 10;
+  bool bundle_adjustment = true;
+  // Wheel odometry prior: the camera's pose in the vehicle frame (x forward, z up).
+  lie::Mat4 T_vehicle_camera =
+      (lie::Mat4() << 0, 0, 1, 0, -1, 0, 0, 0, 0, -1, 0, 0, 0, 0, 0, 1).finished();
+  // Covariance of the prior-only edge when tracking is lost (per second of dead reckoning).
+  double lost_sigma_translation_m = 0.5;
+  double lost_sigma_rotation_rad = 0.1;
+  std::uint64_t ransac_seed = 0x1e1a2ULL;
+};
+
+// One keyframe: a teach map vertex in the making. Landmarks are parallel arrays of size `size`.
+struct Keyframe {
+  std::uint64_t id = 0;           // 0, 1, 2, ... in creation order
+  std::uint32_t frame_index = 0;  // index of the input frame it was made from
+  double t_s = 0.0;
+  msg::MonoNs t_mono = 0;
+  bool has_edge = false;                 // false for the first keyframe
+  lie::TransformWithCovariance T_k_km1;  // privileged edge: this keyframe relative to the previous
+  lie::Mat4 T_k_world = lie::Mat4::Identity();  // VO's estimate relative to the first frame
+  KeyframeReason reason = KeyframeReason::kNone;
+
+  int size = 0;
+  std::vector<Vec3> p_k;                // landmark in this keyframe's left camera frame, m
+  std::vector<Mat3> cov_k;              // its covariance, m^2 (triangulation from pixel noise)
+  std::vector<Descriptor> desc;         // 256-bit BRIEF
+  std::vector<Vec3> meas;               // stereo measurement (u_l, v, u_r) in this keyframe
+  std::vector<std::uint32_t> track_id;  // same id = same physical point seen in several keyframes
+
+  void reserve(int capacity);
+  int capacity() const { return static_cast<int>(p_k.size()); }
+};
+
+enum class VoStatus { kInitialized, kTracking, kLost, kBadInput };
+const char* to_string(VoStatus s);
+
+struct VoResult {
+  VoStatus status = VoStatus::kBadInput;
+  std::uint64_t reference_keyframe_id = 0;  // k of T_ck
+  lie::TransformWithCovariance T_ck;
+  lie::Mat4 T_c_world = lie::Mat4::Identity();
+  bool new_keyframe = false;
+  const Keyframe* keyframe = nullptr;  // the new keyframe (valid until the next process())
+  int features_left = 0;
+  int stereo_matches = 0;
+  int tracked = 0;     // landmarks of k re-observed after refinement (inliers)
+  int candidates = 0;  // window matches fed to RANSAC
+  int ransac_iterations = 0;
+  bool used_wheel_prior = false;
+  bool bundle_adjusted = false;
+};
+
+struct StereoInput {
+  const cv::Mat* left = nullptr;   // CV_8UC1, rectified
+  const cv::Mat* right = nullptr;  // CV_8UC1, rectified
+  double t_s = 0.0;                // sensor time (seconds) of the pair
+  msg::MonoNs t_mono = 0;
+  const msg::WheelOdometry* wheel = nullptr;  // optional motion prior (used when valid)
+};
+
+class VisualOdometry {
+ public:
+  VisualOdometry(const VoConfig& config, const StereoCamera& camera);
+  ~VisualOdometry();
+  VisualOdometry(const VisualOdometry&) = delete;
+  VisualOdometry& operator=(const VisualOdometry&) = delete;
+
+  VoResult process(const StereoInput& in);
+
+  const VoTimings& timings() const { return timings_; }
+  VoTimings& timings() { return timings_; }
+  const VoConfig& config() const { return config_; }
+  const StereoCamera& camera() const { return camera_; }
+  // The last keyframe (nullptr before the first frame).
+  const Keyframe* last_keyframe() const;
+
+ private:
+  struct Match {
+    int landmark;  // index into the reference keyframe
+    int feature;   // index into cur_
+    int distance;
+  };
+
+  lie::Mat4 predict_T_ck(const StereoInput& in, double dt, bool* used_wheel, bool* has_prior) const;
+  int match_landmarks(const Keyframe& kf, const lie::Mat4& T_ck_pred, double radius);
+  Keyframe& push_keyframe();
+  void make_keyframe(Keyframe& kf, const StereoInput& in, KeyframeReason reason);
+
+  VoConfig config_;
+  StereoCamera camera_;
+  FeatureExtractor extractor_;
+  StereoMatcher stereo_;
+  StereoRansac ransac_;
+
+  FeatureSet left_features_, right_features_;
+  StereoFeatureSet cur_;
+
+  // Keyframe window: a ring of window_keyframes preallocated keyframes.
+  std::vector<Keyframe> window_;
+  int window_count_ = 0;  // keyframes in the ring
+  int window_head_ = -1;  // slot of the newest
+  std::uint64_t next_keyframe_id_ = 0;
+  std::uint32_t next_track_id_ = 0;
+  std::uint32_t frame_index_ = 0;
+
+  // Tracking buffers (capacity = max_features).
+  std::vector<Match> matches_;
+  int n_matches_ = 0;
+  std::vector<int> feature_best_landmark_, feature_best_distance_;
+  std::vector<int> cell_start_, cell_items_;
+  int grid_cols_ = 0, grid_rows_ = 0, grid_cell_px_ = 32;
+  std::vector<Vec3> corr_pk_, corr_pc_, corr_mc_;
+  std::vector<Mat3> corr_cov_k_;
+  std::vector<std::uint8_t> inlier_;
+  std::vector<double> chi2_;
+  std::vector<std::uint32_t> cur_track_id_;
+
+  // Motion state for the constant-velocity prior.
+  bool has_prev_ = false;
+  bool has_velocity_ = false;
+  double prev_t_s_ = 0.0;
+  lie::Mat4 T_prev_k_ = lie::Mat4::Identity();  // previous frame relative to the keyframe
+  lie::Vec6 velocity_ = lie::Vec6::Zero();      // log(T_{c,c-1}) / dt, in the camera frame
+
+  VoTimings timings_;
+};
+
+}  // namespace relazy::vision
