@@ -1,0 +1,172 @@
+// vision_bench: the stereo VO front end per 1226x370 KITTI stereo frame on one core.
+//
+// 1. Google Benchmark: VisualOdometry::process() per frame (the sequence replayed in order, a
+//    fresh VO per pass) against the baseline of OpenCV's ORB (cv::ORB, 1500 features,
+//    detectAndCompute on both images: features alone, no matching) in the same process; the ratio
+//    is printed.
+// 2. The VO's own per-stage histograms over `passes` replays: median and p99 per frame of every
+//    stage, and the heap allocations per frame after warm-up (counting operator new).
+// Data: ../shared/data/kitti/seq06_0-50 (or $RELAZY_DATA_DIR/kitti/seq06_0-50).
+#include <benchmark/benchmark.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <string>
+#include <vector>
+
+#include "estimator/vision/visual_odometry.hpp"
+#include "tests/support/alloc_counter.hpp"
+
+namespace {
+
+using namespace relazy::vision;
+
+struct Sequence {
+  std::vector<cv::Mat> left, right;
+  StereoCamera camera;
+};
+
+Sequence& sequence() {
+  static Sequence s;
+  return s;
+}
+
+bool load(const std::string& dir) {
+  Sequence& s = sequence();
+  char name[64];
+  for (int i = 0;; ++i) {
+    std::snprintf(name, sizeof name, "/image_l/%06d.png", i);
+    cv::Mat l = cv::imread(dir + name, cv::IMREAD_GRAYSCALE);
+    std::snprintf(name, sizeof name, "/image_r/%06d.png", i);
+    cv::Mat r = cv::imread(dir + name, cv::IMREAD_GRAYSCALE);
+    if (l.empty() || r.empty()) break;
+    s.left.push_back(l);
+    s.right.push_back(r);
+  }
+  std::ifstream f(dir + "/calib.txt");
+  double P0[12], P1[12];
+  for (double& v : P0) f >> v;
+  for (double& v : P1) f >> v;
+  if (!f || s.left.empty()) return false;
+  s.camera.fx = P0[0];
+  s.camera.fy = P0[5];
+  s.camera.cx = P0[2];
+  s.camera.cy = P0[6];
+  s.camera.baseline_m = -P1[3] / P1[0];
+  s.camera.width = s.left[0].cols;
+  s.camera.height = s.left[0].rows;
+  return true;
+}
+
+double g_vo_ns = 0.0, g_orb_ns = 0.0;
+
+void BM_VoFrame(benchmark::State& state) {
+  const Sequence& s = sequence();
+  auto vo = std::make_unique<VisualOdometry>(VoConfig{}, s.camera);
+  std::size_t i = 0;
+  for (auto _ : state) {
+    if (i == s.left.size()) {
+      state.PauseTiming();
+      vo = std::make_unique<VisualOdometry>(VoConfig{}, s.camera);
+      i = 0;
+      state.ResumeTiming();
+    }
+    StereoInput in;
+    in.left = &s.left[i];
+    in.right = &s.right[i];
+    in.t_s = 0.1 * static_cast<double>(i);
+    benchmark::DoNotOptimize(vo->process(in));
+    ++i;
+  }
+}
+
+void BM_OpenCvOrbBaseline(benchmark::State& state) {
+  const Sequence& s = sequence();
+  cv::Ptr<cv::ORB> orb = cv::ORB::create(1500);
+  std::vector<cv::KeyPoint> kl, kr;
+  cv::Mat dl, dr;
+  std::size_t i = 0;
+  for (auto _ : state) {
+    orb->detectAndCompute(s.left[i], cv::noArray(), kl, dl);
+    orb->detectAndCompute(s.right[i], cv::noArray(), kr, dr);
+    benchmark::DoNotOptimize(dl.data);
+    i = (i + 1) % s.left.size();
+  }
+}
+
+class RatioReporter : public benchmark::ConsoleReporter {
+ public:
+  void ReportRuns(const std::vector<Run>& runs) override {
+    for (const Run& r : runs) {
+      const double ns = r.GetAdjustedRealTime();  // in the run's time unit (ns by default)
+      if (r.benchmark_name().find("BM_VoFrame") == 0) g_vo_ns = ns;
+      if (r.benchmark_name().find("BM_OpenCvOrb") == 0) g_orb_ns = ns;
+    }
+    ConsoleReporter::ReportRuns(runs);
+  }
+};
+
+void stage_breakdown(int passes) {
+  const Sequence& s = sequence();
+  VoTimings all;
+  std::uint64_t allocs = 0, frames = 0, keyframes = 0;
+  for (int p = 0; p < passes; ++p) {
+    VisualOdometry vo(VoConfig{}, s.camera);
+    for (std::size_t i = 0; i < s.left.size(); ++i) {
+      StereoInput in;
+      in.left = &s.left[i];
+      in.right = &s.right[i];
+      in.t_s = 0.1 * static_cast<double>(i);
+      relazy::test::AllocCounter c;
+      const VoResult r = vo.process(in);
+      if (i >= 3) {
+        allocs += c.count();
+        ++frames;
+      }
+      keyframes += r.new_keyframe;
+    }
+    // Merge this pass's histograms by replaying its samples is not possible (bins only), so the
+    // breakdown below is of the last pass plus the mean allocation count over all passes.
+    if (p == passes - 1) {
+      std::printf("\nVO stage breakdown, last of %d passes over %zu frames (%dx%d), one core:\n",
+                  passes, s.left.size(), s.camera.width, s.camera.height);
+      vo.timings().print(stdout);
+    }
+  }
+  std::printf(
+      "keyframes per pass %.1f; heap allocations per frame after warm-up: %.1f "
+      "(all inside cv::FAST; see estimator/vision/features.hpp)\n",
+      static_cast<double>(keyframes) / passes,
+      frames ? static_cast<double>(allocs) / static_cast<double>(frames) : 0.0);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const char* env = std::getenv("RELAZY_DATA_DIR");
+  const std::string root = env ? env : std::string(RELAZY_SOURCE_DIR_BENCH) + "/../shared/data";
+  if (!load(root + "/kitti/seq06_0-50")) {
+    std::printf(
+        "vision_bench: KITTI frames not found under %s/kitti/seq06_0-50 (set "
+        "RELAZY_DATA_DIR); nothing to measure\n",
+        root.c_str());
+    return 0;
+  }
+  benchmark::RegisterBenchmark("BM_VoFrame", BM_VoFrame)
+      ->Unit(benchmark::kMillisecond)
+      ->MinTime(3.0);
+  benchmark::RegisterBenchmark("BM_OpenCvOrbBaseline", BM_OpenCvOrbBaseline)
+      ->Unit(benchmark::kMillisecond)
+      ->MinTime(3.0);
+  benchmark::Initialize(&argc, argv);
+  RatioReporter reporter;
+  benchmark::RunSpecifiedBenchmarks(&reporter);
+  if (g_orb_ns > 0.0) {
+    std::printf("VO per frame / OpenCV ORB features of the same pair: %.2f\n", g_vo_ns / g_orb_ns);
+  }
+  stage_breakdown(5);
+  return 0;
+}
