@@ -47,7 +47,10 @@ VisualOdometry::VisualOdometry(const VoConfig& config, const StereoCamera& camer
       camera_(camera),
       extractor_(config.features, camera.width, camera.height),
       stereo_(config.stereo, camera, config.features.max_features),
-      ransac_(config.ransac, camera, config.features.max_features) {
+      ransac_(config.ransac, camera, config.features.max_features),
+      ba_(WindowBaConfig{config.ba_max_iterations, config.ba_max_points, config.pixel_sigma,
+                         config.dcs_k},
+          camera, std::clamp(config.window_keyframes, 2, 16), config.features.max_features) {
   config_.keyframes = config_.keyframes.validated();
   config_.window_keyframes = std::clamp(config_.window_keyframes, 2, 16);
   const int cap = config_.features.max_features;
@@ -56,6 +59,7 @@ VisualOdometry::VisualOdometry(const VoConfig& config, const StereoCamera& camer
   cur_.reserve(cap);
   window_.resize(static_cast<std::size_t>(config_.window_keyframes));
   for (auto& kf : window_) kf.reserve(cap);
+  window_order_.resize(window_.size());
   const auto n = static_cast<std::size_t>(cap);
   matches_.resize(n);
   feature_best_landmark_.resize(n);
@@ -379,6 +383,24 @@ VoResult VisualOdometry::process(const StereoInput& in) {
     kf.T_k_world = T_ck.T * T_k_world_ref;
     res.new_keyframe = true;
     res.keyframe = &kf;
+  }
+  if (config_.bundle_adjustment && window_count_ >= 3) {
+    ScopedTimer t(timings_.bundle_adjustment);
+    // Oldest first; the newest is the keyframe just made.
+    for (int k = 0; k < window_count_; ++k) {
+      const int slot = (window_head_ - window_count_ + 1 + k + config_.window_keyframes) %
+                       config_.window_keyframes;
+      window_order_[static_cast<std::size_t>(k)] = &window_[static_cast<std::size_t>(slot)];
+    }
+    const WindowBaResult ba = ba_.adjust(window_order_.data(), window_count_);
+    if (ba.ok) {
+      Keyframe& kf = *window_order_[static_cast<std::size_t>(window_count_ - 1)];
+      const Keyframe& prev = *window_order_[static_cast<std::size_t>(window_count_ - 2)];
+      kf.T_k_km1.T = kf.T_k_world * lie::se3_inverse(prev.T_k_world);
+      res.T_ck.T = kf.T_k_km1.T;
+      res.T_c_world = kf.T_k_world;
+      res.bundle_adjusted = true;
+    }
   }
   T_prev_k_ = lie::Mat4::Identity();
   ++frame_index_;

@@ -44,6 +44,7 @@
 #include "estimator/vision/stereo_matcher.hpp"
 #include "estimator/vision/stereo_ransac.hpp"
 #include "estimator/vision/vo_timings.hpp"
+#include "estimator/vision/window_ba.hpp"
 #include "src/msg/time.hpp"
 #include "src/msg/wheel_odometry.hpp"
 
@@ -64,8 +65,9 @@ struct VoConfig {
   double pixel_sigma = 1.0;
   double dcs_k = 2.0;
   double inlier_chi2 = 16.0;  // whitened squared residual gate after refinement
-  int window_keyframes = 7;   // windowed BA size (5-10), including the fixed oldest
-  int ba_max_iterations = 10;
+  int window_keyframes = 5;   // windowed BA size (5-10), including the fixed oldest
+  int ba_max_iterations = 5;
+  int ba_max_points = 800;  // landmarks tracked in >= 2 window keyframes
   bool bundle_adjustment = true;
   // Wheel odometry prior: the camera's pose in the vehicle frame (x forward, z up).
   lie::Mat4 T_vehicle_camera =
@@ -158,6 +160,8 @@ class VisualOdometry {
   FeatureExtractor extractor_;
   StereoMatcher stereo_;
   StereoRansac ransac_;
+  WindowBundleAdjuster ba_;
+  std::vector<Keyframe*> window_order_;
 
   FeatureSet left_features_, right_features_;
   StereoFeatureSet cur_;

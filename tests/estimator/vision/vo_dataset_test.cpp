@@ -77,16 +77,6 @@ const KittiRun& kitti_run() {
   }
   const StereoCamera cam = read_kitti_calib(dir + "/calib.txt", L[0].cols, L[0].rows);
   VoConfig config;
-  if (const char* e = std::getenv("VO_MAXT")) config.keyframes.max_translation_m = std::atof(e);
-  if (const char* e = std::getenv("VO_SIGMA")) config.pixel_sigma = std::atof(e);
-  if (const char* e = std::getenv("VO_MAXD")) config.stereo.max_disparity_px = std::atof(e);
-  if (const char* e = std::getenv("VO_FAST")) config.features.fast_threshold = std::atoi(e);
-  if (const char* e = std::getenv("VO_RADIUS")) config.search_radius_px = std::atof(e);
-  if (const char* e = std::getenv("VO_RPX")) config.ransac.inlier_px = std::atof(e);
-  if (const char* e = std::getenv("VO_CHI2")) config.inlier_chi2 = std::atof(e);
-  if (const char* e = std::getenv("VO_HAM")) config.track_max_hamming = std::atoi(e);
-  if (const char* e = std::getenv("VO_CELL")) config.features.cell_px = std::atoi(e);
-  if (const char* e = std::getenv("VO_MAXF")) config.features.max_features = std::atoi(e);
   VisualOdometry vo(config, cam);
   lie::Mat4 T_w_c = lie::Mat4::Identity();
   int keyframes = 0, lost = 0;
