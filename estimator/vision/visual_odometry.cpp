@@ -48,6 +48,7 @@ VisualOdometry::VisualOdometry(const VoConfig& config, const StereoCamera& camer
       extractor_(config.features, camera.width, camera.height),
       stereo_(config.stereo, camera, config.features.max_features),
       ransac_(config.ransac, camera, config.features.max_features),
+      refiner_(camera, config.features.max_features, config.pixel_sigma, config.dcs_k, 10),
       ba_(WindowBaConfig{config.ba_max_iterations, config.ba_max_points, config.pixel_sigma,
                          config.dcs_k},
           camera, std::clamp(config.window_keyframes, 2, 16), config.features.max_features) {
@@ -316,9 +317,8 @@ VoResult VisualOdometry::process(const StereoInput& in) {
     PoseRefinementResult pr;
     const lie::Mat4 T0 = rr.T_ck;
     for (int round = 0; round < 2; ++round) {
-      pr = refine_pose_stereo(camera_, round == 0 ? T0 : pr.T, corr_pk_.data(), corr_cov_k_.data(),
-                              corr_mc_.data(), inlier_.data(), n_matches_, config_.pixel_sigma,
-                              config_.dcs_k, 10, chi2_.data());
+      pr = refiner_.refine(round == 0 ? T0 : pr.T, corr_pk_.data(), corr_cov_k_.data(),
+                           corr_mc_.data(), inlier_.data(), n_matches_, chi2_.data());
       if (!pr.ok) break;
       for (int m = 0; m < n_matches_; ++m) {
         inlier_[static_cast<std::size_t>(m)] =

@@ -40,6 +40,7 @@
 #include "estimator/lie/se3.hpp"
 #include "estimator/vision/features.hpp"
 #include "estimator/vision/keyframe_rules.hpp"
+#include "estimator/vision/pose_refinement.hpp"
 #include "estimator/vision/stereo_camera.hpp"
 #include "estimator/vision/stereo_matcher.hpp"
 #include "estimator/vision/stereo_ransac.hpp"
@@ -160,6 +161,7 @@ class VisualOdometry {
   FeatureExtractor extractor_;
   StereoMatcher stereo_;
   StereoRansac ransac_;
+  PoseRefiner refiner_;
   WindowBundleAdjuster ba_;
   std::vector<Keyframe*> window_order_;
 

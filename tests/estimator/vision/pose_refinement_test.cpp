@@ -22,9 +22,10 @@ StereoCamera kitti_like() {
   return c;
 }
 
-// Noisy stereo observations of triangulated keyframe landmarks, 20 % gross outliers (wrong matches
-// 10-50 px off), a start 0.3 m and 2 degrees off: the refined pose must be at the noise level, and
-// the covariance must predict the spread of the estimate over independent trials (Monte Carlo).
+// Through relazy's solver (Dogleg, DCS). Noisy stereo observations of triangulated keyframe
+// landmarks, 20 % gross outliers (wrong matches 10-50 px off), a start 0.3 m and 2 degrees off: the
+// refined pose must be at the noise level, and the covariance must predict the spread of the
+// estimate over independent trials (Monte Carlo).
 TEST(PoseRefinement, RecoversPoseAndCalibratedCovariance) {
   const StereoCamera cam = kitti_like();
   lie::Vec6 xi_true;
@@ -38,6 +39,7 @@ TEST(PoseRefinement, RecoversPoseAndCalibratedCovariance) {
   const double sigma = 0.5;
   const int n = 250, trials = 200;
 
+  PoseRefiner refiner(cam, n, sigma, 2.0, 20);
   std::vector<lie::Vec6> errors;
   lie::Mat6 mean_cov = lie::Mat6::Zero();
   for (int trial = 0; trial < trials; ++trial) {
@@ -62,8 +64,8 @@ TEST(PoseRefinement, RecoversPoseAndCalibratedCovariance) {
     lie::Vec6 off;
     off << 0.2, -0.1, 0.2, 0.02, -0.02, 0.01;
     std::vector<double> chi2(n);
-    const auto r = refine_pose_stereo(cam, lie::se3_exp(off) * T_true, p_k.data(), cov_k.data(),
-                                      m_c.data(), nullptr, n, sigma, 2.0, 20, chi2.data());
+    const auto r = refiner.refine(lie::se3_exp(off) * T_true, p_k.data(), cov_k.data(), m_c.data(),
+                                  nullptr, n, chi2.data());
     ASSERT_TRUE(r.ok);
     errors.push_back(lie::se3_log(r.T * lie::se3_inverse(T_true)));
     mean_cov += r.cov / trials;

@@ -74,9 +74,19 @@ const KittiRun& kitti_run() {
     std::snprintf(name, sizeof name, "/image_r/%06d.png", i);
     R.push_back(cv::imread(dir + name, cv::IMREAD_GRAYSCALE));
     if (L.back().empty() || R.back().empty()) return run;
+    if (const char* e = std::getenv("VO_MASK")) {
+      int x0, y0, x1, y1;
+      std::sscanf(e, "%d,%d,%d,%d", &x0, &y0, &x1, &y1);
+      L.back()(cv::Rect(x0, y0, x1 - x0, y1 - y0)).setTo(128);
+      R.back()(cv::Rect(std::max(0, x0 - 40), y0, x1 - x0 + 40, y1 - y0)).setTo(128);
+    }
   }
   const StereoCamera cam = read_kitti_calib(dir + "/calib.txt", L[0].cols, L[0].rows);
   VoConfig config;
+  if (const char* e = std::getenv("VO_SADW")) config.stereo.sad_half_window = std::atoi(e);
+  if (const char* e = std::getenv("VO_ROWTOL")) config.stereo.row_tolerance_px = std::atoi(e);
+  if (const char* e = std::getenv("VO_SRATIO")) config.stereo.ratio = std::atof(e);
+  if (const char* e = std::getenv("VO_TRATIO")) config.track_ratio = std::atof(e);
   VisualOdometry vo(config, cam);
   lie::Mat4 T_w_c = lie::Mat4::Identity();
   int keyframes = 0, lost = 0;
