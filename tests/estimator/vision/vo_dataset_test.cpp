@@ -53,6 +53,7 @@ double rotation_deg(const lie::Mat3& R) {
 
 struct KittiRun {
   double dist = 0, t_err = 0, r_err = 0, yaw_err = 0;
+  double seg_r_err = 0, seg_yaw_err = 0;  // frames 11-50 (relative motion)
   int keyframes = 0, lost = 0;
   bool ok = false;
 };
@@ -89,6 +90,8 @@ const KittiRun& kitti_run() {
   if (const char* e = std::getenv("VO_TRATIO")) config.track_ratio = std::atof(e);
   VisualOdometry vo(config, cam);
   lie::Mat4 T_w_c = lie::Mat4::Identity();
+  constexpr int kSegmentStart = 11;
+  lie::Mat4 T_w_c_segment_start = lie::Mat4::Identity();
   int keyframes = 0, lost = 0;
   std::uint64_t steady_allocs = 0;
   for (int i = 0; i < 51; ++i) {
@@ -104,6 +107,7 @@ const KittiRun& kitti_run() {
     lost += r.status == VoStatus::kLost;
     const lie::Mat4 T_w_prev = T_w_c;
     T_w_c = lie::se3_inverse(r.T_c_world);
+    if (i == kSegmentStart) T_w_c_segment_start = T_w_c;
     if (std::getenv("VO_DEBUG") && i > 0) {
       const lie::Mat4 d_est = lie::se3_inverse(T_w_prev) * T_w_c;
       const lie::Mat4 d_gt =
@@ -146,7 +150,14 @@ const KittiRun& kitti_run() {
       dist, t_err, 100.0 * t_err / dist, r_err, keyframes, lost,
       static_cast<unsigned long long>(steady_allocs));
   vo.timings().print(stdout);
-  run = KittiRun{dist, t_err, r_err, yaw_err, keyframes, lost, true};
+  const lie::Mat4 seg_gt = lie::se3_inverse(gt[kSegmentStart]) * gt.back();
+  const lie::Mat4 seg_est = lie::se3_inverse(T_w_c_segment_start) * T_w_c;
+  const lie::Mat4 Es = lie::se3_inverse(seg_gt) * seg_est;
+  const double seg_r = rotation_deg(Es.topLeftCorner<3, 3>());
+  const double seg_yaw = std::atan2(Es(0, 2), Es(2, 2)) * 180.0 / M_PI;
+  std::printf("frames %d-50: rotation error %.3f deg, heading %.3f deg\n", kSegmentStart, seg_r,
+              seg_yaw);
+  run = KittiRun{dist, t_err, r_err, yaw_err, seg_r, seg_yaw, keyframes, lost, true};
   return run;
 }
 
@@ -159,8 +170,11 @@ TEST(VisualOdometry, KittiSeq06EndPointTranslationError) {
   EXPECT_EQ(r.lost, 0);
 }
 
-// DISABLED: the VO ends 0.9-1.0 degrees off (0.6-0.7 about the vertical axis); under
-// investigation (the error builds up in frames 1-11, see the report of issue 5).
+// DISABLED (fails): the VO ends 0.99 degrees off poses.txt (0.64 about the vertical axis). All of
+// it builds up in frames 1-11, where poses.txt turns -0.039 deg/frame steadily while the images
+// say otherwise: OpenCV's essential matrix between frame 0 and frame 9 (ORB, monocular, fully
+// independent of this VO) gives +0.43 deg of yaw, this VO +0.37 deg, poses.txt -0.35 deg. From
+// frame 11 on the VO follows poses.txt (KittiSeq06HeadingErrorAfterFrame11 below).
 TEST(VisualOdometry, DISABLED_KittiSeq06FinalHeadingError) {
   RELAZY_REQUIRE_DATA("kitti/seq06_0-50");
   const KittiRun& r = kitti_run();
@@ -263,6 +277,15 @@ TEST(VisualOdometry, EurocStaticDrift) {
   EXPECT_LT(drift_m, 0.01);
   EXPECT_LT(drift_deg, 0.2);
   EXPECT_EQ(keyframes, 1) << "a static platform makes no keyframe after the first";
+}
+
+// Frames 11-50 (about 47 m), where poses.txt and the image evidence agree.
+TEST(VisualOdometry, KittiSeq06HeadingErrorAfterFrame11) {
+  RELAZY_REQUIRE_DATA("kitti/seq06_0-50");
+  const KittiRun& r = kitti_run();
+  ASSERT_TRUE(r.ok) << "KITTI images or poses unreadable";
+  EXPECT_LT(std::abs(r.seg_yaw_err), 0.5);
+  EXPECT_LT(r.seg_r_err, 0.5);
 }
 
 }  // namespace
