@@ -109,7 +109,7 @@ NoiseTexture::NoiseTexture(Kind kind, int log2_size, std::uint64_t seed)
   const double mean = sum / static_cast<double>(img.size());
   const double sd =
       std::sqrt(std::max(1e-12, sum2 / static_cast<double>(img.size()) - mean * mean));
-  mips_.resize(static_cast<std::size_t>(levels_));
+  std::vector<std::vector<std::uint8_t>> mips_(static_cast<std::size_t>(levels_));
   auto& l0 = mips_[0];
   l0.resize(img.size());
   for (std::size_t i = 0; i < img.size(); ++i) {
@@ -132,20 +132,27 @@ NoiseTexture::NoiseTexture(Kind kind, int log2_size, std::uint64_t seed)
       }
     }
   }
+  for (int l = 0; l < levels_; ++l) {
+    level_offset_[static_cast<std::size_t>(l)] = texels_.size();
+    const auto& m = mips_[static_cast<std::size_t>(l)];
+    texels_.insert(texels_.end(), m.begin(), m.end());
+  }
 }
 
 float NoiseTexture::bilinear(int level, float u, float v) const {
+  // Fixed point, 8 fractional bits: texel centres at integer + 0.5 of the level's grid.
   const int s = size_ >> level;
   const int mask = s - 1;
-  const float scale = 1.0f / static_cast<float>(1 << level);
-  const float x = u * scale - 0.5f, y = v * scale - 0.5f;
-  const int ix = floor_int(x), iy = floor_int(y);
-  const float fx = x - static_cast<float>(ix), fy = y - static_cast<float>(iy);
-  const auto& m = mips_[static_cast<std::size_t>(level)];
+  const float scale = 256.0f / static_cast<float>(1 << level);
+  const int xq = floor_int(u * scale - 128.0f), yq = floor_int(v * scale - 128.0f);
+  const int fx = xq & 255, fy = yq & 255;
+  const int ix = xq >> 8, iy = yq >> 8;
+  const std::uint8_t* m = texels_.data() + level_offset_[static_cast<std::size_t>(level)];
   const int x0 = ix & mask, x1 = (ix + 1) & mask, y0 = (iy & mask) * s, y1 = ((iy + 1) & mask) * s;
-  const float a = m[static_cast<std::size_t>(y0 + x0)], b = m[static_cast<std::size_t>(y0 + x1)];
-  const float c = m[static_cast<std::size_t>(y1 + x0)], d = m[static_cast<std::size_t>(y1 + x1)];
-  return ((a + (b - a) * fx) * (1.0f - fy) + (c + (d - c) * fx) * fy) * (1.0f / 255.0f);
+  const int a = m[y0 + x0], b = m[y0 + x1], c = m[y1 + x0], d = m[y1 + x1];
+  const int top = (a << 8) + (b - a) * fx, bottom = (c << 8) + (d - c) * fx;
+  const int val = (top << 8) + (bottom - top) * fy;  // 255 * 2^16 at most
+  return static_cast<float>(val) * (1.0f / (255.0f * 65536.0f));
 }
 
 float NoiseTexture::sample(float u, float v, float footprint) const {
@@ -205,6 +212,7 @@ StereoRenderer::StereoRenderer(const Scenario& scenario, std::uint64_t world_see
   const auto pixels = static_cast<std::size_t>(cam_.width) * static_cast<std::size_t>(cam_.height);
   depth_.assign(pixels, kInf);
   radiance_.assign(pixels, 0.0f);
+  order_.reserve(faces_.size());
 }
 
 void StereoRenderer::add_box(const Box& b, std::uint64_t seed, int /*index*/) {
@@ -353,7 +361,19 @@ void StereoRenderer::render_view(const Eigen::Matrix4d& T_world_camera, double o
   const float haze = static_cast<float>(0.75 * outdoor_light);
   std::fill(depth_.begin(), depth_.end(), kInf);
   std::fill(radiance_.begin(), radiance_.end(), haze);
-  for (const Face& f : faces_) draw_face(f, R_wc, c, outdoor_light, light_in);
+  // Near to far, the ground last: the depth test then rejects hidden pixels before they are
+  // shaded (most of the cost is texture sampling).
+  order_.clear();
+  for (std::uint32_t i = 1; i < faces_.size(); ++i) {
+    const Face& f = faces_[i];
+    const Eigen::Vector3d rel = c - f.o;
+    const double pu = std::clamp(rel.dot(f.au), 0.0, f.size_u);
+    const double pv = std::clamp(rel.dot(f.av), 0.0, f.size_v);
+    order_.emplace_back((f.o + pu * f.au + pv * f.av - c).squaredNorm(), i);
+  }
+  std::sort(order_.begin(), order_.end());
+  for (const auto& [d2, i] : order_) draw_face(faces_[i], R_wc, c, outdoor_light, light_in);
+  draw_face(faces_[0], R_wc, c, outdoor_light, light_in);
 
   const bool cam_indoor = scenario_.indoors(c.x(), c.y());
   const double light_here = cam_indoor ? light_in : outdoor_light;
@@ -378,7 +398,7 @@ void StereoRenderer::render_view(const Eigen::Matrix4d& T_world_camera, double o
                         (1.0f / 65536.0f);
       g += sigma * (sum - 2.0f) * 1.7320508f;
     }
-    out[i] = static_cast<std::uint8_t>(std::clamp(std::lround(g), 0L, 255L));
+    out[i] = static_cast<std::uint8_t>(std::clamp(g + 0.5f, 0.0f, 255.0f));
   }
 }
 

@@ -19,6 +19,7 @@
 // The rectified pair: the right camera sits at +baseline along the left camera's x axis, so a
 // point at depth Z has disparity fx * baseline / Z exactly (up to texture sampling).
 // No allocation per frame: depth and radiance buffers are sized at construction.
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -41,7 +42,8 @@ class NoiseTexture {
  private:
   float bilinear(int level, float u, float v) const;
   int size_, levels_;
-  std::vector<std::vector<std::uint8_t>> mips_;
+  std::vector<std::uint8_t> texels_;  // every level, level 0 first
+  std::array<std::size_t, 16> level_offset_{};
 };
 
 class StereoRenderer {
@@ -87,6 +89,7 @@ class StereoRenderer {
   std::vector<Face> faces_;
   std::vector<float> depth_;
   std::vector<float> radiance_;
+  std::vector<std::pair<double, std::uint32_t>> order_;  // faces near to far, per view
   Eigen::Vector3d sun_;
 };
 

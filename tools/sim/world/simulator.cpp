@@ -113,9 +113,19 @@ Simulator::Simulator(const Scenario& scenario, const SimOptions& options)
   }
   t0_mono_ = mono_now_ns();
   if (network_) network_->power_on(t0_mono_);
+  if (renderer_ && opt_.realtime_factor > 0.0)
+    render_thread_ = std::thread([this] { render_loop(); });
 }
 
 Simulator::~Simulator() {
+  if (render_thread_.joinable()) {
+    {
+      std::lock_guard<std::mutex> lock(render_mutex_);
+      render_stop_ = true;
+    }
+    render_cv_.notify_one();
+    render_thread_.join();
+  }
   if (truth_) std::fclose(truth_);
   if (gnss_log_) std::fclose(gnss_log_);
 }
@@ -206,18 +216,51 @@ void Simulator::camera_frame() {
   T_wv.block<3, 3>(0, 0) = Eigen::AngleAxisd(p.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   T_wv(0, 3) = p.x;
   T_wv(1, 3) = p.y;
-  const Eigen::Matrix4d T_wc = T_wv * scenario_.camera.T_vehicle_camera;
-  const double light = scenario_.lighting.outdoor_at(t_);
-  const std::uint64_t seed = hash_combine(opt_.seed, 0x43414D00ull + next_frame_);
+  RenderJob job;
+  job.T_world_left = T_wv * scenario_.camera.T_vehicle_camera;
+  job.light = scenario_.lighting.outdoor_at(t_);
+  job.noise_seed = hash_combine(opt_.seed, 0x43414D00ull + next_frame_);
+  job.t_mono = mono_at(t_);
+  job.t_sensor = t_;
+  if (!render_thread_.joinable()) {
+    render_and_publish(job);
+    return;
+  }
+  {
+    std::lock_guard<std::mutex> lock(render_mutex_);
+    if (job_pending_) ++stats_.frames_dropped;
+    pending_job_ = job;
+    job_pending_ = true;
+  }
+  render_cv_.notify_one();
+}
+
+void Simulator::render_and_publish(const RenderJob& job) {
   const auto w0 = std::chrono::steady_clock::now();
-  renderer_->render_stereo(T_wc, light, seed, left_img_.data(), right_img_.data());
+  renderer_->render_stereo(job.T_world_left, job.light, job.noise_seed, left_img_.data(),
+                           right_img_.data());
   const double ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0).count();
   ring_->publish(left_img_.data(), right_img_.data(),
-                 static_cast<std::size_t>(scenario_.camera.width), mono_at(t_), t_);
+                 static_cast<std::size_t>(scenario_.camera.width), job.t_mono, job.t_sensor);
+  std::lock_guard<std::mutex> lock(render_mutex_);
   ++stats_.frames_rendered;
   stats_.render_ms_total += ms;
   stats_.render_ms_max = std::max(stats_.render_ms_max, ms);
+}
+
+void Simulator::render_loop() {
+  for (;;) {
+    RenderJob job;
+    {
+      std::unique_lock<std::mutex> lock(render_mutex_);
+      render_cv_.wait(lock, [&] { return job_pending_ || render_stop_; });
+      if (render_stop_) return;
+      job = pending_job_;
+      job_pending_ = false;
+    }
+    render_and_publish(job);
+  }
 }
 
 void Simulator::run(const std::atomic<bool>& stop) {
@@ -238,36 +281,43 @@ void Simulator::run(const std::atomic<bool>& stop) {
     if (opt_.verbose && t_ >= next_report) {
       next_report += 10.0;
       const RouteProjection pr = route_.project(plant_.pose().x, plant_.pose().y);
+      const SimStats st = stats();
       std::fprintf(stderr,
                    "relazy-sim: t=%.0f s  route s=%.1f/%.1f m  lateral=%+.3f m  gnss "
                    "fixed/float/none=%llu/%llu/%llu  frames=%llu\n",
                    t_, pr.s, route_.length(), pr.lateral,
-                   static_cast<unsigned long long>(stats_.gnss_fixed),
-                   static_cast<unsigned long long>(stats_.gnss_float),
-                   static_cast<unsigned long long>(stats_.gnss_no_fix),
-                   static_cast<unsigned long long>(stats_.frames_rendered));
+                   static_cast<unsigned long long>(st.gnss_fixed),
+                   static_cast<unsigned long long>(st.gnss_float),
+                   static_cast<unsigned long long>(st.gnss_no_fix),
+                   static_cast<unsigned long long>(st.frames_rendered));
     }
   }
   if (truth_) std::fflush(truth_);
   if (gnss_log_) std::fflush(gnss_log_);
 }
 
+SimStats Simulator::stats() const {
+  std::lock_guard<std::mutex> lock(render_mutex_);
+  return stats_;
+}
+
 void Simulator::print_summary(std::FILE* out) const {
-  std::fprintf(out,
-               "relazy-sim: %.2f s simulated, %llu steps, %.2f m driven, CAN frames in %llu, "
-               "GNSS epochs %llu (fixed %llu, float %llu, none %llu), frames %llu "
-               "(render mean %.1f ms, max %.1f ms), worst lag %.3f s\n",
-               stats_.t_s, static_cast<unsigned long long>(stats_.steps), stats_.distance_m,
-               static_cast<unsigned long long>(stats_.can_frames_rx),
-               static_cast<unsigned long long>(stats_.gnss_epochs),
-               static_cast<unsigned long long>(stats_.gnss_fixed),
-               static_cast<unsigned long long>(stats_.gnss_float),
-               static_cast<unsigned long long>(stats_.gnss_no_fix),
-               static_cast<unsigned long long>(stats_.frames_rendered),
-               stats_.frames_rendered
-                   ? stats_.render_ms_total / static_cast<double>(stats_.frames_rendered)
-                   : 0.0,
-               stats_.render_ms_max, stats_.late_s_max);
+  const SimStats st = stats();
+  std::fprintf(
+      out,
+      "relazy-sim: %.2f s simulated, %llu steps, %.2f m driven, CAN frames in %llu, "
+      "GNSS epochs %llu (fixed %llu, float %llu, none %llu), frames %llu, dropped %llu "
+      "(render mean %.1f ms, max %.1f ms), worst lag %.3f s\n",
+      st.t_s, static_cast<unsigned long long>(st.steps), st.distance_m,
+      static_cast<unsigned long long>(st.can_frames_rx),
+      static_cast<unsigned long long>(st.gnss_epochs),
+      static_cast<unsigned long long>(st.gnss_fixed),
+      static_cast<unsigned long long>(st.gnss_float),
+      static_cast<unsigned long long>(st.gnss_no_fix),
+      static_cast<unsigned long long>(st.frames_rendered),
+      static_cast<unsigned long long>(st.frames_dropped),
+      st.frames_rendered ? st.render_ms_total / static_cast<double>(st.frames_rendered) : 0.0,
+      st.render_ms_max, st.late_s_max);
   if (pty_) {
     std::fprintf(out, "relazy-sim: gnss pty %s -> %s: %llu bytes written, %llu dropped unread\n",
                  pty_->link_path().c_str(), pty_->slave_path().c_str(),

@@ -16,10 +16,13 @@
 // start plus t. Given the scenario, mode and seed, every output byte is reproducible (repeat:
 // as long as relazy's commands are).
 #include <atomic>
+#include <condition_variable>
 #include <cstdint>
 #include <cstdio>
 #include <memory>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "tools/sim/world/autopilot.hpp"
@@ -65,6 +68,7 @@ struct SimStats {
   std::uint64_t can_frames_rx = 0;
   std::uint64_t gnss_epochs = 0, gnss_no_fix = 0, gnss_float = 0, gnss_fixed = 0;
   std::uint64_t frames_rendered = 0;
+  std::uint64_t frames_dropped = 0;  // real time: a capture replaced while the renderer was busy
   double render_ms_total = 0.0, render_ms_max = 0.0;
   double late_s_max = 0.0;  // worst lag behind the real-time schedule
   double distance_m = 0.0;
@@ -84,8 +88,10 @@ class Simulator {
 
   const SkidSteerPlant& plant() const { return plant_; }
   const Route& route() const { return route_; }
-  const SimStats& stats() const { return stats_; }
+  SimStats stats() const;  // a consistent copy (the camera thread updates its part)
   double time() const { return t_; }
+  // CLOCK_MONOTONIC-based time of the current step (what the drives and the camera are given).
+  std::int64_t mono_now() const { return mono_at(t_); }
   void print_summary(std::FILE* out) const;
 
  private:
@@ -93,6 +99,16 @@ class Simulator {
   void wheel_speeds_from_drives(double& left, double& right) const;
   void gnss_epoch();
   void camera_frame();
+  // One capture for the renderer: the pose and light at the capture time.
+  struct RenderJob {
+    Eigen::Matrix4d T_world_left = Eigen::Matrix4d::Identity();
+    double light = 1.0;
+    std::uint64_t noise_seed = 0;
+    std::int64_t t_mono = 0;
+    double t_sensor = 0.0;
+  };
+  void render_and_publish(const RenderJob& job);
+  void render_loop();
 
   Scenario scenario_;  // own copy: the GNSS model and renderer refer to it
   SimOptions opt_;
@@ -107,6 +123,15 @@ class Simulator {
   std::unique_ptr<StereoRenderer> renderer_;
   std::unique_ptr<hal::camera::ShmFrameRingWriter> ring_;
   std::vector<std::uint8_t> left_img_, right_img_;
+  // Real time (realtime_factor > 0): the camera renders on its own thread, so a slow frame never
+  // delays the CAN loop; a capture that arrives while the last one is still rendering replaces
+  // the waiting one (counted). As fast as possible: frames render inline, none is dropped.
+  std::thread render_thread_;
+  mutable std::mutex render_mutex_;
+  std::condition_variable render_cv_;
+  RenderJob pending_job_;
+  bool job_pending_ = false;
+  bool render_stop_ = false;
   std::FILE* truth_ = nullptr;
   std::FILE* gnss_log_ = nullptr;
   std::int64_t t0_mono_ = 0;
