@@ -1,0 +1,137 @@
+#pragma once
+// RepeatSession: the localization thread's work during a repeat run (DESIGN.md section 1,
+// "Repeat"), one call per stereo frame, plus the live GNSS fixes as they arrive.
+//
+// Consumes: rectified stereo frames (with optional wheel odometry) and GnssFix in timestamp order;
+//           the teach run of a map (MapStore through a fixed VertexCache window).
+// Produces: one msg::LocalizationEstimate per frame — T_qm of the current frame relative to the
+//           teach vertex m nearest it, with covariance, source and `safe` — and, per live keyframe,
+//           the details (VO, matching, path error, localizer report) for logs and tests.
+//
+// Per live keyframe q (paper, section III):
+//   1. prior: the chain carries T_qm forward by the VO edge and along the teach edges to the
+//      nearest vertex m (estimator/localization/localization_chain.hpp);
+//   2. vision: m's landmarks matched to q's (MapMatcher, prior-guided windows, RANSAC);
+//   3. GNSS: the teach fixes logged within ±width/2 of m along the teach edges and the live fixes
+//      of the last `width` metres of repeat odometry give T̂_qm (estimator/gnss/path_error);
+//   4. J_prior + J_vision + J_GNSS minimised by RepeatLocalizer (Dogleg, DCS).
+// Between keyframes the estimate is the keyframe's T_qm composed with VO's frame-to-keyframe
+// motion, so the tracker sees a fresh estimate every frame.
+//
+// Frames: map vertices and VO keyframes are left camera frames; T_qm, the chain, GNSS and the
+// tracker use vehicle frames (x forward, y left, z up); config.T_vehicle_camera converts (the
+// same camera mounting is assumed for teach and repeat).
+// Time: frame and fix times must share one clock (the runtime uses CLOCK_MONOTONIC seconds).
+// Memory: buffers, windows, the vertex cache and the solver are sized at construction; per frame
+// the only heap use is inside VO (cv::FAST, see estimator/vision) and the map cache's SQLite reads
+// when the window moves.
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "estimator/gnss/gnss_window.hpp"
+#include "estimator/gnss/path_error.hpp"
+#include "estimator/gnss/utm.hpp"
+#include "estimator/localization/localization_chain.hpp"
+#include "estimator/localization/map_matcher.hpp"
+#include "estimator/localization/repeat_localizer.hpp"
+#include "estimator/map/map_store.hpp"
+#include "estimator/map/vertex_cache.hpp"
+#include "estimator/vision/visual_odometry.hpp"
+#include "src/msg/gnss_fix.hpp"
+#include "src/msg/latency_histogram.hpp"
+#include "src/msg/localization_estimate.hpp"
+
+namespace relazy::app {
+
+struct RepeatSessionConfig {
+  vision::VoConfig vo;
+  localization::LocalizerConfig localizer;  // camera and T_vehicle_camera are filled in
+  localization::MapMatcherConfig matcher;
+  gnss::PathErrorConfig path_error;
+  lie::Mat4 T_vehicle_camera = lie::Mat4::Identity();
+  std::uint32_t cache_slots = 48;     // teach vertices held in memory around m
+  std::uint32_t max_landmarks = 2000; // per vertex
+  std::uint32_t max_gnss_per_vertex = 64;
+  std::uint32_t teach_window_vertices = 8;  // vertices either side of m searched for teach fixes
+  std::uint32_t start_vertex = 0;     // where the robot starts on the teach path
+};
+
+struct KeyframeReport {
+  vision::VoResult vo;
+  localization::MapMatchResult match;
+  gnss::PathError gnss;
+  localization::LocalizationResult localization;
+  int teach_fixes = 0, live_fixes = 0;
+};
+
+class RepeatSession {
+ public:
+  // Opens the teach run `teach_run` of `store` (which must outlive the session). Throws
+  // std::runtime_error when the run has no vertices or the camera does not match.
+  RepeatSession(const RepeatSessionConfig& config, map::MapStore& store, std::uint32_t teach_run,
+                const vision::StereoCamera& camera);
+  ~RepeatSession();
+  RepeatSession(const RepeatSession&) = delete;
+  RepeatSession& operator=(const RepeatSession&) = delete;
+
+  // A live GNSS fix (time on the frames' clock). Fixes without a position are ignored.
+  void add_gnss(const msg::GnssFix& fix, double t_s);
+  // One stereo frame. Returns the estimate for this frame; *report (optional) is filled on
+  // keyframes (returns true in *is_keyframe).
+  msg::LocalizationEstimate process(const vision::StereoInput& in, bool* is_keyframe = nullptr,
+                                    KeyframeReport* report = nullptr);
+
+  std::uint32_t vertex() const { return chain_.vertex(); }
+  std::uint32_t teach_vertices() const { return teach_vertices_; }
+  const msg::LatencyHistogram& keyframe_latency() const { return keyframe_latency_; }
+  const vision::VisualOdometry& vo() const { return *vo_; }
+
+ private:
+  bool teach_edge(std::uint32_t k, lie::TransformWithCovariance& out);  // T_{k+1,k}, vehicle
+  void localize_keyframe(const vision::VoResult& r, double t_q, KeyframeReport& rep);
+  void build_teach_window(std::uint32_t m, double* t_m);
+  double live_distance_at(double t) const;
+
+  RepeatSessionConfig config_;
+  map::MapStore& store_;
+  std::uint32_t run_;
+  std::uint32_t teach_vertices_ = 0;
+  map::VertexCache cache_;
+  std::unique_ptr<vision::VisualOdometry> vo_;
+  localization::RepeatLocalizer localizer_;
+  localization::MapMatcher matcher_;
+  localization::LocalizationChain chain_;
+  lie::Mat4 T_cv_, T_vc_;
+  lie::Mat6 Ad_vc_;
+  gnss::UtmProjection utm_;  // the map's zone
+
+  // Working buffers, sized once.
+  std::vector<lie::Vec3> map_points_;
+  std::vector<vision::Descriptor> map_desc_;
+  vision::StereoFeatureSet live_;
+  std::vector<localization::VisionMatch> matches_;
+  std::vector<gnss::GnssPoint> teach_points_;
+  std::vector<double> vertex_t_, vertex_s_;
+  gnss::GnssWindow teach_window_, live_window_;
+
+  // Repeat odometry: distance travelled, sampled per frame, for the live GNSS window.
+  struct OdoSample {
+    double t = 0.0, s = 0.0;
+  };
+  static constexpr int kOdoHistory = 256;
+  std::array<OdoSample, kOdoHistory> odo_{};
+  int odo_head_ = -1, odo_count_ = 0;
+  double s_keyframe_ = 0.0;    // distance travelled at the last live keyframe
+  double s_now_ = 0.0;
+  double speed_sign_ = 1.0;    // +1 forward, -1 reverse (vehicle x)
+  lie::Mat4 T_q_c_prev_ = lie::Mat4::Identity();
+  msg::LocalizationSource last_source_ = msg::LocalizationSource::dead_reckoning;
+  bool last_safe_ = true;
+  double last_t_q_ = 0.0;
+
+  msg::LatencyHistogram keyframe_latency_;
+};
+
+}  // namespace relazy::app

@@ -1,0 +1,148 @@
+// The repeat pipeline end to end on real stereo: teach a map from KITTI 06 frames 0-50 (even
+// frames), repeat on the odd frames — every live keyframe lies between two teach vertices — and
+// compare T_qm with the ground truth of poses.txt.
+#include "src/app/repeat_session.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <vector>
+
+#include "hal/camera/stereo_source.hpp"
+#include "tests/support/shared_data.hpp"
+
+namespace relazy::app {
+namespace {
+
+std::vector<lie::Mat4> read_kitti_poses(const std::string& path) {
+  std::vector<lie::Mat4> out;
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    std::istringstream ss(line);
+    lie::Mat4 T = lie::Mat4::Identity();
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 4; ++c) ss >> T(r, c);
+    if (ss) out.push_back(T);
+  }
+  return out;
+}
+
+// The KITTI camera in a vehicle frame (x forward, y left, z up): optical axis forward.
+lie::Mat4 kitti_vehicle_camera() {
+  lie::Mat4 T = lie::Mat4::Identity();
+  T.topLeftCorner<3, 3>() << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+  T.topRightCorner<3, 1>() = lie::Vec3(0.0, 0.0, 1.65);
+  return T;
+}
+
+map::Vertex to_vertex(const vision::Keyframe& kf, std::uint32_t run, std::uint32_t index) {
+  map::Vertex v;
+  v.id = {run, index};
+  v.t_s = kf.t_s;
+  v.t_mono = kf.t_mono;
+  v.landmarks.resize(static_cast<std::size_t>(kf.size));
+  for (int i = 0; i < kf.size; ++i) {
+    auto& l = v.landmarks[static_cast<std::size_t>(i)];
+    l.p_in_vertex = kf.p_k[static_cast<std::size_t>(i)];
+    l.cov = kf.cov_k[static_cast<std::size_t>(i)];
+    std::memcpy(l.descriptor.data(), kf.desc[static_cast<std::size_t>(i)].data(), 32);
+  }
+  return v;
+}
+
+TEST(RepeatSession, LocalizesOddFramesAgainstAMapOfEvenFramesOnKitti) {
+  RELAZY_REQUIRE_DATA("kitti/seq06_0-50/calib.txt");
+  const std::string dir = test::shared_data_path("kitti/seq06_0-50");
+  const auto gt = read_kitti_poses(dir + "/poses.txt");
+  ASSERT_EQ(gt.size(), 51u);
+  const std::string db = std::string(RELAZY_BINARY_DIR) + "/repeat_session_test.db";
+  std::filesystem::remove(db);
+
+  auto src = hal::camera::open_stereo_source("kitti:" + dir);
+  const auto& c = src->calibration();
+  const vision::StereoCamera cam{c.fx, c.fy, c.cx, c.cy, c.baseline_m, c.width, c.height};
+  std::vector<cv::Mat> left, right;
+  std::vector<double> times;
+  msg::StereoFrame f;
+  while (src->read(f) == hal::camera::ReadStatus::ok) {
+    left.push_back(src->pool().left(f.pool_slot).clone());
+    right.push_back(src->pool().right(f.pool_slot).clone());
+    times.push_back(f.t_sensor_s);
+    src->pool().release(f.pool_slot);
+  }
+  ASSERT_EQ(left.size(), 51u);
+
+  // Teach: VO over the even frames, every keyframe a vertex.
+  std::vector<int> vertex_frame;
+  {
+    map::MapStore store(db, map::MapStore::Mode::create);
+    map::RunInfo info;
+    info.kind = map::RunKind::teach;
+    info.source = "kitti:" + dir;
+    info.camera = {c.fx, c.fy, c.cx, c.cy, c.baseline_m, c.width, c.height, kitti_vehicle_camera()};
+    std::uint32_t run = 0;
+    ASSERT_TRUE(store.begin_run(info, run)) << store.last_error();
+    vision::VoConfig vc;
+    vc.T_vehicle_camera = kitti_vehicle_camera();
+    vision::VisualOdometry vo(vc, cam);
+    std::uint32_t index = 0;
+    for (std::size_t i = 0; i < left.size(); i += 2) {
+      vision::StereoInput in;
+      in.left = &left[i];
+      in.right = &right[i];
+      in.t_s = times[i];
+      const auto r = vo.process(in);
+      if (!r.new_keyframe || !r.keyframe) continue;
+      const map::Vertex v = to_vertex(*r.keyframe, run, index);
+      ASSERT_TRUE(store.add_vertex(v, r.keyframe->has_edge ? &r.keyframe->T_k_km1 : nullptr))
+          << store.last_error();
+      vertex_frame.push_back(static_cast<int>(i));
+      ++index;
+    }
+  }
+  ASSERT_GE(vertex_frame.size(), 10u);
+
+  // Repeat: the odd frames.
+  map::MapStore store(db, map::MapStore::Mode::read_only);
+  RepeatSessionConfig rc;
+  rc.T_vehicle_camera = kitti_vehicle_camera();
+  RepeatSession session(rc, store, 0, cam);
+  int keyframes = 0, localized = 0;
+  double max_err = 0.0, sum_err = 0.0;
+  for (std::size_t i = 1; i < left.size(); i += 2) {
+    vision::StereoInput in;
+    in.left = &left[i];
+    in.right = &right[i];
+    in.t_s = times[i];
+    bool kf = false;
+    KeyframeReport rep;
+    const msg::LocalizationEstimate e = session.process(in, &kf, &rep);
+    if (!kf) continue;
+    ++keyframes;
+    if (rep.localization.vision_used) ++localized;
+    // Truth: T_{c_q c_m} = P_q^-1 P_m (P camera-to-world), moved into vehicle frames.
+    const lie::Mat4 P_m = gt[static_cast<std::size_t>(vertex_frame[e.vertex_index])];
+    const lie::Mat4 T_cc = lie::se3_inverse(gt[i]) * P_m;
+    const lie::Mat4 T_qm_true = kitti_vehicle_camera() * T_cc * lie::se3_inverse(kitti_vehicle_camera());
+    const double err = (T_qm_true.topRightCorner<3, 1>() - e.T_qm.topRightCorner<3, 1>()).norm();
+    // The nearest vertex really is the nearest (within the 1 m spacing of the map).
+    EXPECT_LT((T_qm_true.topRightCorner<3, 1>().norm()), 1.5) << "frame " << i;
+    max_err = std::max(max_err, err);
+    sum_err += err;
+    EXPECT_TRUE(e.safe);
+  }
+  std::printf("repeat on KITTI 06: %d keyframes, %d localized by vision, mean |dT_qm| %.3f m, "
+              "max %.3f m\n", keyframes, localized, sum_err / std::max(keyframes, 1), max_err);
+  EXPECT_GE(keyframes, 8);
+  EXPECT_EQ(localized, keyframes);
+  // Against ground truth: relative to a vertex at most ~1 m away, VO-grade accuracy.
+  EXPECT_LT(max_err, 0.10);
+  EXPECT_LT(sum_err / keyframes, 0.05);
+}
+
+}  // namespace
+}  // namespace relazy::app
