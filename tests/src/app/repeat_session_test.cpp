@@ -2,6 +2,7 @@
 // frames), repeat on the odd frames — every live keyframe lies between two teach vertices — and
 // compare T_qm with the ground truth of poses.txt.
 #include "src/app/repeat_session.hpp"
+#include "src/app/teach_session.hpp"
 
 #include <gtest/gtest.h>
 
@@ -39,21 +40,6 @@ lie::Mat4 kitti_vehicle_camera() {
   return T;
 }
 
-map::Vertex to_vertex(const vision::Keyframe& kf, std::uint32_t run, std::uint32_t index) {
-  map::Vertex v;
-  v.id = {run, index};
-  v.t_s = kf.t_s;
-  v.t_mono = kf.t_mono;
-  v.landmarks.resize(static_cast<std::size_t>(kf.size));
-  for (int i = 0; i < kf.size; ++i) {
-    auto& l = v.landmarks[static_cast<std::size_t>(i)];
-    l.p_in_vertex = kf.p_k[static_cast<std::size_t>(i)];
-    l.cov = kf.cov_k[static_cast<std::size_t>(i)];
-    std::memcpy(l.descriptor.data(), kf.desc[static_cast<std::size_t>(i)].data(), 32);
-  }
-  return v;
-}
-
 TEST(RepeatSession, LocalizesOddFramesAgainstAMapOfEvenFramesOnKitti) {
   RELAZY_REQUIRE_DATA("kitti/seq06_0-50/calib.txt");
   const std::string dir = test::shared_data_path("kitti/seq06_0-50");
@@ -80,29 +66,19 @@ TEST(RepeatSession, LocalizesOddFramesAgainstAMapOfEvenFramesOnKitti) {
   std::vector<int> vertex_frame;
   {
     map::MapStore store(db, map::MapStore::Mode::create);
-    map::RunInfo info;
-    info.kind = map::RunKind::teach;
-    info.source = "kitti:" + dir;
-    info.camera = {c.fx, c.fy, c.cx, c.cy, c.baseline_m, c.width, c.height, kitti_vehicle_camera()};
-    std::uint32_t run = 0;
-    ASSERT_TRUE(store.begin_run(info, run)) << store.last_error();
-    vision::VoConfig vc;
-    vc.T_vehicle_camera = kitti_vehicle_camera();
-    vision::VisualOdometry vo(vc, cam);
-    std::uint32_t index = 0;
+    TeachSessionConfig tc;
+    tc.T_vehicle_camera = kitti_vehicle_camera();
+    tc.source = "kitti:" + dir;
+    TeachSession teach(tc, store, cam);
     for (std::size_t i = 0; i < left.size(); i += 2) {
       vision::StereoInput in;
       in.left = &left[i];
       in.right = &right[i];
       in.t_s = times[i];
-      const auto r = vo.process(in);
-      if (!r.new_keyframe || !r.keyframe) continue;
-      const map::Vertex v = to_vertex(*r.keyframe, run, index);
-      ASSERT_TRUE(store.add_vertex(v, r.keyframe->has_edge ? &r.keyframe->T_k_km1 : nullptr))
-          << store.last_error();
-      vertex_frame.push_back(static_cast<int>(i));
-      ++index;
+      if (teach.process(in)) vertex_frame.push_back(static_cast<int>(i));
     }
+    EXPECT_EQ(teach.store_failures(), 0u) << teach.last_error();
+    EXPECT_EQ(teach.vertices(), vertex_frame.size());
   }
   ASSERT_GE(vertex_frame.size(), 10u);
 
