@@ -1,6 +1,7 @@
 // `relazy gnss decode` end to end: the binary run on real captures and on stdin; its JSON lines
 // checked key by key and against gpsd's reference decode.
 #include <gtest/gtest.h>
+#include <termios.h>
 #include <pty.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -217,7 +218,14 @@ TEST(GnssDecodeCli, ReadsASerialDeviceUntilInterrupted) {
   }
   for (int i = 0; i < 500 && !holds_open(pid, name); ++i) usleep(10'000);
   ASSERT_TRUE(holds_open(pid, name)) << "relazy never opened " << name;
-  usleep(50'000);  // past its tcflush of pre-raw bytes
+  // relazy opens the port, makes it raw and then flushes what arrived before: wait until the
+  // slave side is raw (ICANON off), then a margin past the flush, however loaded the machine is.
+  for (int i = 0; i < 500; ++i) {
+    termios tio{};
+    if (tcgetattr(slave, &tio) == 0 && !(tio.c_lflag & ICANON)) break;
+    usleep(10'000);
+  }
+  usleep(300'000);
   const auto bytes = test::read_file(relazy::test::shared_data_path("gnss/gpsd/nmea-rtk.log"));
   for (std::size_t i = 0; i < bytes.size();) {
     const ssize_t w =
