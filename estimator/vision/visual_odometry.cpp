@@ -3,15 +3,25 @@
 #include <algorithm>
 #include <climits>
 #include <cmath>
+#include <ctime>
 
 #include "estimator/vision/pose_refinement.hpp"
 
 namespace relazy::vision {
 namespace {
 
+thread_local bool t_thread_cpu_clock = false;
+
+msg::MonoNs stage_clock_ns() {
+  if (!t_thread_cpu_clock) return msg::mono_now_ns();
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<msg::MonoNs>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
 struct ScopedTimer {
-  explicit ScopedTimer(msg::LatencyHistogram& h) : h_(h), t0_(msg::mono_now_ns()) {}
-  ~ScopedTimer() { h_.record_ns(msg::mono_now_ns() - t0_); }
+  explicit ScopedTimer(msg::LatencyHistogram& h) : h_(h), t0_(stage_clock_ns()) {}
+  ~ScopedTimer() { h_.record_ns(stage_clock_ns() - t0_); }
   msg::LatencyHistogram& h_;
   msg::MonoNs t0_;
 };
@@ -221,6 +231,7 @@ void VisualOdometry::make_keyframe(Keyframe& kf, const StereoInput& in, Keyframe
 }
 
 VoResult VisualOdometry::process(const StereoInput& in) {
+  t_thread_cpu_clock = config_.timings_thread_cpu;
   ScopedTimer total(timings_.total);
   VoResult res;
   if (!in.left || !in.right || in.left->type() != CV_8UC1 || in.right->type() != CV_8UC1 ||

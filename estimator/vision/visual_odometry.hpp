@@ -77,6 +77,9 @@ struct VoConfig {
   double lost_sigma_translation_m = 0.5;
   double lost_sigma_rotation_rad = 0.1;
   std::uint64_t ransac_seed = 0x1e1a2ULL;
+  // Stage timings: CLOCK_MONOTONIC latency (default), or this thread's CPU time (benchmarks on a
+  // shared machine, where wall time includes waiting for the CPU).
+  bool timings_thread_cpu = false;
 };
 
 // One keyframe: a teach map vertex in the making. Landmarks are parallel arrays of size `size`.

@@ -109,12 +109,14 @@ class RatioReporter : public benchmark::ConsoleReporter {
   }
 };
 
-void stage_breakdown(int passes) {
+void stage_breakdown(int passes, bool bundle_adjustment) {
   const Sequence& s = sequence();
-  VoTimings all;
   std::uint64_t allocs = 0, frames = 0, keyframes = 0;
+  VoConfig config;
+  config.timings_thread_cpu = true;
+  config.bundle_adjustment = bundle_adjustment;
   for (int p = 0; p < passes; ++p) {
-    VisualOdometry vo(VoConfig{}, s.camera);
+    VisualOdometry vo(config, s.camera);
     for (std::size_t i = 0; i < s.left.size(); ++i) {
       StereoInput in;
       in.left = &s.left[i];
@@ -128,17 +130,20 @@ void stage_breakdown(int passes) {
       }
       keyframes += r.new_keyframe;
     }
-    // Merge this pass's histograms by replaying its samples is not possible (bins only), so the
-    // breakdown below is of the last pass plus the mean allocation count over all passes.
+    // The histograms hold bins only, so the breakdown is of the last pass; the allocation count
+    // is the mean over all passes.
     if (p == passes - 1) {
-      std::printf("\nVO stage breakdown, last of %d passes over %zu frames (%dx%d), one core:\n",
-                  passes, s.left.size(), s.camera.width, s.camera.height);
+      std::printf(
+          "\nVO stage breakdown (thread CPU time), bundle adjustment %s, last of %d "
+          "passes over %zu frames (%dx%d), one core:\n",
+          bundle_adjustment ? "on" : "off", passes, s.left.size(), s.camera.width, s.camera.height);
       vo.timings().print(stdout);
     }
   }
   std::printf(
       "keyframes per pass %.1f; heap allocations per frame after warm-up: %.1f "
-      "(all inside cv::FAST; see estimator/vision/features.hpp)\n",
+      "(cv::FAST: 14 per frame; with BA on, the rest is the solver structure rebuilt per "
+      "keyframe)\n",
       static_cast<double>(keyframes) / passes,
       frames ? static_cast<double>(allocs) / static_cast<double>(frames) : 0.0);
 }
@@ -167,6 +172,7 @@ int main(int argc, char** argv) {
   if (g_orb_ns > 0.0) {
     std::printf("VO per frame / OpenCV ORB features of the same pair: %.2f\n", g_vo_ns / g_orb_ns);
   }
-  stage_breakdown(5);
+  stage_breakdown(5, true);
+  stage_breakdown(5, false);
   return 0;
 }
