@@ -463,7 +463,11 @@ void Cia402Master::run_drive(Drive& d, msg::MonoNs now) {
       }
       return;
     case DriveLink::enabled:
-      if (d.status.state != Cia402State::operation_enabled) latch_fault(d, DriveFault::drive_fault);
+      // (During an orderly shutdown the master itself disables the drives.)
+      if (d.status.state != Cia402State::operation_enabled &&
+          !(shutting_down_ && shutdown_phase_ >= 1)) {
+        latch_fault(d, DriveFault::drive_fault);
+      }
       return;
     default:
       return;

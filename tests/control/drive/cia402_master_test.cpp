@@ -333,6 +333,7 @@ TEST(Cia402Master, OrderlyShutdown) {
   rig.run_for(1 * kS);
   rig.master.request_shutdown(rig.t);
   ASSERT_TRUE(rig.run_until([&] { return rig.master.shutdown_complete(); }, 3 * kS));
+  EXPECT_FALSE(rig.master.any_fault()) << to_string(rig.master.drive(0).fault);
   rig.tick(5 * kMs);
   rig.master_alive = false;
   rig.run_for(1 * kS);  // heartbeat gone now: must not matter

@@ -1,0 +1,236 @@
+#include "src/app/motor_thread.hpp"
+
+#include <pthread.h>
+#include <time.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+namespace relazy::app {
+namespace {
+MotorThreadConfig with_period(MotorThreadConfig c) {
+  c.master.period_ns = c.period_ns;  // the master's PDO cycle is the motor loop
+  return c;
+}
+}  // namespace
+
+void publish_estimate(EstimateMailbox& box, const msg::LocalizationEstimate& e) {
+  EstimateMail m;
+  m.t_mono = e.t_mono;
+  m.run_id = e.run_id;
+  m.vertex_index = e.vertex_index;
+  std::memcpy(m.T_qm, e.T_qm.data(), sizeof m.T_qm);
+  std::memcpy(m.cov_T_qm, e.cov_T_qm.data(), sizeof m.cov_T_qm);
+  m.source = e.source;
+  m.safe = e.safe;
+  box.write(m);
+}
+
+bool read_estimate(const EstimateMailbox& box, msg::LocalizationEstimate& out) {
+  EstimateMail m;
+  if (!box.read(m)) return false;
+  out.t_mono = m.t_mono;
+  out.run_id = m.run_id;
+  out.vertex_index = m.vertex_index;
+  std::memcpy(out.T_qm.data(), m.T_qm, sizeof m.T_qm);
+  std::memcpy(out.cov_T_qm.data(), m.cov_T_qm, sizeof m.cov_T_qm);
+  out.source = m.source;
+  out.safe = m.safe;
+  return true;
+}
+
+MotorThread::MotorThread(const MotorThreadConfig& config, hal::can::CanBus& bus,
+                         const control::TaughtPath& path, const EstimateMailbox& estimates,
+                         OdometryQueue& odometry_out, const Mailbox<msg::DriveCommand>* manual,
+                         hal::Joystick* joystick)
+    : cfg_(with_period(config)),
+      bus_(bus),
+      estimates_(estimates),
+      odometry_out_(odometry_out),
+      manual_(manual),
+      joystick_(joystick),
+      master_(cfg_.master),
+      tracker_(config.tracker, path),
+      safety_(config.safety),
+      kin_(config.master.effective_track_width_m) {}
+
+MotorThread::~MotorThread() {
+  stop();
+}
+
+void MotorThread::begin(msg::MonoNs now) {
+  master_.start(now);
+  flush();
+  last_cycle_ = now;
+}
+
+void MotorThread::flush() {
+  for (const auto& f : master_.outbox()) {
+    // Try once: a full OS queue is counted, never waited on inside the cycle.
+    if (bus_.send(f, 0) == hal::can::CanStatus::ok) {
+      stats_.frames_tx.fetch_add(1, std::memory_order_relaxed);
+    } else {
+      stats_.tx_failures.fetch_add(1, std::memory_order_relaxed);
+    }
+  }
+  master_.clear_outbox();
+}
+
+void MotorThread::cycle(msg::MonoNs now) {
+  const double dt = last_cycle_
+                        ? std::clamp(static_cast<double>(now - last_cycle_) * 1e-9, 1e-4, 0.2)
+                        : static_cast<double>(cfg_.period_ns) * 1e-9;
+  last_cycle_ = now;
+
+  msg::CanFrame f;
+  std::uint64_t rx = 0;
+  while (bus_.receive(f, 0) == hal::can::CanStatus::ok) {
+    master_.handle_frame(f, now);
+    ++rx;
+  }
+  stats_.frames_rx.fetch_add(rx, std::memory_order_relaxed);
+
+  const msg::WheelOdometry odo = master_.wheel_odometry(now);
+  if (odo.valid) {
+    tracker_.add_odometry(odo);
+    if (!odometry_out_.push(odo)) stats_.odometry_dropped.fetch_add(1, std::memory_order_relaxed);
+  }
+
+  bool new_est = false;
+  const std::uint64_t version = estimates_.version();
+  if (version != est_version_ && read_estimate(estimates_, est_)) {
+    est_version_ = version;
+    have_est_ = true;
+    new_est = true;
+    tracker_.set_estimate(est_);
+    stats_.estimates.fetch_add(1, std::memory_order_relaxed);
+  }
+
+  const MotorMode mode = mode_.load(std::memory_order_acquire);
+  bool deadman = false;
+  msg::DriveCommand wanted;
+  if (joystick_) {
+    joystick_->poll(0);
+    deadman = hal::deadman_pressed(joystick_->state(), cfg_.joystick);
+  }
+  if (mode == MotorMode::repeat) {
+    wanted = tracker_.update(now, dt);
+  } else if (manual_ && manual_->read(wanted)) {
+    if (now - wanted.t_mono > 3 * cfg_.period_ns + 200'000'000)
+      wanted = msg::DriveCommand{};  // stale
+  } else if (joystick_) {
+    wanted = hal::joystick_command(joystick_->state(), cfg_.joystick, now);
+  }
+
+  control::SafetyInputs in;
+  in.now = now;
+  in.need_estimate = mode == MotorMode::repeat;
+  in.estimate_t = have_est_ ? est_.t_mono : 0;
+  in.estimate_safe = have_est_ && est_.safe;
+  in.position_sigma_m =
+      have_est_ ? std::sqrt(std::max(0.0, std::max(est_.cov_T_qm(0, 0), est_.cov_T_qm(1, 1))))
+                : 0.0;
+  in.drive_fault = master_.any_fault();
+  in.drive_heartbeat_lost = false;
+  for (std::size_t i = 0; i < master_.drive_count(); ++i) {
+    if (master_.drive(i).fault == control::DriveFault::heartbeat_lost)
+      in.drive_heartbeat_lost = true;
+  }
+  in.bus_off = bus_.state() == hal::can::BusState::bus_off;
+  in.deadman_pressed = deadman;
+  in.tracker_fault =
+      mode == MotorMode::repeat && tracker_.status().mode == control::TrackerStatus::Mode::off_path;
+  if (stop_.exchange(false, std::memory_order_acq_rel)) safety_.stop();
+  last_cmd_ = safety_.apply(wanted, in, dt);
+  if (resume_.exchange(false, std::memory_order_acq_rel)) {
+    // An explicit resume also clears latched drive faults (the master re-enables the drives);
+    // the supervisor releases once nothing is active any more, within resume_window.
+    if (master_.any_fault()) master_.reset_faults(now);
+    resume_until_ = now + kResumeWindowNs;
+  }
+  if (resume_until_ && (safety_.resume() || now > resume_until_)) resume_until_ = 0;
+  stats_.stop_reasons.store(safety_.latched(), std::memory_order_relaxed);
+
+  master_.set_wheel_speeds(
+      kin_.wheels_limited(last_cmd_.v_mps, last_cmd_.omega_rps, cfg_.max_wheel_mps));
+  const std::uint64_t rpdo_before = master_.rpdo_sent();
+  master_.update(now);
+  flush();
+  if (new_est && measure_latency_ && master_.rpdo_sent() != rpdo_before) {
+    est_to_can_.record_ns(msg::mono_now_ns() - est_.t_mono);
+  }
+  stats_.drives_enabled.store(master_.all_enabled(), std::memory_order_relaxed);
+  stats_.drive_fault.store(master_.any_fault(), std::memory_order_relaxed);
+  stats_.cycles.fetch_add(1, std::memory_order_relaxed);
+}
+
+void MotorThread::run() {
+  const std::int64_t period = cfg_.period_ns;
+  msg::MonoNs next = msg::mono_now_ns();
+  begin(next);
+  msg::MonoNs prev = 0;
+  bool shutting_down = false;
+  msg::MonoNs shutdown_deadline = 0;
+  for (;;) {
+    next += period;
+    timespec ts{static_cast<time_t>(next / 1'000'000'000), static_cast<long>(next % 1'000'000'000)};
+    while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+    }
+    const msg::MonoNs start = msg::mono_now_ns();
+    if (prev) jitter_.record_ns(std::abs((start - prev) - period));
+    prev = start;
+    if (start - next > period) {  // a whole period late: do not try to catch up in a burst
+      stats_.overruns.fetch_add(1, std::memory_order_relaxed);
+      next = start;
+    }
+    if (!run_.load(std::memory_order_acquire) && !shutting_down) {
+      shutting_down = true;
+      shutdown_deadline = start + cfg_.shutdown_timeout_ns;
+      master_.request_shutdown(start);
+    }
+    cycle(start);
+    cycle_time_.record_ns(msg::mono_now_ns() - start);
+    if (shutting_down && (master_.shutdown_complete() || start > shutdown_deadline)) break;
+  }
+}
+
+void MotorThread::start() {
+  if (thread_.joinable()) return;
+  measure_latency_ = true;
+  run_.store(true, std::memory_order_release);
+  thread_ = std::thread([this] {
+    pthread_setname_np(pthread_self(), "relazy-motor");
+    run();
+  });
+}
+
+void MotorThread::stop() {
+  run_.store(false, std::memory_order_release);
+  if (thread_.joinable()) thread_.join();
+}
+
+void MotorThread::print_stats(std::FILE* out) const {
+  char line[160];
+  jitter_.format("motor period jitter", line, sizeof line);
+  std::fprintf(out, "%s\n", line);
+  cycle_time_.format("motor cycle time", line, sizeof line);
+  std::fprintf(out, "%s\n", line);
+  est_to_can_.format("estimate -> CAN", line, sizeof line);
+  std::fprintf(out, "%s\n", line);
+  char reasons[128];
+  control::format_stop_reasons(stats_.stop_reasons.load(), reasons, sizeof reasons);
+  std::fprintf(out,
+               "motor: cycles=%llu overruns=%llu estimates=%llu rx=%llu tx=%llu tx_failures=%llu "
+               "odometry_dropped=%llu enabled=%d fault=%d stop=[%s]\n",
+               static_cast<unsigned long long>(stats_.cycles.load()),
+               static_cast<unsigned long long>(stats_.overruns.load()),
+               static_cast<unsigned long long>(stats_.estimates.load()),
+               static_cast<unsigned long long>(stats_.frames_rx.load()),
+               static_cast<unsigned long long>(stats_.frames_tx.load()),
+               static_cast<unsigned long long>(stats_.tx_failures.load()),
+               static_cast<unsigned long long>(stats_.odometry_dropped.load()),
+               stats_.drives_enabled.load() ? 1 : 0, stats_.drive_fault.load() ? 1 : 0, reasons);
+}
+
+}  // namespace relazy::app

@@ -1,0 +1,148 @@
+#pragma once
+// MotorThread: the "motor" thread of DESIGN.md section 3, 50 Hz by default.
+//
+// In:  frames from the drives' CanBus; the latest LocalizationEstimate (seqlock mailbox); in
+//      manual mode the latest DriveCommand (mailbox) or a joystick; the dead-man joystick;
+//      resume/stop/mode requests from any thread (atomics).
+// Out: CAN frames (Cia402Master: NMT/SDO/RPDO/SYNC/heartbeat); WheelOdometry per cycle into
+//      an SPSC queue for the estimator; stats and latency histograms readable from any thread.
+//
+// One cycle: drain the bus into the master, push odometry (also into the tracker), take a new
+// estimate if there is one, ask the tracker (repeat) or the manual command (teach) for (v,
+// omega), let the SafetySupervisor ramp it down if anything is wrong, convert to wheel speeds,
+// run the master, send its frames. Nothing in a cycle allocates, locks or throws; frames that
+// cannot be sent are counted. cycle() is public so tests run it in lockstep on simulated time.
+#include <atomic>
+#include <cstdint>
+#include <cstdio>
+#include <thread>
+
+#include "control/drive/cia402_master.hpp"
+#include "control/drive/skid_steer.hpp"
+#include "control/path_tracker/path_tracker.hpp"
+#include "control/safety/safety_supervisor.hpp"
+#include "hal/can/can_bus.hpp"
+#include "hal/joystick/joystick.hpp"
+#include "src/app/mailbox.hpp"
+#include "src/app/spsc_queue.hpp"
+#include "src/msg/drive_command.hpp"
+#include "src/msg/latency_histogram.hpp"
+#include "src/msg/localization_estimate.hpp"
+#include "src/msg/wheel_odometry.hpp"
+
+namespace relazy::app {
+
+inline constexpr unsigned kOdometryQueueCapacity = 256;
+using OdometryQueue = SpscQueue<msg::WheelOdometry, kOdometryQueueCapacity>;
+
+// The estimate hand-off. Mailbox<T> needs a trivially copyable T and Eigen matrices are not
+// (formally), so the mailbox carries this plain image of a LocalizationEstimate; the
+// localization thread writes with publish_estimate(), the motor thread reads with
+// read_estimate().
+struct EstimateMail {
+  msg::MonoNs t_mono;
+  std::uint32_t run_id;
+  std::uint32_t vertex_index;
+  double T_qm[16];  // column-major, as Eigen stores it
+  double cov_T_qm[36];
+  msg::LocalizationSource source;
+  bool safe;
+};
+using EstimateMailbox = Mailbox<EstimateMail>;
+void publish_estimate(EstimateMailbox& box, const msg::LocalizationEstimate& e);
+bool read_estimate(const EstimateMailbox& box, msg::LocalizationEstimate& out);
+
+enum class MotorMode : std::uint8_t { repeat = 0, manual };
+
+struct MotorThreadConfig {
+  control::Cia402MasterConfig master;
+  control::PathTrackerConfig tracker;
+  control::SafetyConfig safety;
+  std::int64_t period_ns = 20'000'000;
+  double max_wheel_mps = 1.5;
+  hal::JoystickMapping joystick;
+  std::int64_t shutdown_timeout_ns = 3'000'000'000;
+};
+
+struct MotorThreadStats {
+  std::atomic<std::uint64_t> cycles{0};
+  std::atomic<std::uint64_t> overruns{0};   // a cycle started a whole period late
+  std::atomic<std::uint64_t> estimates{0};  // new estimates taken
+  std::atomic<std::uint64_t> frames_rx{0};
+  std::atomic<std::uint64_t> frames_tx{0};
+  std::atomic<std::uint64_t> tx_failures{0};
+  std::atomic<std::uint64_t> odometry_dropped{0};
+  std::atomic<std::uint32_t> stop_reasons{0};  // latched safety reasons
+  std::atomic<bool> drives_enabled{false};
+  std::atomic<bool> drive_fault{false};
+};
+
+class MotorThread {
+ public:
+  // `path` and the mailboxes must outlive the thread. manual and joystick are optional.
+  MotorThread(const MotorThreadConfig& config, hal::can::CanBus& bus,
+              const control::TaughtPath& path, const EstimateMailbox& estimates,
+              OdometryQueue& odometry_out, const Mailbox<msg::DriveCommand>* manual = nullptr,
+              hal::Joystick* joystick = nullptr);
+  ~MotorThread();
+  MotorThread(const MotorThread&) = delete;
+  MotorThread& operator=(const MotorThread&) = delete;
+
+  void start();  // the thread, on CLOCK_MONOTONIC absolute deadlines
+  void stop();   // orderly drive shutdown (bounded by shutdown_timeout_ns), then joins
+
+  void begin(msg::MonoNs now);  // starts the CANopen master (start() does this)
+  void cycle(msg::MonoNs now);  // one iteration
+  // Orderly shutdown for lockstep callers: cycle() until shutdown_complete().
+  void request_shutdown(msg::MonoNs now) { master_.request_shutdown(now); }
+  bool shutdown_complete() const { return master_.shutdown_complete(); }
+
+  // From any thread; applied at the next cycle.
+  void request_resume() { resume_.store(true, std::memory_order_release); }
+  void request_stop() { stop_.store(true, std::memory_order_release); }
+  void set_mode(MotorMode m) { mode_.store(m, std::memory_order_release); }
+
+  const MotorThreadStats& stats() const { return stats_; }
+  const msg::LatencyHistogram& period_jitter() const { return jitter_; }   // |period - nominal|
+  const msg::LatencyHistogram& cycle_time() const { return cycle_time_; }  // work per cycle
+  // New estimate written (its t_mono) -> the RPDO reflecting it handed to the bus.
+  const msg::LatencyHistogram& estimate_to_can() const { return est_to_can_; }
+  void print_stats(std::FILE* out) const;
+
+  // Only while stopped or from the motor thread itself.
+  const control::Cia402Master& master() const { return master_; }
+  const control::PathTracker& tracker() const { return tracker_; }
+  const control::SafetySupervisor& safety() const { return safety_; }
+  const msg::DriveCommand& last_command() const { return last_cmd_; }
+
+ private:
+  void run();
+  void flush();
+
+  MotorThreadConfig cfg_;
+  hal::can::CanBus& bus_;
+  const EstimateMailbox& estimates_;
+  OdometryQueue& odometry_out_;
+  const Mailbox<msg::DriveCommand>* manual_;
+  hal::Joystick* joystick_;
+  control::Cia402Master master_;
+  control::PathTracker tracker_;
+  control::SafetySupervisor safety_;
+  control::SkidSteerKinematics kin_;
+  std::uint64_t est_version_ = 0;
+  msg::LocalizationEstimate est_{};
+  bool have_est_ = false;
+  msg::DriveCommand last_cmd_{};
+  msg::MonoNs last_cycle_ = 0;
+  bool measure_latency_ = false;
+  static constexpr std::int64_t kResumeWindowNs = 3'000'000'000;  // drives re-enabling
+  msg::MonoNs resume_until_ = 0;
+  MotorThreadStats stats_;
+  msg::LatencyHistogram jitter_, cycle_time_, est_to_can_;
+  std::atomic<bool> resume_{false}, stop_{false};
+  std::atomic<MotorMode> mode_{MotorMode::repeat};
+  std::atomic<bool> run_{false};
+  std::thread thread_;
+};
+
+}  // namespace relazy::app

@@ -1,0 +1,284 @@
+// MotorThread end to end, in lockstep on simulated time: the motor loop (master + tracker +
+// safety) on one end of a UDP CAN bus on loopback, emulated drives on the other, a kinematic
+// plant moved by the emulated wheel speeds, and "localization" writing the plant's true pose
+// into the mailbox every 100 ms. Proves: nothing moves before an explicit resume; the robot
+// follows the path; a stale estimate, bus-off or a drive fault ramps it to a stop that holds
+// until resumed; the cycle does not allocate.
+#include "src/app/motor_thread.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <cstdio>
+
+#include "hal/can/udp_can_bus.hpp"
+#include "tests/control/path_tracker/route.hpp"
+#include "tests/support/alloc_counter.hpp"
+#include "tools/sim/drive_emulator.hpp"
+
+namespace relazy::app {
+namespace {
+
+constexpr std::int64_t kMs = 1'000'000;
+constexpr std::int64_t kS = 1'000'000'000;
+
+// Delegates to a UdpCanBus; a non-blocking receive first waits (real time, generous) until
+// every frame the other end has sent has arrived, so each cycle sees a complete bus.
+class LockstepBus final : public hal::can::CanBus {
+ public:
+  explicit LockstepBus(hal::can::UdpCanBus& inner) : inner_(inner) {}
+  hal::can::CanStatus send(const msg::CanFrame& f, msg::MonoNs deadline) override {
+    return inner_.send(f, std::max(deadline, msg::mono_now_ns() + 3 * kS));
+  }
+  hal::can::CanStatus receive(msg::CanFrame& out, std::int64_t timeout_ns) override {
+    const auto s = inner_.stats();
+    const std::uint64_t arrived = s.rx_frames + s.rx_filtered + s.rx_malformed + s.rx_foreign;
+    return inner_.receive(out, arrived < expected ? 3 * kS : timeout_ns);
+  }
+  bool set_filters(std::span<const hal::can::CanFilter> f) override {
+    return inner_.set_filters(f);
+  }
+  hal::can::BusState state() const override { return inner_.state(); }
+  hal::can::CanBusStats stats() const override { return inner_.stats(); }
+  int fd() const override { return inner_.fd(); }
+  std::uint64_t expected = 0;
+
+ private:
+  hal::can::UdpCanBus& inner_;
+};
+
+MotorThreadConfig config() {
+  MotorThreadConfig c;
+  auto& m = c.master;
+  m.n_drives = 2;
+  m.drives[0] = control::DriveSpec{1, control::WheelSide::left, false};
+  m.drives[1] = control::DriveSpec{2, control::WheelSide::right, true};
+  m.gear_ratio = 20.0;
+  m.wheel_radius_m = 0.165;
+  m.velocity_units_per_rps = 4096.0;
+  m.effective_track_width_m = 0.55;
+  c.safety.stop_decel_mps2 = 1.0;
+  return c;
+}
+
+Eigen::Matrix4d planar(double x, double y, double yaw) {
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  T(0, 0) = std::cos(yaw);
+  T(0, 1) = -std::sin(yaw);
+  T(1, 0) = std::sin(yaw);
+  T(1, 1) = std::cos(yaw);
+  T(0, 3) = x;
+  T(1, 3) = y;
+  return T;
+}
+
+struct Rig {
+  explicit Rig(const test::Route& r) : route(r), path(4096) {
+    const int n = static_cast<int>(route.length() / 0.5);
+    for (int i = 0; i <= n; ++i) {
+      const auto q = route.at(i * 0.5);
+      path.append_pose(q.x, q.y, q.yaw, 1.0);
+    }
+    std::string err;
+    master_udp = hal::can::UdpCanBus::open(0, "127.0.0.1", 9, &err);
+    device_bus = hal::can::UdpCanBus::open(0, "127.0.0.1", master_udp->local_port(), &err);
+    master_udp->set_peer("127.0.0.1", device_bus->local_port(), &err);
+    lock = std::make_unique<LockstepBus>(*master_udp);
+    net = std::make_unique<sim::DriveNetwork>(*device_bus);
+    const auto c = config();
+    drives.reserve(2);  // the network keeps pointers
+    for (std::size_t i = 0; i < 2; ++i) {
+      sim::DriveEmulatorConfig dc;
+      dc.node_id = c.master.drives[i].node_id;
+      dc.max_accel_units_s2 = 2.0 / (2 * M_PI * 0.165) * 20.0 * 4096.0;
+      drives.emplace_back(dc);
+    }
+    for (auto& d : drives) net->add(d);
+    motor = std::make_unique<MotorThread>(c, *lock, path, estimates, odometry);
+    net->power_on(t);
+    motor->begin(t);
+    deliver();
+  }
+
+  void deliver() {
+    const msg::MonoNs give_up = msg::mono_now_ns() + 3 * kS;
+    msg::CanFrame f;
+    auto arrived = [&] {
+      const auto s = device_bus->stats();
+      return s.rx_frames + s.rx_filtered + s.rx_malformed + s.rx_foreign;
+    };
+    while (arrived() < master_udp->stats().tx_frames && msg::mono_now_ns() < give_up) {
+      if (device_bus->receive(f, 5 * kMs) == hal::can::CanStatus::ok) net->handle_frame(f, t);
+    }
+    while (device_bus->receive(f, 0) == hal::can::CanStatus::ok) net->handle_frame(f, t);
+  }
+
+  double wheel_mps(std::size_t i) const {
+    double u = drives[i].velocity_units() / 4096.0 / 20.0 * 2 * M_PI * 0.165;
+    return i == 1 ? -u : u;
+  }
+
+  // 20 ms: plant in 1 ms steps from the emulated wheels, keyframes every 100 ms, one cycle.
+  void cycle() {
+    for (int k = 0; k < 20; ++k) {
+      t += kMs;
+      net->step(t);
+      const double vl = wheel_mps(0), vr = wheel_mps(1);
+      const double v = 0.5 * (vl + vr), w = (vr - vl) / 0.55;
+      x += v * std::cos(yaw) * 1e-3;
+      y += v * std::sin(yaw) * 1e-3;
+      yaw += w * 1e-3;
+      if (localize && t % (100 * kMs) == 0) publish();
+    }
+    lock->expected = device_bus->stats().tx_frames;
+    motor->cycle(t);
+    deliver();
+    msg::WheelOdometry o;
+    while (odometry.pop(o)) ++odometry_seen;
+  }
+  void run_for(std::int64_t ns) {
+    for (std::int64_t e = 0; e < ns; e += 20 * kMs) cycle();
+  }
+  void publish() {
+    std::size_t m = 0;
+    double best = 1e300;
+    for (std::size_t i = 0; i < path.size(); ++i) {
+      const double d = std::hypot(path.vertex(i).x - x, path.vertex(i).y - y);
+      if (d < best) best = d, m = i;
+    }
+    msg::LocalizationEstimate e;
+    e.t_mono = t;
+    e.vertex_index = static_cast<std::uint32_t>(m);
+    const auto& v = path.vertex(m);
+    const Eigen::Matrix4d T_0q = planar(x, y, yaw), T_0m = planar(v.x, v.y, v.yaw);
+    e.T_qm = T_0q.inverse() * T_0m;
+    e.cov_T_qm = Eigen::Matrix<double, 6, 6>::Identity() * 1e-4;
+    e.source = msg::LocalizationSource::vision;
+    e.safe = true;
+    publish_estimate(estimates, e);
+  }
+
+  test::Route route;
+  control::TaughtPath path;
+  std::unique_ptr<hal::can::UdpCanBus> master_udp, device_bus;
+  std::unique_ptr<LockstepBus> lock;
+  std::unique_ptr<sim::DriveNetwork> net;
+  std::vector<sim::DriveEmulator> drives;
+  EstimateMailbox estimates;
+  OdometryQueue odometry;
+  std::unique_ptr<MotorThread> motor;
+  msg::MonoNs t = 10 * kS;
+  double x = 0.05, y = 0.0, yaw = 0.0;
+  bool localize = true;
+  std::uint64_t odometry_seen = 0;
+};
+
+TEST(MotorThread, DrivesTheTaughtPathOnlyAfterAnExplicitResume) {
+  Rig rig(test::Route({{12, 0}, {5 * M_PI / 2, 0.2}, {10, 0}}));
+  rig.run_for(2 * kS);
+  EXPECT_TRUE(rig.motor->master().all_enabled());
+  EXPECT_NEAR(rig.x, 0.05, 1e-6) << "moved before resume";
+  EXPECT_TRUE(rig.motor->safety().latched() & control::stop_reason::kOperatorStop);
+  rig.motor->request_resume();
+  double worst = 0;
+  for (int k = 0;
+       k < 3000 && rig.motor->tracker().status().mode != control::TrackerStatus::Mode::finished;
+       ++k) {
+    rig.cycle();
+    if (rig.motor->tracker().status().s_m > 4.0)
+      worst = std::max(worst, std::abs(rig.route.signed_distance(rig.x, rig.y)));
+  }
+  EXPECT_EQ(rig.motor->tracker().status().mode, control::TrackerStatus::Mode::finished);
+  EXPECT_LT(worst, 0.05) << "lateral error vs the analytic route";
+  std::printf("motor loop end to end: worst lateral %.4f m after 4 m\n", worst);
+  const auto& end = rig.path.vertex(rig.path.size() - 1);  // stops at the last vertex
+  EXPECT_LT(std::hypot(rig.x - end.x, rig.y - end.y), 0.10);
+  EXPECT_GT(rig.odometry_seen, 1000u);
+  EXPECT_EQ(rig.motor->stats().tx_failures.load(), 0u);
+}
+
+TEST(MotorThread, StaleEstimateStopsWithARampAndHoldsUntilResumed) {
+  Rig rig(test::Route({{60, 0}}));
+  rig.run_for(1 * kS);
+  rig.motor->request_resume();
+  rig.run_for(4 * kS);
+  ASSERT_NEAR(rig.motor->last_command().v_mps, 1.0, 1e-6);
+  rig.localize = false;
+  int cycles_to_stop = 0;
+  rig.run_for(1 * kS);  // estimate_timeout_s = 1.0
+  while (rig.motor->last_command().v_mps > 0 && cycles_to_stop < 500) {
+    rig.cycle();
+    ++cycles_to_stop;
+  }
+  EXPECT_TRUE(rig.motor->safety().latched() & control::stop_reason::kEstimateStale);
+  EXPECT_NEAR(cycles_to_stop, 50, 3) << "1 m/s at 1 m/s^2";
+  rig.run_for(500 * kMs);
+  EXPECT_LT(std::abs(rig.wheel_mps(0)), 1e-3);
+  rig.localize = true;
+  rig.run_for(2 * kS);
+  EXPECT_EQ(rig.motor->last_command().v_mps, 0.0) << "must not restart by itself";
+  rig.motor->request_resume();
+  rig.run_for(3 * kS);
+  EXPECT_GT(rig.wheel_mps(0), 0.5);
+}
+
+TEST(MotorThread, BusOffAndDriveFaultStopTheRobot) {
+  Rig rig(test::Route({{60, 0}}));
+  rig.run_for(1 * kS);
+  rig.motor->request_resume();
+  rig.run_for(3 * kS);
+  ASSERT_GT(rig.wheel_mps(0), 0.5);
+  // A cannelloni bridge forwards the controller's bus-off error frame.
+  msg::CanFrame busoff;
+  busoff.can_id = msg::CanFrame::kErrFlag | 0x40;
+  busoff.len = 8;
+  ASSERT_EQ(rig.device_bus->send(busoff, msg::mono_now_ns() + 3 * kS), hal::can::CanStatus::ok);
+  rig.run_for(2 * kS);
+  EXPECT_TRUE(rig.motor->safety().latched() & control::stop_reason::kBusOff);
+  EXPECT_LT(std::abs(rig.wheel_mps(0)), 1e-3);
+  msg::CanFrame restarted;
+  restarted.can_id = msg::CanFrame::kErrFlag | 0x100;
+  restarted.len = 8;
+  ASSERT_EQ(rig.device_bus->send(restarted, msg::mono_now_ns() + 3 * kS), hal::can::CanStatus::ok);
+  rig.run_for(100 * kMs);
+  rig.motor->request_resume();
+  rig.run_for(3 * kS);
+  ASSERT_GT(rig.wheel_mps(0), 0.5);
+
+  rig.drives[1].inject_fault(0x2310, rig.t, *rig.device_bus);
+  rig.run_for(2 * kS);
+  EXPECT_TRUE(rig.motor->safety().latched() & control::stop_reason::kDriveFault);
+  EXPECT_LT(std::abs(rig.wheel_mps(0)), 1e-3);
+  rig.motor->request_resume();  // clears the drive fault, re-enables, then releases
+  rig.run_for(4 * kS);
+  EXPECT_FALSE(rig.motor->master().any_fault());
+  EXPECT_GT(rig.wheel_mps(0), 0.5);
+  EXPECT_GT(rig.wheel_mps(1), 0.5);
+}
+
+TEST(MotorThread, CycleDoesNotAllocate) {
+  Rig rig(test::Route({{60, 0}}));
+  rig.run_for(1 * kS);
+  rig.motor->request_resume();
+  rig.run_for(1 * kS);
+  // Count only the motor cycle (the rig's plant and localization live outside it).
+  std::uint64_t allocations = 0;
+  for (int k = 0; k < 200; ++k) {
+    for (int i = 0; i < 20; ++i) {
+      rig.t += kMs;
+      rig.net->step(rig.t);
+    }
+    if (k % 5 == 0) rig.publish();
+    rig.lock->expected = rig.device_bus->stats().tx_frames;
+    test::AllocCounter c;
+    rig.motor->cycle(rig.t);
+    allocations += c.count();
+    rig.deliver();
+  }
+  EXPECT_EQ(allocations, 0u);
+  EXPECT_TRUE(rig.motor->master().all_enabled());
+}
+
+}  // namespace
+}  // namespace relazy::app
