@@ -38,3 +38,7 @@ map:
   path: /tmp/relazy-sim-map.db
 runtime:
   mlockall: false
+  # The motor loop at real-time priority, so a busy machine (VO on both cores) cannot starve the
+  # CANopen heartbeat; it needs root or CAP_SYS_NICE, and without them relazy says so and runs.
+  threads:
+    motor: {priority: 50}

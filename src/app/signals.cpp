@@ -7,9 +7,11 @@ namespace {
 
 volatile std::sig_atomic_t g_stop = 0;
 volatile std::sig_atomic_t g_stats = 0;
+volatile std::sig_atomic_t g_resume = 0;
 
 extern "C" void on_stop(int) { g_stop = 1; }
 extern "C" void on_stats(int) { g_stats = 1; }
+extern "C" void on_resume(int) { g_resume = 1; }
 
 }  // namespace
 
@@ -21,6 +23,8 @@ void install_signal_handlers() {
   sigaction(SIGINT, &sa, nullptr);
   sa.sa_handler = on_stats;
   sigaction(SIGUSR1, &sa, nullptr);
+  sa.sa_handler = on_resume;
+  sigaction(SIGUSR2, &sa, nullptr);
   sa.sa_handler = SIG_IGN;
   sigaction(SIGPIPE, &sa, nullptr);
 }
@@ -34,4 +38,12 @@ bool take_stats_request() {
   return true;
 }
 
+}  // namespace relazy::app
+
+namespace relazy::app {
+bool take_resume_request() {
+  if (!g_resume) return false;
+  g_resume = 0;
+  return true;
+}
 }  // namespace relazy::app

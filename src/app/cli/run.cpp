@@ -1,0 +1,42 @@
+// `relazy run`: the service. Teach or repeat on the configured robot (or relazy-sim), with the
+// camera, GNSS, localization and motor threads; see src/app/runtime.hpp.
+//
+//   relazy run --config /etc/relazy/robot.yaml --mode repeat [--map MAP.db] [--run N]
+#include <cstdio>
+#include <string>
+
+#include "src/app/cli/registry.hpp"
+#include "src/app/config.hpp"
+#include "src/app/runtime.hpp"
+
+namespace {
+
+void add_run(CLI::App& app) {
+  static std::string config_path, mode = "repeat";
+  static relazy::app::RuntimeOptions opt;
+  static bool no_drive = false;
+  auto* cmd = app.add_subcommand("run", "Run relazy as the robot's navigation service (teach or repeat)");
+  cmd->add_option("--config", config_path, "relazy YAML configuration")->required();
+  cmd->add_option("--mode", mode, "teach | repeat")->check(CLI::IsMember({"teach", "repeat"}));
+  cmd->add_option("--map", opt.map_path, "map file (default: map.path of the configuration)");
+  cmd->add_option("--run", opt.teach_run, "repeat: the teach run to follow (default 0)");
+  cmd->add_flag("--no-drive", no_drive, "do not start the motor thread (localize only)");
+  cmd->add_flag("--auto-resume", opt.auto_resume,
+                "release the power-up safety latch once the drives are enabled (simulation)");
+  cmd->add_option("--duration", opt.duration_s, "stop after this many seconds");
+  cmd->callback([] {
+    try {
+      const relazy::app::RelazyConfig cfg = relazy::app::load_config(config_path);
+      opt.mode = mode == "teach" ? relazy::app::RunMode::teach : relazy::app::RunMode::repeat;
+      opt.drive = !no_drive;
+      relazy::cli::set_exit_code(relazy::app::run_runtime(cfg, opt));
+    } catch (const relazy::app::ConfigError& e) {
+      std::fprintf(stderr, "%s\n", e.what());
+      relazy::cli::set_exit_code(2);
+    }
+  });
+}
+
+}  // namespace
+
+RELAZY_REGISTER_COMMAND(run, add_run);

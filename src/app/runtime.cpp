@@ -1,0 +1,406 @@
+#include "src/app/runtime.hpp"
+
+#include <pthread.h>
+#include <sched.h>
+#include <sys/mman.h>
+#include <systemd/sd-daemon.h>
+
+#include <array>
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <thread>
+#include <vector>
+
+#include "control/path_tracker/taught_path.hpp"
+#include "estimator/map/map_store.hpp"
+#include "hal/camera/stereo_source.hpp"
+#include "hal/can/can_bus.hpp"
+#include "src/app/gnss_thread.hpp"
+#include "src/app/motor_thread.hpp"
+#include "src/app/repeat_session.hpp"
+#include "src/app/signals.hpp"
+#include "src/app/spsc_queue.hpp"
+#include "src/app/teach_session.hpp"
+
+namespace relazy::app {
+namespace {
+
+constexpr unsigned kFrameQueueCapacity = 32;  // > any pool size: the pool is the back-pressure
+using FrameQueue = SpscQueue<msg::StereoFrame, kFrameQueueCapacity>;
+
+void apply_thread_config(const ThreadConfig& t, const char* name) {
+  if (t.cpu >= 0) {
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET(t.cpu, &set);
+    if (pthread_setaffinity_np(pthread_self(), sizeof set, &set) != 0)
+      std::fprintf(stderr, "relazy: %s thread: cannot pin to CPU %d\n", name, t.cpu);
+  }
+  if (t.priority > 0) {
+    sched_param p{};
+    p.sched_priority = t.priority;
+    if (pthread_setschedparam(pthread_self(), SCHED_FIFO, &p) != 0)
+      std::fprintf(stderr, "relazy: %s thread: SCHED_FIFO %d refused (needs CAP_SYS_NICE)\n", name,
+                   t.priority);
+  }
+}
+
+// Threads that library classes start themselves (MotorThread, GnssThread) inherit the creating
+// thread's scheduling: the main thread takes their configuration while starting them.
+template <class F>
+void start_with_thread_config(const ThreadConfig& t, const char* name, F&& start) {
+  int policy = 0;
+  sched_param saved{};
+  cpu_set_t saved_cpus;
+  pthread_getschedparam(pthread_self(), &policy, &saved);
+  pthread_getaffinity_np(pthread_self(), sizeof saved_cpus, &saved_cpus);
+  apply_thread_config(t, name);
+  start();
+  pthread_setschedparam(pthread_self(), policy, &saved);
+  pthread_setaffinity_np(pthread_self(), sizeof saved_cpus, &saved_cpus);
+}
+
+double mono_s(msg::MonoNs t) { return msg::ns_to_s(t); }
+
+lie::Mat4 T_vehicle_camera(const RelazyConfig& c) { return c.robot.T_vehicle_camera.matrix(); }
+
+// The taught path in vehicle frames, composed from the teach run's privileged edges; the taught
+// speed at each vertex from the vertex times.
+bool load_taught_path(map::MapStore& store, std::uint32_t run, const lie::Mat4& T_vc,
+                      control::TaughtPath& path, std::string& error) {
+  const std::uint32_t n = store.vertex_count(run);
+  const lie::Mat4 T_cv = lie::se3_inverse(T_vc);
+  std::vector<lie::Mat4> edges(n, lie::Mat4::Identity());
+  std::vector<double> speed(n, 0.0);
+  map::Vertex v;
+  double t_prev = 0.0;
+  for (std::uint32_t k = 0; k < n; ++k) {
+    if (!store.load_vertex({run, k}, v)) {
+      error = store.last_error();
+      return false;
+    }
+    if (k > 0) {
+      const auto e = store.temporal_edge({run, k});
+      if (!e) {
+        error = "vertex " + std::to_string(k) + " has no privileged edge";
+        return false;
+      }
+      edges[k] = T_vc * e->T * T_cv;
+      const double dt = v.t_s - t_prev;
+      speed[k] = dt > 1e-3 ? edges[k].topRightCorner<3, 1>().norm() / dt : 0.0;
+    }
+    t_prev = v.t_s;
+  }
+  // The first vertex has no edge to time: it gets the speed taught on the way out of it.
+  if (n > 1) speed[0] = speed[1];
+  for (std::uint32_t k = 0; k < n; ++k) {
+    if (!path.append_edge(edges[k], speed[k])) {
+      error = "taught path longer than its capacity";
+      return false;
+    }
+  }
+  return true;
+}
+
+control::Cia402MasterConfig master_config(const RelazyConfig& c) {
+  control::Cia402MasterConfig m;
+  m.n_drives = std::min(c.can.drives.size(), control::Cia402MasterConfig::kMaxDrives);
+  for (std::size_t i = 0; i < m.n_drives; ++i) {
+    m.drives[i].node_id = static_cast<std::uint8_t>(c.can.drives[i].node_id);
+    m.drives[i].side = c.can.drives[i].side == "left" ? control::WheelSide::left : control::WheelSide::right;
+    m.drives[i].inverted = c.can.drives[i].inverted;
+  }
+  m.period_ns = static_cast<std::int64_t>(c.can.period_ms * 1e6);
+  m.heartbeat_ms = static_cast<std::uint16_t>(c.can.heartbeat_ms);
+  m.drive_heartbeat_ms = static_cast<std::uint16_t>(c.can.drive_heartbeat_ms);
+  m.gear_ratio = c.can.gear_ratio;
+  m.wheel_radius_m = c.can.wheel_radius_m;
+  m.velocity_units_per_rps = c.can.velocity_units_per_rps;
+  m.effective_track_width_m = c.can.track_width_m;
+  return m;
+}
+
+struct Threads {
+  std::atomic<bool> running{true};
+  std::atomic<bool> end_of_stream{false};
+  std::atomic<std::uint64_t> frames{0}, pool_waits{0}, keyframes{0}, fixes_dropped{0}, skipped{0};
+  std::atomic<std::uint32_t> vertex{0};
+  std::atomic<msg::MonoNs> heartbeat{0};  // localization loop alive
+};
+
+}  // namespace
+
+int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
+  install_signal_handlers();
+  if (cfg.runtime.mlockall && mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
+    std::fprintf(stderr, "relazy: mlockall failed (needs CAP_IPC_LOCK); continuing unlocked\n");
+  const std::string map_path = opt.map_path.empty() ? cfg.map.path : opt.map_path;
+  const bool teach = opt.mode == RunMode::teach;
+
+  // ---- devices and map (errors here are start-up errors: exit code 2)
+  hal::camera::SourceOptions so;
+  so.pool_slots = static_cast<std::uint16_t>(cfg.camera.pool_frames);
+  so.calibration_path = cfg.camera.calibration;
+  std::unique_ptr<hal::camera::StereoSource> camera;
+  std::unique_ptr<map::MapStore> store;
+  try {
+    camera = hal::camera::open_stereo_source(cfg.camera.source, so);
+    store = std::make_unique<map::MapStore>(
+        map_path, teach ? map::MapStore::Mode::create : map::MapStore::Mode::read_write);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "relazy: %s\n", e.what());
+    return 2;
+  }
+  const auto& cal = camera->calibration();
+  const vision::StereoCamera cam{cal.fx, cal.fy, cal.cx, cal.cy, cal.baseline_m, cal.width, cal.height};
+
+  std::unique_ptr<TeachSession> teach_session;
+  std::unique_ptr<RepeatSession> repeat_session;
+  try {
+    if (teach) {
+      TeachSessionConfig tc;
+      tc.T_vehicle_camera = T_vehicle_camera(cfg);
+      tc.source = cfg.camera.source;
+      tc.vo.features.max_features = cfg.camera.max_features;
+      teach_session = std::make_unique<TeachSession>(tc, *store, cam);
+    } else {
+      RepeatSessionConfig rc;
+      rc.T_vehicle_camera = T_vehicle_camera(cfg);
+      rc.vo.features.max_features = cfg.camera.max_features;
+      rc.path_error.width_m = cfg.gnss.window_width_m;
+      rc.path_error.min_points = cfg.gnss.min_points;
+      rc.path_error.min_speed_mps = cfg.gnss.min_speed_mps;
+      rc.path_error.max_time_gap_s = cfg.gnss.max_gap_s;
+      rc.path_error.T_vehicle_antenna = cfg.robot.T_vehicle_antenna.matrix();
+      for (int i = 0; i < 6; ++i) rc.localizer.gnss.sigma(i) = cfg.gnss.sigma[static_cast<std::size_t>(i)] * (i < 3 ? 1.0 : M_PI / 180.0);
+      rc.localizer.gnss.dcs_k = cfg.gnss.dcs_k;
+      rc.localizer.max_position_sigma_m = cfg.safety.max_position_sigma_m;
+      rc.cache_slots = static_cast<std::uint32_t>(cfg.map.cache_vertices);
+      repeat_session = std::make_unique<RepeatSession>(rc, *store, opt.teach_run, cam);
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "relazy: %s\n", e.what());
+    return 2;
+  }
+
+  // ---- motor thread (repeat: tracker on the taught path; teach: manual commands / joystick)
+  std::unique_ptr<hal::can::CanBus> bus;
+  control::TaughtPath path(teach ? 1 : store->vertex_count(opt.teach_run) + 1);
+  EstimateMailbox estimates;
+  OdometryQueue odometry;
+  std::unique_ptr<MotorThread> motor;
+  if (opt.drive) {
+    std::string err;
+    bus = hal::can::open_can_bus(cfg.can.bus, &err);
+    if (!bus) {
+      std::fprintf(stderr, "relazy: CAN bus %s: %s\n", cfg.can.bus.c_str(), err.c_str());
+      return 2;
+    }
+    if (!teach && !load_taught_path(*store, opt.teach_run, T_vehicle_camera(cfg), path, err)) {
+      std::fprintf(stderr, "relazy: %s: %s\n", map_path.c_str(), err.c_str());
+      return 2;
+    }
+    MotorThreadConfig mc;
+    mc.master = master_config(cfg);
+    mc.period_ns = mc.master.period_ns;
+    mc.tracker.max_speed_mps = cfg.tracker.max_speed_mps;
+    mc.tracker.max_accel_mps2 = cfg.tracker.max_accel_mps2;
+    mc.tracker.max_omega_rps = cfg.tracker.max_omega_rps;
+    mc.tracker.max_lateral_m = cfg.tracker.max_lateral_error_m;
+    mc.safety.estimate_timeout_s = cfg.safety.estimate_timeout_s;
+    mc.safety.max_position_sigma_m = cfg.safety.max_position_sigma_m;
+    mc.safety.stop_decel_mps2 = cfg.safety.stop_decel_mps2;
+    motor = std::make_unique<MotorThread>(mc, *bus, path, estimates, odometry);
+    motor->set_mode(teach ? MotorMode::manual : MotorMode::repeat);
+  }
+
+  // ---- gnss thread
+  GnssQueue fixes;
+  std::unique_ptr<GnssThread> gnss;
+  if (cfg.gnss.enabled && !cfg.gnss.device.empty()) {
+    GnssThreadConfig gc;
+    gc.serial.device = cfg.gnss.device;
+    gc.serial.baud = cfg.gnss.baud;
+    gnss = std::make_unique<GnssThread>(gc, fixes);
+  }
+
+  Threads t;
+  FrameQueue frames;
+  const bool live_camera = camera->frame_count() < 0;
+  std::thread camera_thread([&] {
+    apply_thread_config(cfg.runtime.camera, "camera");
+    msg::StereoFrame f;
+    while (t.running.load(std::memory_order_relaxed) && !stop_requested()) {
+      const auto st = camera->read(f);
+      if (st == hal::camera::ReadStatus::ok) {
+        frames.push(f);
+      } else if (st == hal::camera::ReadStatus::no_free_slot) {
+        t.pool_waits.fetch_add(1, std::memory_order_relaxed);
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      } else if (st == hal::camera::ReadStatus::end_of_stream) {
+        t.end_of_stream = true;
+        return;
+      } else if (st == hal::camera::ReadStatus::error) {
+        std::fprintf(stderr, "relazy: camera: %s\n", camera->last_error());
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+    }
+  });
+
+  std::thread localization_thread([&] {
+    apply_thread_config(cfg.runtime.localization, "localization");
+    msg::StereoFrame f;
+    // Fixes wait here (not in the thread queue) until a frame at least as new has been taken:
+    // when localization runs behind the camera, the GNSS queue must not overflow meanwhile.
+    constexpr int kPendingFixes = 512;
+    static std::array<msg::GnssFix, kPendingFixes> pending;
+    int pending_head = 0, pending_count = 0;
+    msg::WheelOdometry wheel{};
+    while (t.running.load(std::memory_order_relaxed)) {
+      t.heartbeat.store(msg::mono_now_ns(), std::memory_order_relaxed);
+      msg::WheelOdometry o;
+      while (odometry.pop(o)) wheel = o;
+      msg::GnssFix g;
+      while (fixes.pop(g)) {
+        if (pending_count == kPendingFixes) {  // oldest out: hours behind is a fault anyway
+          pending_head = (pending_head + 1) % kPendingFixes;
+          --pending_count;
+          t.fixes_dropped.fetch_add(1, std::memory_order_relaxed);
+        }
+        pending[static_cast<std::size_t>((pending_head + pending_count++) % kPendingFixes)] = g;
+      }
+      if (!frames.pop(f)) {
+        if (t.end_of_stream && frames.empty()) break;
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        continue;
+      }
+      // A live camera: when localization has fallen behind, take the newest frame and drop the
+      // older ones, so estimates stay fresh (bounded latency). Recorded sources keep every frame
+      // (replay is deterministic).
+      if (live_camera) {
+        msg::StereoFrame newer;
+        while (frames.pop(newer)) {
+          camera->pool().release(f.pool_slot);
+          t.skipped.fetch_add(1, std::memory_order_relaxed);
+          f = newer;
+        }
+      }
+      // Timestamp order: the fixes received before this frame first.
+      while (pending_count > 0) {
+        const msg::GnssFix& fix = pending[static_cast<std::size_t>(pending_head)];
+        if (fix.t_mono > f.t_mono) break;
+        if (teach) teach_session->add_gnss(fix, mono_s(fix.t_mono));
+        else repeat_session->add_gnss(fix, mono_s(fix.t_mono));
+        pending_head = (pending_head + 1) % kPendingFixes;
+        --pending_count;
+      }
+      vision::StereoInput in;
+      in.left = &camera->pool().left(f.pool_slot);
+      in.right = &camera->pool().right(f.pool_slot);
+      in.t_s = mono_s(f.t_mono);
+      in.t_mono = f.t_mono;
+      in.wheel = wheel.valid ? &wheel : nullptr;
+      if (teach) {
+        if (teach_session->process(in)) {
+          t.keyframes.fetch_add(1, std::memory_order_relaxed);
+          t.vertex.store(teach_session->vertices(), std::memory_order_relaxed);
+        }
+      } else {
+        bool kf = false;
+        const msg::LocalizationEstimate e = repeat_session->process(in, &kf);
+        publish_estimate(estimates, e);
+        t.keyframes.fetch_add(kf ? 1 : 0, std::memory_order_relaxed);
+        t.vertex.store(e.vertex_index, std::memory_order_relaxed);
+      }
+      camera->pool().release(f.pool_slot);
+      t.frames.fetch_add(1, std::memory_order_relaxed);
+    }
+  });
+
+  if (gnss) start_with_thread_config(cfg.runtime.gnss, "gnss", [&] { gnss->start(); });
+  if (motor) start_with_thread_config(cfg.runtime.motor, "motor", [&] { motor->start(); });
+
+  auto print_stats = [&] {
+    std::printf("relazy %s: %llu frames (%llu skipped to stay current, %llu waits for a free pool "
+                "slot, %llu dropped by the source), %llu keyframes, vertex %u\n",
+                teach ? "teach" : "repeat", static_cast<unsigned long long>(t.frames.load()),
+                static_cast<unsigned long long>(t.skipped.load()),
+                static_cast<unsigned long long>(t.pool_waits.load()),
+                static_cast<unsigned long long>(camera->frames_dropped()),
+                static_cast<unsigned long long>(t.keyframes.load()), t.vertex.load());
+    char line[200];
+    if (repeat_session) {
+      repeat_session->keyframe_latency().format("  localization per keyframe", line, sizeof line);
+      std::printf("%s\n", line);
+    }
+    if (gnss) {
+      std::printf("  gnss: %llu fixes, %llu dropped, %llu disconnects\n",
+                  static_cast<unsigned long long>(gnss->stats().fixes.load()),
+                  static_cast<unsigned long long>(gnss->stats().fixes_dropped.load() + t.fixes_dropped.load()),
+                  static_cast<unsigned long long>(gnss->stats().disconnects.load()));
+    }
+    if (motor) motor->print_stats(stdout);
+    std::fflush(stdout);
+  };
+
+  sd_notify(0, "READY=1");
+  const msg::MonoNs t_start = msg::mono_now_ns();
+  bool resumed = false;
+  msg::MonoNs last_resume_ns = t_start;
+  int exit_code = 0;
+  while (!stop_requested()) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    const msg::MonoNs now = msg::mono_now_ns();
+    // The watchdog is fed only while the localization loop is alive.
+    if (now - t.heartbeat.load(std::memory_order_relaxed) < 2'000'000'000) sd_notify(0, "WATCHDOG=1");
+    sd_notifyf(0, "STATUS=%s, vertex %u, %llu frames", teach ? "teach" : "repeat", t.vertex.load(),
+               static_cast<unsigned long long>(t.frames.load()));
+    if (take_stats_request()) print_stats();
+    if (take_resume_request() && motor) motor->request_resume();
+    // --auto-resume (simulation): the operator's resume, repeated every 2 s until the drives
+    // have come up enabled once (a drive that booted before relazy may report a heartbeat loss
+    // first); any stop after that waits for a real resume (SIGUSR2).
+    if (opt.auto_resume && motor && !resumed) {
+      if (motor->stats().drives_enabled.load()) {
+        motor->request_resume();
+        resumed = true;
+      } else if (now - last_resume_ns > 2'000'000'000) {
+        motor->request_resume();
+        last_resume_ns = now;
+      }
+    }
+    if (opt.duration_s > 0 && msg::ns_to_s(now - t_start) >= opt.duration_s) break;
+    if (t.end_of_stream && frames.empty() && t.frames.load() > 0) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+      break;
+    }
+  }
+
+  sd_notify(0, "STOPPING=1");
+  t.running = false;
+  camera_thread.join();
+  localization_thread.join();
+  if (motor) motor->stop();
+  if (gnss) gnss->stop();
+  print_stats();
+  if (motor) {
+    const auto& m = motor->master();
+    for (std::size_t i = 0; i < m.drive_count(); ++i) {
+      const control::DriveStatus& d = m.drive(i);
+      std::printf("  drive %zu: link %s, state %s, fault %s (sdo abort 0x%08x, emcy 0x%04x x%u)\n", i,
+                  control::to_string(d.link), control::canopen::to_string(d.state),
+                  control::to_string(d.fault), d.sdo_abort, d.emcy_code, d.emcy_count);
+    }
+  }
+  if (teach_session && teach_session->store_failures() > 0) {
+    std::fprintf(stderr, "relazy: %llu vertices not stored: %s\n",
+                 static_cast<unsigned long long>(teach_session->store_failures()),
+                 teach_session->last_error().c_str());
+    exit_code = 1;
+  }
+  return exit_code;
+}
+
+}  // namespace relazy::app

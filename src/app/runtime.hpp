@@ -1,0 +1,43 @@
+#pragma once
+// Runtime: relazy as a service (`relazy run`): the threads of DESIGN.md section 3 wired together.
+//
+//   camera ──StereoFrame slot──► localization ──EstimateMail (seqlock)──► motor ──CAN──► drives
+//   gnss   ──GnssFix──────────►      ▲                                     │
+//                                    └────────── WheelOdometry ◄────────────┘
+//
+// camera: StereoSource::read() into the source's fixed frame pool, slot index pushed to an SPSC
+//   queue (pool back-pressure: when localization holds every slot the source drops the frame and
+//   counts it). gnss: GnssThread (serial port, reconnect). localization: in timestamp order,
+//   GNSS fixes up to each frame's time, then the frame, through TeachSession (teach: a vertex per
+//   keyframe, committed at once) or RepeatSession (repeat: T_qm per frame, published to the
+//   motor thread). motor: MotorThread (CiA 402 master, path tracker, safety, 50 Hz).
+//
+// Service behaviour: sd_notify READY=1 once every thread runs, WATCHDOG=1 while the localization
+// loop is alive (WatchdogSec= in the unit), STATUS= with the mode and vertex. SIGTERM/SIGINT: an
+// orderly stop (drives ramped down and disabled, map closed). SIGUSR1: every latency histogram
+// and counter to stdout. SIGUSR2: resume driving after a safety stop (the explicit command the
+// safety logic waits for). Optional mlockall and SCHED_FIFO priorities / CPU affinity per thread
+// from the configuration.
+#include <cstdint>
+#include <string>
+
+#include "src/app/config.hpp"
+
+namespace relazy::app {
+
+enum class RunMode : std::uint8_t { teach, repeat };
+
+struct RuntimeOptions {
+  RunMode mode = RunMode::repeat;
+  std::string map_path;        // empty: config.map.path
+  std::uint32_t teach_run = 0; // repeat: which teach run to follow
+  bool drive = true;           // start the motor thread (needs can.bus and can.drives)
+  bool auto_resume = false;    // release the power-up safety latch once the drives are enabled
+  double duration_s = 0.0;     // stop after this long (0: until a signal or end of stream)
+};
+
+// Runs until stopped; returns the process exit code. Errors at start-up (config, map, devices)
+// are printed with their file/device and give exit code 2.
+int run_runtime(const RelazyConfig& config, const RuntimeOptions& options);
+
+}  // namespace relazy::app
