@@ -116,60 +116,82 @@ void ShmFrameRingWriter::publish(const std::uint8_t* left, const std::uint8_t* r
 
 namespace {
 
+// One mapping of the ring object.
+struct RingMapping {
+  void* base = nullptr;
+  std::size_t bytes = 0;
+  ino_t inode = 0;
+  StereoCalibration calib;
+};
+
+// Maps "/NAME" read-only and checks its header. Returns an empty string, or what is wrong.
+std::string map_ring(const std::string& name, RingMapping& m) {
+  int fd = ::shm_open(name.c_str(), O_RDONLY | O_CLOEXEC, 0);
+  if (fd < 0)
+    return "cannot open /dev/shm" + name + " (" + std::strerror(errno) +
+           "); is the writer running?";
+  struct stat st {};
+  ::fstat(fd, &st);
+  m.bytes = static_cast<std::size_t>(st.st_size);
+  m.inode = st.st_ino;
+  if (m.bytes < sizeof(RingHeader)) {
+    ::close(fd);
+    return "/dev/shm" + name + " is " + std::to_string(m.bytes) +
+           " bytes, too small for a relazy frame ring";
+  }
+  m.base = ::mmap(nullptr, m.bytes, PROT_READ, MAP_SHARED, fd, 0);
+  ::close(fd);
+  if (m.base == MAP_FAILED) {
+    m.base = nullptr;
+    return std::string("mmap failed (") + std::strerror(errno) + ")";
+  }
+  const auto* h = static_cast<const RingHeader*>(m.base);
+  std::atomic_thread_fence(std::memory_order_acquire);
+  std::string bad;
+  if (std::memcmp(h->magic, kRingMagic, sizeof kRingMagic) != 0) {
+    bad = "/dev/shm" + name +
+          " is not a relazy frame ring (bad magic, or the writer is still starting)";
+  } else if (h->version != kRingVersion || h->header_bytes != sizeof(RingHeader) ||
+             h->slot_count < 2 || h->width == 0 || h->height == 0 ||
+             h->slot_stride != ring_slot_stride(h->width, h->height) ||
+             ring_bytes(h->slot_count, h->width, h->height) > m.bytes) {
+    bad = "/dev/shm" + name + ": ring header inconsistent (version " + std::to_string(h->version) +
+          ", this build reads " + std::to_string(kRingVersion) + ")";
+  } else {
+    StereoCalibration& c = m.calib;
+    c.fx = h->fx, c.fy = h->fy, c.cx = h->cx, c.cy = h->cy;
+    c.baseline_m = h->baseline_m;
+    c.width = static_cast<int>(h->width), c.height = static_cast<int>(h->height);
+    for (int r = 0; r < 4; ++r)
+      for (int col = 0; col < 4; ++col)
+        c.T_body_left_rect(r, col) = h->T_body_left_rect[4 * r + col];
+    if (std::string v = validate(c); !v.empty())
+      bad = "calibration in the ring header invalid: " + v;
+  }
+  if (!bad.empty()) {
+    ::munmap(m.base, m.bytes);
+    m.base = nullptr;
+  }
+  return bad;
+}
+
+bool same_calibration(const StereoCalibration& a, const StereoCalibration& b) {
+  return a.fx == b.fx && a.fy == b.fy && a.cx == b.cx && a.cy == b.cy &&
+         a.baseline_m == b.baseline_m && a.width == b.width && a.height == b.height &&
+         a.T_body_left_rect == b.T_body_left_rect;
+}
+
 class ShmStereoSource final : public StereoSource {
  public:
   ShmStereoSource(std::string uri, const std::string& name, const SourceOptions& options)
       : uri_(std::move(uri)), name_(shm_path(name)), options_(options) {
-    int fd = ::shm_open(name_.c_str(), O_RDONLY | O_CLOEXEC, 0);
-    if (fd < 0)
-      throw CameraError(uri_ + ": cannot open /dev/shm" + name_ + " (" + std::strerror(errno) +
-                        "); is the writer running?");
-    struct stat st {};
-    ::fstat(fd, &st);
-    bytes_ = static_cast<std::size_t>(st.st_size);
-    if (bytes_ < sizeof(RingHeader)) {
-      ::close(fd);
-      throw CameraError(uri_ + ": /dev/shm" + name_ + " is " + std::to_string(bytes_) +
-                        " bytes, too small for a relazy frame ring");
-    }
-    base_ = ::mmap(nullptr, bytes_, PROT_READ, MAP_SHARED, fd, 0);
-    ::close(fd);
-    if (base_ == MAP_FAILED) {
-      base_ = nullptr;
-      throw CameraError(uri_ + ": mmap failed (" + std::strerror(errno) + ")");
-    }
-    const auto* h = header();
-    std::atomic_thread_fence(std::memory_order_acquire);
-    if (std::memcmp(h->magic, kRingMagic, sizeof kRingMagic) != 0) {
-      ::munmap(base_, bytes_);
-      base_ = nullptr;
-      throw CameraError(uri_ + ": /dev/shm" + name_ +
-                        " is not a relazy frame ring (bad magic, or the writer is still starting)");
-    }
-    if (h->version != kRingVersion || h->header_bytes != sizeof(RingHeader) || h->slot_count < 2 ||
-        h->width == 0 || h->height == 0 ||
-        h->slot_stride != ring_slot_stride(h->width, h->height) ||
-        ring_bytes(h->slot_count, h->width, h->height) > bytes_) {
-      ::munmap(base_, bytes_);
-      base_ = nullptr;
-      throw CameraError(uri_ + ": /dev/shm" + name_ + ": ring header inconsistent (version " +
-                        std::to_string(h->version) + ", this build reads " +
-                        std::to_string(kRingVersion) + ")");
-    }
-    calib_.fx = h->fx, calib_.fy = h->fy, calib_.cx = h->cx, calib_.cy = h->cy;
-    calib_.baseline_m = h->baseline_m;
-    calib_.width = static_cast<int>(h->width), calib_.height = static_cast<int>(h->height);
-    for (int r = 0; r < 4; ++r)
-      for (int c = 0; c < 4; ++c) calib_.T_body_left_rect(r, c) = h->T_body_left_rect[4 * r + c];
-    if (std::string bad = validate(calib_); !bad.empty()) {
-      ::munmap(base_, bytes_);
-      base_ = nullptr;
-      throw CameraError(uri_ + ": calibration in the ring header invalid: " + bad);
-    }
+    if (std::string bad = map_ring(name_, ring_); !bad.empty())
+      throw CameraError(uri_ + ": " + bad);
+    base_ = ring_.base;
+    bytes_ = ring_.bytes;
+    calib_ = ring_.calib;
     pool_ = std::make_unique<FramePool>(options_.pool_slots, calib_.width, calib_.height);
-    // Start at the newest published frame: a live reader wants fresh images.
-    const std::uint64_t pub = h->published.load(std::memory_order_acquire);
-    next_ = pub > 0 ? pub - 1 : 0;
+    start_at_newest();
   }
   ~ShmStereoSource() override {
     if (base_) ::munmap(base_, bytes_);
@@ -180,9 +202,11 @@ class ShmStereoSource final : public StereoSource {
   const char* last_error() const override { return error_; }
   std::uint64_t frames_dropped() const override { return dropped_; }
   const std::string& uri() const override { return uri_; }
+  std::uint64_t reconnects() const { return reconnects_; }
 
   ReadStatus read(msg::StereoFrame& frame) override {
     const RingHeader* h = header();
+    error_[0] = '\0';
     const msg::MonoNs deadline =
         msg::mono_now_ns() + static_cast<msg::MonoNs>(options_.timeout_s * 1e9);
     auto slot = pool_->acquire();
@@ -190,7 +214,20 @@ class ShmStereoSource final : public StereoSource {
     for (;;) {
       const std::uint64_t pub = h->published.load(std::memory_order_acquire);
       if (pub <= next_) {
-        if (msg::mono_now_ns() >= deadline) {
+        const msg::MonoNs now = msg::mono_now_ns();
+        if (now - last_check_ns_ > 100'000'000) {  // quiet writer: was it restarted?
+          last_check_ns_ = now;
+          const int r = check_replaced();
+          if (r < 0) {
+            pool_->abandon(*slot);
+            return ReadStatus::error;
+          }
+          if (r > 0) {
+            h = header();
+            continue;
+          }
+        }
+        if (now >= deadline) {
           pool_->abandon(*slot);
           return ReadStatus::timeout;
         }
@@ -238,14 +275,49 @@ class ShmStereoSource final : public StereoSource {
  private:
   const RingHeader* header() const { return static_cast<const RingHeader*>(base_); }
 
+  void start_at_newest() {
+    const std::uint64_t pub = header()->published.load(std::memory_order_acquire);
+    next_ = pub > 0 ? pub - 1 : 0;
+  }
+
+  // A restarted writer unlinks the old object and creates a new one under the same name. Returns
+  // 1 when we switched to the new ring, 0 when nothing changed (or the new one is not ready yet),
+  // -1 when the new ring has a different calibration (error_ says so).
+  int check_replaced() {
+    int fd = ::shm_open(name_.c_str(), O_RDONLY | O_CLOEXEC, 0);
+    if (fd < 0) return 0;  // the writer is between unlink and create
+    struct stat st {};
+    const bool same = ::fstat(fd, &st) == 0 && st.st_ino == ring_.inode;
+    ::close(fd);
+    if (same) return 0;
+    RingMapping fresh;
+    if (!map_ring(name_, fresh).empty()) return 0;  // still starting: try again later
+    if (!same_calibration(fresh.calib, calib_)) {
+      ::munmap(fresh.base, fresh.bytes);
+      std::snprintf(error_, sizeof error_,
+                    "%s: the writer restarted with a different calibration or image size",
+                    uri_.c_str());
+      return -1;
+    }
+    ::munmap(base_, bytes_);
+    ring_ = fresh;
+    base_ = ring_.base;
+    bytes_ = ring_.bytes;
+    start_at_newest();
+    ++reconnects_;
+    return 1;
+  }
+
   std::string uri_, name_;
   SourceOptions options_;
   void* base_ = nullptr;
   std::size_t bytes_ = 0;
   StereoCalibration calib_;
   std::unique_ptr<FramePool> pool_;
-  std::uint64_t next_ = 0, dropped_ = 0;
-  char error_[8] = {};
+  RingMapping ring_;
+  std::uint64_t next_ = 0, dropped_ = 0, reconnects_ = 0;
+  msg::MonoNs last_check_ns_ = 0;
+  char error_[256] = {};
 };
 
 }  // namespace

@@ -110,6 +110,24 @@ TEST(KittiSource, ReportsFullPoolInsteadOfOverwriting) {
   EXPECT_EQ(c.sequence, 2u);  // the refused read did not consume a frame
 }
 
+TEST(KittiSource, RealtimePlaybackPacesFramesAtTheirRecordedRate) {
+  RELAZY_REQUIRE_DATA(kSeq);
+  SourceOptions opt;
+  opt.realtime_playback = true;
+  auto src = open_stereo_source("kitti:" + relazy::test::shared_data_path(kSeq), opt);
+  relazy::msg::StereoFrame f;
+  relazy::msg::MonoNs t0 = 0;
+  for (int i = 0; i < 4; ++i) {
+    ASSERT_EQ(src->read(f), ReadStatus::ok);
+    if (i == 0) t0 = f.t_mono;
+    src->pool().release(f.pool_slot);
+  }
+  // Frame 3 is due 0.3 s after frame 0 (10 Hz); decoding takes far less than 0.1 s per pair.
+  const double dt = relazy::msg::ns_to_s(f.t_mono - t0);
+  EXPECT_GE(dt, 0.3);
+  EXPECT_LT(dt, 1.0);  // generous: the machine may be loaded
+}
+
 TEST(KittiSource, ReadsLabelledCalibrationAndTimesFile) {
   RELAZY_REQUIRE_DATA(kSeq);
   relazy::test::ScratchDir tmp;

@@ -33,7 +33,7 @@ std::string unique_name(const char* tag) {
 }
 
 // Frame k: left pixel i = (k + i) mod 251, right = (3k + i) mod 251: every pixel checks the frame.
-void fill(std::vector<std::uint8_t>& l, std::vector<std::uint8_t>& r, std::uint64_t k) {
+void fill_frame(std::vector<std::uint8_t>& l, std::vector<std::uint8_t>& r, std::uint64_t k) {
   for (std::size_t i = 0; i < l.size(); ++i) {
     l[i] = static_cast<std::uint8_t>((k + i) % 251);
     r[i] = static_cast<std::uint8_t>((3 * k + i) % 251);
@@ -117,7 +117,7 @@ TEST(ShmRing, ReaderInAnotherProcessSeesEveryFrameInOrder) {
   ASSERT_EQ(::read(go[0], &c, 1), 1);  // the reader is attached
   std::vector<std::uint8_t> l(W * H), r(W * H);
   for (std::uint64_t k = 0; k < kFrames; ++k) {
-    fill(l, r, k);
+    fill_frame(l, r, k);
     writer.publish(l.data(), r.data(), W, relazy::msg::mono_now_ns(),
                    0.01 * static_cast<double>(k));
     std::this_thread::sleep_for(std::chrono::microseconds(500));
@@ -137,7 +137,7 @@ TEST(ShmRing, LappedReaderSkipsToFreshFramesAndCountsDrops) {
   auto src = open_stereo_source("shm:" + name, opt);
   std::vector<std::uint8_t> l(W * H), r(W * H);
   for (std::uint64_t k = 0; k < 10; ++k) {
-    fill(l, r, k);
+    fill_frame(l, r, k);
     writer.publish(l.data(), r.data(), W, 0, static_cast<double>(k));
   }
   relazy::msg::StereoFrame f;
@@ -150,7 +150,7 @@ TEST(ShmRing, LappedReaderSkipsToFreshFramesAndCountsDrops) {
   // Steady state: no allocation.
   relazy::test::AllocCounter allocs;
   for (std::uint64_t k = 10; k < 20; ++k) {
-    fill(l, r, k);
+    fill_frame(l, r, k);
     writer.publish(l.data(), r.data(), W, 0, static_cast<double>(k));
     ASSERT_EQ(src->read(f), ReadStatus::ok);
     EXPECT_EQ(f.sequence, k);
@@ -158,6 +158,47 @@ TEST(ShmRing, LappedReaderSkipsToFreshFramesAndCountsDrops) {
   }
   EXPECT_EQ(allocs.count(), 0u);
   EXPECT_EQ(src->frames_dropped(), 9u);
+}
+
+TEST(ShmRing, ReaderFollowsARestartedWriter) {
+  const std::string name = unique_name("restart");
+  const int W = 16, H = 8;
+  std::vector<std::uint8_t> l(W * H), r(W * H);
+  SourceOptions opt;
+  opt.timeout_s = 2.0;
+  std::unique_ptr<StereoSource> src;
+  relazy::msg::StereoFrame f;
+  {
+    ShmFrameRingWriter first(name, small_calib(W, H), 4);
+    src = open_stereo_source("shm:" + name, opt);
+    fill_frame(l, r, 5);
+    first.publish(l.data(), r.data(), W, 0, 5.0);
+    ASSERT_EQ(src->read(f), ReadStatus::ok);
+    src->pool().release(f.pool_slot);
+  }  // the writer exits and unlinks its ring
+  ShmFrameRingWriter second(name, small_calib(W, H), 4);
+  fill_frame(l, r, 0);
+  second.publish(l.data(), r.data(), W, 0, 7.0);
+  ASSERT_EQ(src->read(f), ReadStatus::ok) << src->last_error();
+  EXPECT_EQ(f.t_sensor_s, 7.0);
+  EXPECT_TRUE(frame_is(src->pool().left(f.pool_slot), src->pool().right(f.pool_slot), 0));
+  src->pool().release(f.pool_slot);
+}
+
+TEST(ShmRing, RestartWithAnotherCalibrationIsAnError) {
+  const std::string name = unique_name("recal");
+  SourceOptions opt;
+  opt.timeout_s = 2.0;
+  std::unique_ptr<StereoSource> src;
+  {
+    ShmFrameRingWriter first(name, small_calib(16, 8), 4);
+    src = open_stereo_source("shm:" + name, opt);
+  }
+  ShmFrameRingWriter second(name, small_calib(32, 8), 4);
+  relazy::msg::StereoFrame f;
+  EXPECT_EQ(src->read(f), ReadStatus::error);
+  EXPECT_NE(std::string(src->last_error()).find("different calibration"), std::string::npos)
+      << src->last_error();
 }
 
 TEST(ShmRing, ForeignOrMissingObjectIsRefused) {
