@@ -1,2 +1,2 @@
-# The tests run the relazy-map binary: build it first.
-add_dependencies(${RELAZY_TEST} relazy-map)
+# The tests run the relazy-map and relazy binaries: build them first.
+add_dependencies(${RELAZY_TEST} relazy-map relazy)
