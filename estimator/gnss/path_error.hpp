@@ -52,7 +52,9 @@ inline DriveDirection drive_direction_from_speed(double odometry_speed_mps) {
 }
 
 struct PathErrorConfig {
-  double width_m = 1.0;         // live window length; the teach window is ±width/2
+  // Window width W for whoever fills the windows (GnssWindow::recall_teach with W/2, push_live /
+  // trim_live with W); compute_path_error() takes the windows as given.
+  double width_m = 1.0;
   int min_points = 4;           // usable fixes per window (and RANSAC inliers)
   double min_travel_m = 0.3;    // distance spanned by a window, odometry and fitted
   double min_speed_mps = 0.05;  // fitted speed, below which the heading is noise
