@@ -5,7 +5,7 @@ BUILD ?= build
 JOBS ?= 2
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build test demo bench clean format
+.PHONY: all deps configure build test demo bench fuzz clean format
 
 all: build
 
@@ -26,6 +26,9 @@ demo: build
 
 bench: build
 	@bash tools/bench/run-all.sh $(BUILD)
+
+fuzz: deps
+	@bash tests/fuzz/run.sh
 
 format:
 	@clang-format -i $$(git ls-files '*.cpp' '*.hpp')
