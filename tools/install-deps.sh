@@ -11,6 +11,8 @@ PACKAGES=(
   libgeographiclib-dev   # GeographicLib: UTM projection
   geographiclib-tools    # GeoConvert: independent reference in the UTM tests
   libsqlite3-dev         # SQLite: the map store
+  libpng-dev             # PNG: dataset images decoded into the frame pool (hal/camera)
+  zlib1g-dev             # ZLIB: CRC-32 of map rows (estimator/map)
   libyaml-cpp-dev        # yaml-cpp: configuration
   libcli11-dev           # CLI11: command line
   libspdlog-dev libfmt-dev  # spdlog/fmt: logging (outside real-time loops)
