@@ -73,7 +73,10 @@ class SizedCostTerm : public CostTerm {
   virtual bool evaluate(Residual& residual, Jacobians* jacobians) const = 0;
 
   const SqrtInformation& sqrt_information() const { return sqrt_info_; }
-  void set_sqrt_information(const SqrtInformation& L) { sqrt_info_ = L; }
+  void set_sqrt_information(const SqrtInformation& L) {
+    sqrt_info_ = L;
+    diagonal_ = L.isDiagonal(0.0);
+  }
   const RobustLoss& loss() const { return loss_; }
   void set_loss(const RobustLoss& loss) { loss_ = loss; }
 
@@ -92,7 +95,7 @@ class SizedCostTerm : public CostTerm {
   bool cost(double* out) const final {
     Residual r;
     if (!evaluate(r, nullptr)) return false;
-    const double u2 = (sqrt_info_ * r).squaredNorm();
+    const double u2 = whiten(r).squaredNorm();
     if (!std::isfinite(u2)) return false;
     *out = loss_.cost(u2);
     return true;
@@ -102,12 +105,17 @@ class SizedCostTerm : public CostTerm {
     Residual r;
     Jacobians J;
     if (!evaluate(r, &J)) return false;
-    const Residual e = sqrt_info_ * r;
+    const Residual e = whiten(r);
     const double u2 = e.squaredNorm();
     if (!std::isfinite(u2)) return false;
     *cost = loss_.cost(u2);
     const double w = loss_.weight(u2);
-    for_each_block([&](auto I) { std::get<I>(J) = sqrt_info_ * std::get<I>(J); });
+    if (diagonal_) {
+      for_each_block(
+          [&](auto I) { std::get<I>(J) = sqrt_info_.diagonal().asDiagonal() * std::get<I>(J); });
+    } else {
+      for_each_block([&](auto I) { std::get<I>(J) = sqrt_info_ * std::get<I>(J); });
+    }
     for_each_block([&](auto I) {
       constexpr int Di = kBlockDims[I];
       if (gradient[I].data == nullptr) return;
@@ -144,7 +152,7 @@ class SizedCostTerm : public CostTerm {
   explicit SizedCostTerm(const std::array<StateVar*, kNumBlocks>& vars,
                          const SqrtInformation& sqrt_info = SqrtInformation::Identity(),
                          const RobustLoss& loss = RobustLoss::l2())
-      : vars_(vars), sqrt_info_(sqrt_info), loss_(loss) {}
+      : vars_(vars), sqrt_info_(sqrt_info), diagonal_(sqrt_info.isDiagonal(0.0)), loss_(loss) {}
 
   StateVar* variable(int i) const { return vars_[i]; }
   // The i-th variable as its concrete type: var<PoseVar>(0).value().
@@ -168,8 +176,14 @@ class SizedCostTerm : public CostTerm {
     (std::make_index_sequence<kNumBlocks>{});
   }
 
+  Residual whiten(const Residual& r) const {
+    if (diagonal_) return sqrt_info_.diagonal().cwiseProduct(r);
+    return sqrt_info_ * r;
+  }
+
   std::array<StateVar*, kNumBlocks> vars_;
   SqrtInformation sqrt_info_;
+  bool diagonal_;  // whitening by a diagonal L is a scaling
   RobustLoss loss_;
 };
 

@@ -64,8 +64,10 @@ double Solver::predicted_reduction(const LinearSolver& linear, Eigen::Ref<const 
 }
 
 SolverReport Solver::solve(Problem& problem, LinearSolver& linear) {
-  factorized_problem_ = nullptr;
-  factorized_linear_ = nullptr;
+  // From here on the linearisation in `linear` is at the problem's current values.
+  state_problem_ = &problem;
+  state_linear_ = &linear;
+  factorized_ = false;
   SolverReport report;
   problem.prepare(linear);
   ensure_workspace(problem.total_dim());
@@ -77,10 +79,12 @@ SolverReport Solver::solve(Problem& problem, LinearSolver& linear) {
     report.stop_reason = ok ? StopReason::kNothingToSolve : StopReason::kEvaluationFailed;
     return report;
   }
-  if (options_.method == SolverOptions::Method::kGaussNewton) {
-    return solve_gauss_newton(problem, linear, report);
-  }
-  return solve_trust_region(problem, linear, report);
+  report = options_.method == SolverOptions::Method::kGaussNewton
+               ? solve_gauss_newton(problem, linear, report)
+               : solve_trust_region(problem, linear, report);
+  // A failed linearisation leaves H incomplete: covariance() must re-linearise.
+  if (report.stop_reason == StopReason::kEvaluationFailed) state_problem_ = nullptr;
+  return report;
 }
 
 SolverReport Solver::solve_gauss_newton(Problem& problem, LinearSolver& linear,
@@ -110,8 +114,7 @@ SolverReport Solver::solve_gauss_newton(Problem& problem, LinearSolver& linear,
       report.stop_reason = StopReason::kLinearSolverFailed;
       break;
     }
-    factorized_problem_ = &problem;
-    factorized_linear_ = &linear;
+    factorized_ = true;
     rhs = -g;
     linear.solve(rhs, h);
     if (h.norm() <= options_.step_tolerance) {
@@ -120,7 +123,7 @@ SolverReport Solver::solve_gauss_newton(Problem& problem, LinearSolver& linear,
     }
     problem.save();
     problem.plus(h);
-    factorized_problem_ = nullptr;
+    factorized_ = false;
     double new_cost = 0.0;
     ++report.linearizations;
     if (!problem.linearize(linear, &new_cost)) {
@@ -180,8 +183,7 @@ SolverReport Solver::solve_trust_region(Problem& problem, LinearSolver& linear,
         report.stop_reason = StopReason::kLinearSolverFailed;
         break;
       }
-      factorized_problem_ = &problem;
-      factorized_linear_ = &linear;
+      factorized_ = true;
       rhs = -g;
       linear.solve(rhs, h_gn);
       if (h_gn.norm() <= options_.step_tolerance) {
@@ -241,15 +243,20 @@ SolverReport Solver::solve_trust_region(Problem& problem, LinearSolver& linear,
         stop = true;
         break;
       }
+      // Linearise at the trial point right away: when the step is accepted (the common case)
+      // this is the next iteration's linearisation, so each iteration costs one pass over the
+      // terms. A rejected step restores the values and re-linearises (H, g) at them.
       problem.save();
       problem.plus(h);
       ++report.cost_evaluations;
+      ++report.linearizations;
+      factorized_ = false;
       double trial = 0.0;
-      const bool ok = problem.evaluate_cost(&trial);
+      const bool ok = problem.linearize(linear, &trial) && std::isfinite(trial);
       const double ratio = ok ? (cost - trial) / predicted : -1.0;
       const double threshold =
           dogleg ? options_.ratio_threshold_shrink : options_.lm_ratio_threshold;
-      if (ok && std::isfinite(trial) && ratio >= threshold) {
+      if (ok && ratio >= threshold) {
         accepted = true;
         new_cost = trial;
         if (dogleg) {
@@ -261,6 +268,13 @@ SolverReport Solver::solve_trust_region(Problem& problem, LinearSolver& linear,
         }
       } else {
         problem.restore();
+        ++report.linearizations;
+        double restored = 0.0;
+        if (!problem.linearize(linear, &restored)) {
+          report.stop_reason = StopReason::kEvaluationFailed;
+          stop = true;
+          break;
+        }
         if (dogleg) {
           radius *= options_.shrink_coeff;
         } else {
@@ -270,8 +284,6 @@ SolverReport Solver::solve_trust_region(Problem& problem, LinearSolver& linear,
     }
     if (stop) break;
 
-    // Accepted: the values moved, so the factorisation no longer matches them.
-    factorized_problem_ = nullptr;
     const double change = cost - new_cost;
     const double previous = cost;
     cost = report.final_cost = new_cost;
@@ -283,15 +295,10 @@ SolverReport Solver::solve_trust_region(Problem& problem, LinearSolver& linear,
       report.stop_reason = StopReason::kRelativeCostChange;
       break;
     }
-    ++report.linearizations;
-    if (!problem.linearize(linear, &cost)) {
-      report.stop_reason = StopReason::kEvaluationFailed;
-      break;
-    }
   }
   report.trust_radius = dogleg ? radius : lambda;
   // An LM factorisation is damped: not usable for covariances.
-  if (!dogleg) factorized_problem_ = nullptr;
+  if (!dogleg) factorized_ = false;
   return report;
 }
 
@@ -303,13 +310,17 @@ bool Solver::covariance(Problem& problem, LinearSolver& linear, const StateVar& 
   const bool in_b = std::find(problem.variables().begin(), problem.variables().end(), &b) !=
                     problem.variables().end();
   if (!in_a || !in_b) return false;
-  if (factorized_problem_ != &problem || factorized_linear_ != &linear) {
+  if (state_problem_ != &problem || state_linear_ != &linear) {
     problem.prepare(linear);
     double cost;
     if (!problem.linearize(linear, &cost)) return false;
-    if (problem.total_dim() > 0 && !linear.factorize(0.0)) return false;
-    factorized_problem_ = &problem;
-    factorized_linear_ = &linear;
+    state_problem_ = &problem;
+    state_linear_ = &linear;
+    factorized_ = false;
+  }
+  if (!factorized_ && problem.total_dim() > 0) {
+    if (!linear.factorize(0.0)) return false;
+    factorized_ = true;
   }
   if (a.index() < 0 || b.index() < 0) {
     out.setZero();

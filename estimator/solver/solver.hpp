@@ -120,9 +120,11 @@ class Solver {
 
   SolverOptions options_;
   Eigen::VectorXd h_gn_, h_sd_, h_, Hx_, rhs_;
-  // Whether `linear` holds an undamped factorisation at the problem's current values.
-  const Problem* factorized_problem_ = nullptr;
-  const LinearSolver* factorized_linear_ = nullptr;
+  // The problem/backend pair whose H (linearised at the values solve() left) `linear` holds, and
+  // whether `linear` also holds its undamped factorisation.
+  const Problem* state_problem_ = nullptr;
+  const LinearSolver* state_linear_ = nullptr;
+  bool factorized_ = false;
 };
 
 }  // namespace relazy::solver

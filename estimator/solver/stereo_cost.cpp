@@ -1,6 +1,23 @@
 #include "estimator/solver/stereo_cost.hpp"
 
 namespace relazy::solver {
+namespace {
+// d r / d(dxi) = -P [I  -p^] = [-P  P p^]; P has the sparsity of a stereo projection
+// (rows 0 and 2 differ only in the last column), so write it out.
+void pose_jacobian(const lie::Mat3& P, const lie::Vec3& p, Eigen::Matrix<double, 3, 6>& J) {
+  const double x = p.x(), y = p.y(), z = p.z();
+  for (int r = 0; r < 3; ++r) {
+    const double a = P(r, 0), b = P(r, 1), c = P(r, 2);
+    J(r, 0) = -a;
+    J(r, 1) = -b;
+    J(r, 2) = -c;
+    // P p^ row r: [b z - c y, c x - a z, a y - b x]
+    J(r, 3) = b * z - c * y;
+    J(r, 4) = c * x - a * z;
+    J(r, 5) = a * y - b * x;
+  }
+}
+}  // namespace
 
 bool StereoCamera::project(const lie::Vec3& p, lie::Vec3* uvu, lie::Mat3* jacobian) const {
   const double z = p.z();
@@ -34,10 +51,8 @@ bool StereoReprojectionCost::evaluate(Residual& residual, Jacobians* jacobians) 
   if (!camera_.project(p_cam, &uvu, jacobians ? &P : nullptr)) return false;
   residual = measurement_ - uvu;
   if (jacobians) {
-    auto& Jp = std::get<0>(*jacobians);
-    Jp.leftCols<3>() = -P;
-    Jp.rightCols<3>() = P * lie::so3_hat(p_cam);
-    std::get<1>(*jacobians) = -P * C;
+    pose_jacobian(P, p_cam, std::get<0>(*jacobians));
+    std::get<1>(*jacobians).noalias() = -P * C;
   }
   return true;
 }
@@ -57,11 +72,7 @@ bool StereoLandmarkCost::evaluate(Residual& residual, Jacobians* jacobians) cons
   lie::Mat3 P;
   if (!camera_.project(p_cam, &uvu, jacobians ? &P : nullptr)) return false;
   residual = measurement_ - uvu;
-  if (jacobians) {
-    auto& Jp = std::get<0>(*jacobians);
-    Jp.leftCols<3>() = -P;
-    Jp.rightCols<3>() = P * lie::so3_hat(p_cam);
-  }
+  if (jacobians) pose_jacobian(P, p_cam, std::get<0>(*jacobians));
   return true;
 }
 
