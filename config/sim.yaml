@@ -26,7 +26,7 @@ can:
   drive_heartbeat_ms: 100
   gear_ratio: 20.0
   wheel_radius_m: 0.165
-  velocity_units_per_rps: 1.0
+  velocity_units_per_rps: 4096.0   # encoder counts/s per motor rev/s (as the emulated drives)
   track_width_m: 0.55
 tracker:
   max_speed_mps: 1.0

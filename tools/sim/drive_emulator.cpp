@@ -509,6 +509,11 @@ void DriveEmulator::advance_motor(double dt) {
       static_cast<std::int8_t>(get(od::kModesOfOperation, 0)) == od::kProfileVelocityMode;
   const double decel = static_cast<double>(get(od::kQuickStopDecel, 0));
   const double target = driving ? static_cast<double>(target_units()) : 0.0;
+  if (back_driven_) {
+    position_ += 0.5 * (velocity_ + back_drive_units_) * dt;
+    velocity_ = back_drive_units_;
+    return;
+  }
   // Sub-steps of at most 1 ms keep the first-order loop accurate for any caller's step.
   while (dt > 0.0) {
     const double h = std::min(dt, 1e-3);

@@ -46,6 +46,14 @@ class DriveEmulator {
   void step(msg::MonoNs now, hal::can::CanBus& bus);
   // A drive-internal fault (e.g. 0x2310 over-current): EMCY, fault reaction, Fault.
   void inject_fault(std::uint16_t emcy_code, msg::MonoNs now, hal::can::CanBus& bus);
+  // The wheel is turned from outside (a teach run driven by the robot's own remote, or pushed):
+  // from now on the motor turns at `units` per second whatever the drive commands, and the
+  // encoder (0x606C, 0x6064, TPDO1) reports it. release_back_drive() hands the wheel back.
+  void back_drive(double units) {
+    back_driven_ = true;
+    back_drive_units_ = units;
+  }
+  void release_back_drive() { back_driven_ = false; }
 
   std::uint8_t node_id() const { return cfg_.node_id; }
   State state() const { return state_; }
@@ -123,6 +131,8 @@ class DriveEmulator {
   std::uint32_t ignored_ = 0;
   bool fault_pending_ = false;  // fault reaction running, Fault once stopped
   bool error_active_ = false;
+  bool back_driven_ = false;
+  double back_drive_units_ = 0.0;
 };
 
 // DriveNetwork: several emulated drives sharing one bus end (the usual robot: one bus, two or

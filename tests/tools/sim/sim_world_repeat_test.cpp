@@ -1,5 +1,7 @@
-// Repeat mode: the simulated vehicle moves only by the wheel speeds relazy's own CiA 402 master
-// commands over the cannelloni UDP bus, in lockstep with the simulator's clock.
+// The simulator's drives against relazy's own CiA 402 master over the cannelloni UDP bus, in
+// lockstep with the simulator's clock. Repeat: the vehicle moves only by the wheel speeds the
+// master commands. Teach: the autopilot (the person teaching) turns the wheels, and the drives'
+// encoders report it to the master as on the robot.
 #include <gtest/gtest.h>
 
 #include <unistd.h>
@@ -22,14 +24,14 @@ control::Cia402MasterConfig sim_yaml_master() {  // config/sim.yaml's can: secti
   c.drives[1] = {2, control::WheelSide::right, true};
   c.gear_ratio = 20.0;
   c.wheel_radius_m = 0.165;
-  c.velocity_units_per_rps = 1.0;
+  c.velocity_units_per_rps = 4096.0;  // as config/sim.yaml
   c.effective_track_width_m = 0.55;
   return c;
 }
 
 class Lockstep {
  public:
-  Lockstep() : master(sim_yaml_master()) {
+  explicit Lockstep(SimMode mode = SimMode::repeat) : master(sim_yaml_master()) {
     scenario = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
     const int base = 40000 + static_cast<int>(::getpid() % 5000) * 2;
     std::string err;
@@ -37,7 +39,7 @@ class Lockstep {
                                     static_cast<std::uint16_t>(base + 1), &err);
     EXPECT_TRUE(bus) << err;
     SimOptions o;
-    o.mode = SimMode::repeat;
+    o.mode = mode;
     o.realtime_factor = 0.0;
     o.can_uri = "udp:" + std::to_string(base + 1) + ":127.0.0.1:" + std::to_string(base);
     o.gnss_link = "none";
@@ -82,8 +84,8 @@ TEST(SimulatorRepeat, MovesOnlyByTheWheelSpeedsRelazyCommands) {
   EXPECT_NEAR(rig.sim->plant().pose().x, p0.x, 1e-12);
   EXPECT_NEAR(rig.sim->plant().pose().y, p0.y, 1e-12);
 
-  // Straight at 0.5 m/s for 10 s. 0x60FF carries whole motor rev/s here (config/sim.yaml), so
-  // the wheels run at the quantised speed the master computes.
+  // Straight at 0.5 m/s for 10 s. 0x60FF carries encoder counts/s (config/sim.yaml), an integer,
+  // so the wheels run at the quantised speed the master computes.
   rig.master.set_wheel_speeds({0.5, 0.5});
   const double v_q = rig.master.to_wheel_mps(0, rig.master.to_units(0, 0.5));
   rig.run_for(1.0);  // accelerate (drive time constant 0.05 s)
@@ -96,8 +98,9 @@ TEST(SimulatorRepeat, MovesOnlyByTheWheelSpeedsRelazyCommands) {
   // relazy's odometry from TPDO1 reports the same wheel speeds.
   const msg::WheelOdometry odo = rig.master.wheel_odometry(rig.sim->mono_now());
   EXPECT_TRUE(odo.valid);
-  EXPECT_NEAR(odo.left_mps, v_q, 0.06);  // 0x606C is an integer: +-1 unit = 0.052 m/s
-  EXPECT_NEAR(odo.right_mps, v_q, 0.06);
+  const double unit_mps = rig.master.to_wheel_mps(0, 1);  // 0x606C is an integer: 1.3e-5 m/s
+  EXPECT_NEAR(odo.left_mps, v_q, 1.5 * unit_mps);
+  EXPECT_NEAR(odo.right_mps, v_q, 1.5 * unit_mps);
 
   // A turn: the plant yaws at yaw_slip times the kinematic rate of the quantised wheel speeds.
   rig.master.set_wheel_speeds({0.3, 0.7});
@@ -114,6 +117,34 @@ TEST(SimulatorRepeat, MovesOnlyByTheWheelSpeedsRelazyCommands) {
   rig.master.set_wheel_speeds({0.0, 0.0});
   rig.run_for(1.0);
   EXPECT_NEAR(rig.sim->plant().velocity().v_x, 0.0, 1e-6);
+}
+
+TEST(SimulatorTeach, TheDrivesReportTheWheelsTheTeacherTurns) {
+  Lockstep rig(SimMode::teach);
+  ASSERT_TRUE(rig.bus);
+  rig.master.start(rig.sim->mono_now());
+  rig.run_for(3.0);
+  ASSERT_TRUE(rig.master.all_enabled())
+      << "drives not enabled: link " << control::to_string(rig.master.drive(0).link);
+  // The master commands nothing; the autopilot drives. Sample the odometry along the route.
+  const double unit_mps = rig.master.to_wheel_mps(0, 1);
+  int samples = 0;
+  double max_speed = 0.0;
+  for (int i = 0; i < 40; ++i) {
+    rig.run_for(0.5);
+    const msg::WheelOdometry odo = rig.master.wheel_odometry(rig.sim->mono_now());
+    ASSERT_TRUE(odo.valid);
+    // The plant's body velocity from those wheel speeds (its own slip model) is what it does.
+    const BodyVelocity from_odo = rig.sim->plant().body_velocity(odo.left_mps, odo.right_mps);
+    const BodyVelocity truth = rig.sim->plant().velocity();
+    // One 5 ms step of autopilot lag and the TPDO's integer units.
+    EXPECT_NEAR(from_odo.v_x, truth.v_x, 0.01 + 2.0 * unit_mps) << "at t=" << rig.sim->time();
+    EXPECT_NEAR(from_odo.omega, truth.omega, 0.02) << "at t=" << rig.sim->time();
+    max_speed = std::max(max_speed, 0.5 * (odo.left_mps + odo.right_mps));
+    ++samples;
+  }
+  EXPECT_EQ(samples, 40);
+  EXPECT_GT(max_speed, 0.5 * rig.scenario.teach_speed_mps) << "the wheels were reported moving";
 }
 
 }  // namespace

@@ -70,7 +70,7 @@ drives:   # as config/sim.yaml: node 1 left, node 2 right (mirrored)
   right_inverted: true
   gear_ratio: 20.0
   wheel_radius_m: 0.165
-  velocity_units_per_rps: 1.0
+  velocity_units_per_rps: 4096.0   # config/sim.yaml: counts/s per motor rev/s
 gnss:
   rate_hz: 10
   lever_arm: [0.0, 0.0, 1.0]   # config/sim.yaml T_vehicle_antenna

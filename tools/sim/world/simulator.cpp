@@ -173,6 +173,14 @@ void Simulator::step() {
     const WheelCommand cmd = autopilot_.update(plant_.pose(), dt_);
     left = cmd.left_mps;
     right = cmd.right_mps;
+    // The person teaching drives the wheels; the drives' encoders still measure them, so relazy
+    // gets real wheel odometry in teach as on the robot.
+    if (left_drive_ && right_drive_) {
+      const DrivesConfig& d = scenario_.drives;
+      const double units_per_mps = d.velocity_units_per_rps * d.gear_ratio / (2.0 * M_PI * d.wheel_radius_m);
+      left_drive_->back_drive(units_per_mps * left * (d.left_inverted ? -1.0 : 1.0));
+      right_drive_->back_drive(units_per_mps * right * (d.right_inverted ? -1.0 : 1.0));
+    }
     if (autopilot_.finished() && route_done_at_ < 0.0) {
       route_done_at_ = t_;
       if (opt_.verbose) std::fprintf(stderr, "relazy-sim: teach route done at t=%.2f s\n", t_);
