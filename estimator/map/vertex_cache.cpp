@@ -4,9 +4,33 @@
 
 namespace relazy::map {
 
+bool StoreVertexLoader::load(VertexId id, CachedVertex& out, std::size_t max_landmarks,
+                             std::size_t max_gnss) {
+  if (!store_.load_vertex(id, out.vertex, max_landmarks, max_gnss)) return false;
+  out.T_k_km1 = id.index > 0 ? store_.temporal_edge(id) : std::nullopt;
+  return true;
+}
+
 VertexCache::VertexCache(MapStore& store, std::size_t slots, std::size_t max_landmarks,
                          std::size_t max_gnss)
-    : store_(store), slots_(slots), max_landmarks_(max_landmarks), max_gnss_(max_gnss) {
+    : own_loader_(std::in_place, store),
+      loader_(&*own_loader_),
+      slots_(slots),
+      max_landmarks_(max_landmarks),
+      max_gnss_(max_gnss) {
+  for (Slot& s : slots_) {
+    s.v.vertex.landmarks.reserve(max_landmarks);
+    s.v.vertex.gnss.reserve(max_gnss);
+  }
+}
+
+VertexCache::VertexCache(VertexLoader& loader, std::size_t slots, std::size_t max_landmarks,
+                         std::size_t max_gnss, std::uint32_t lookahead)
+    : loader_(&loader),
+      lookahead_(lookahead),
+      slots_(slots),
+      max_landmarks_(max_landmarks),
+      max_gnss_(max_gnss) {
   for (Slot& s : slots_) {
     s.v.vertex.landmarks.reserve(max_landmarks);
     s.v.vertex.gnss.reserve(max_gnss);
@@ -25,10 +49,11 @@ const CachedVertex* VertexCache::find(VertexId id) const {
 }
 
 bool VertexCache::prefetch(std::uint32_t run, std::uint32_t first, std::uint32_t last) {
-  const std::uint32_t n = store_.vertex_count(run);
+  const std::uint32_t n = loader_->vertex_count(run);
   if (n == 0 || first >= n) return true;  // nothing of that range exists
   last = std::min(last, n - 1);
   if (last < first) return true;
+  if (lookahead_ > 0) loader_->expect(run, first, last, std::min(n - 1, last + lookahead_));
   if (last - first + 1 > slots_.size()) {
     error_ = "prefetch of " + std::to_string(last - first + 1) + " vertices exceeds the cache's " +
              std::to_string(slots_.size()) + " slots";
@@ -62,11 +87,10 @@ bool VertexCache::prefetch(std::uint32_t run, std::uint32_t first, std::uint32_t
     }
     if (victim->used) ++evictions_;
     victim->used = false;
-    if (!store_.load_vertex(id, victim->v.vertex, max_landmarks_, max_gnss_)) {
-      error_ = store_.last_error();
+    if (!loader_->load(id, victim->v, max_landmarks_, max_gnss_)) {
+      error_ = loader_->error();
       return false;
     }
-    victim->v.T_k_km1 = i > 0 ? store_.temporal_edge(id) : std::nullopt;
     victim->used = true;
     ++loads_;
   }

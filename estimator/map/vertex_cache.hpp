@@ -23,9 +23,47 @@ struct CachedVertex {
   std::optional<lie::TransformWithCovariance> T_k_km1;  // privileged edge to the previous vertex
 };
 
+// The source of vertices a VertexCache does not hold. Called only from the cache's thread.
+class VertexLoader {
+ public:
+  virtual ~VertexLoader() = default;
+  virtual std::uint32_t vertex_count(std::uint32_t run) const = 0;
+  // Loads vertex `id` and its privileged edge into `out`, reusing out's vectors (no allocation
+  // when their capacity suffices). False when absent, too large for the limits, or on error.
+  virtual bool load(VertexId id, CachedVertex& out, std::size_t max_landmarks,
+                    std::size_t max_gnss) = 0;
+  // The cache now holds [first, held_last] of `run` and will want up to `last` next: a loader
+  // with a thread starts reading those, and may drop what it read outside [first, last].
+  virtual void expect(std::uint32_t run, std::uint32_t first, std::uint32_t held_last,
+                      std::uint32_t last) {
+    (void)run, (void)first, (void)held_last, (void)last;
+  }
+  virtual const std::string& error() const = 0;
+};
+
+// Reads the MapStore on the calling thread.
+class StoreVertexLoader final : public VertexLoader {
+ public:
+  explicit StoreVertexLoader(MapStore& store) : store_(store) {}
+  std::uint32_t vertex_count(std::uint32_t run) const override { return store_.vertex_count(run); }
+  bool load(VertexId id, CachedVertex& out, std::size_t max_landmarks,
+            std::size_t max_gnss) override;
+  const std::string& error() const override { return store_.last_error(); }
+
+ private:
+  MapStore& store_;
+};
+
 class VertexCache {
  public:
+  // Loads from `store` on the calling thread.
   VertexCache(MapStore& store, std::size_t slots, std::size_t max_landmarks, std::size_t max_gnss);
+  // Loads through `loader` (kept by reference), telling it `lookahead` vertices past each
+  // prefetched range.
+  VertexCache(VertexLoader& loader, std::size_t slots, std::size_t max_landmarks,
+              std::size_t max_gnss, std::uint32_t lookahead);
+  VertexCache(const VertexCache&) = delete;  // loader_ may point into this object
+  VertexCache& operator=(const VertexCache&) = delete;
 
   // Makes vertices [first, last] of `run` (clamped to the run) present, evicting those farthest
   // from the range first. The range must fit the capacity. False on a load failure (error()).
@@ -44,7 +82,9 @@ class VertexCache {
     bool used = false;
     CachedVertex v;
   };
-  MapStore& store_;
+  std::optional<StoreVertexLoader> own_loader_;  // when constructed from a MapStore
+  VertexLoader* loader_;
+  std::uint32_t lookahead_ = 0;
   std::vector<Slot> slots_;
   std::size_t max_landmarks_, max_gnss_;
   std::uint64_t loads_ = 0, evictions_ = 0;

@@ -23,12 +23,16 @@ vision::Descriptor to_vision(const std::array<std::uint8_t, 32>& d) {
 }  // namespace
 
 RepeatSession::RepeatSession(const RepeatSessionConfig& config, map::MapStore& store,
-                             std::uint32_t teach_run, const vision::StereoCamera& camera)
+                             std::uint32_t teach_run, const vision::StereoCamera& camera,
+                             map::VertexLoader* loader)
     : config_(config),
       store_(store),
       run_(teach_run),
       teach_vertices_(store.vertex_count(teach_run)),
-      cache_(store, config.cache_slots, config.max_landmarks, config.max_gnss_per_vertex),
+      cache_(loader ? map::VertexCache(*loader, config.cache_slots, config.max_landmarks,
+                                       config.max_gnss_per_vertex, config.teach_window_vertices)
+                    : map::VertexCache(store, config.cache_slots, config.max_landmarks,
+                                       config.max_gnss_per_vertex)),
       localizer_([&] {
         localization::LocalizerConfig lc = config.localizer;
         lc.T_vehicle_camera = config.T_vehicle_camera;

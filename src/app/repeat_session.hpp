@@ -23,8 +23,8 @@
 // same camera mounting is assumed for teach and repeat).
 // Time: frame and fix times must share one clock (the runtime uses CLOCK_MONOTONIC seconds).
 // Memory: buffers, windows, the vertex cache and the solver are sized at construction; per frame
-// the only heap use is inside VO (cv::FAST, see estimator/vision) and the map cache's SQLite reads
-// when the window moves.
+// the only heap use is inside VO (cv::FAST, see estimator/vision) and, without a map I/O loader,
+// the map cache's SQLite reads when the window moves.
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -69,9 +69,11 @@ struct KeyframeReport {
 class RepeatSession {
  public:
   // Opens the teach run `teach_run` of `store` (which must outlive the session). Throws
-  // std::runtime_error when the run has no vertices or the camera does not match.
+  // std::runtime_error when the run has no vertices or the camera does not match. Vertices are
+  // read from `store` on this thread, or through `loader` (e.g. the runtime's MapIoThread on the
+  // same file, which must outlive the session) when one is given; the estimates are the same.
   RepeatSession(const RepeatSessionConfig& config, map::MapStore& store, std::uint32_t teach_run,
-                const vision::StereoCamera& camera);
+                const vision::StereoCamera& camera, map::VertexLoader* loader = nullptr);
   ~RepeatSession();
   RepeatSession(const RepeatSession&) = delete;
   RepeatSession& operator=(const RepeatSession&) = delete;

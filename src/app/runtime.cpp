@@ -18,6 +18,7 @@
 #include "hal/camera/stereo_source.hpp"
 #include "hal/can/can_bus.hpp"
 #include "src/app/gnss_thread.hpp"
+#include "src/app/map_io_thread.hpp"
 #include "src/app/motor_thread.hpp"
 #include "src/app/repeat_session.hpp"
 #include "src/app/signals.hpp"
@@ -156,6 +157,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   const auto& cal = camera->calibration();
   const vision::StereoCamera cam{cal.fx, cal.fy, cal.cx, cal.cy, cal.baseline_m, cal.width, cal.height};
 
+  std::unique_ptr<MapIoThread> map_io;  // outlives repeat_session, which reads through it
   std::unique_ptr<TeachSession> teach_session;
   std::unique_ptr<RepeatSession> repeat_session;
   try {
@@ -178,7 +180,15 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
       rc.localizer.gnss.dcs_k = cfg.gnss.dcs_k;
       rc.localizer.max_position_sigma_m = cfg.safety.max_position_sigma_m;
       rc.cache_slots = static_cast<std::uint32_t>(cfg.map.cache_vertices);
-      repeat_session = std::make_unique<RepeatSession>(rc, *store, opt.teach_run, cam);
+      // The map I/O thread reads the teach vertices ahead of the robot on its own connection.
+      MapIoConfig mc;
+      mc.path = map_path;
+      mc.max_landmarks = rc.max_landmarks;
+      mc.max_gnss = rc.max_gnss_per_vertex;
+      mc.slots = std::min(MapIoThread::kMaxSlots, 2 * rc.teach_window_vertices + 4);
+      map_io = std::make_unique<MapIoThread>(mc);
+      map_io->start();
+      repeat_session = std::make_unique<RepeatSession>(rc, *store, opt.teach_run, cam, map_io.get());
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "relazy: %s\n", e.what());
@@ -334,6 +344,15 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     if (repeat_session) {
       repeat_session->keyframe_latency().format("  localization per keyframe", line, sizeof line);
       std::printf("%s\n", line);
+    }
+    if (map_io) {
+      const MapIoStats& ms = map_io->stats();
+      std::printf("  map I/O: %llu vertices read ahead, %llu taken, %llu discarded, %llu waits "
+                  "(longest %.1f ms)\n",
+                  static_cast<unsigned long long>(ms.reads.load()),
+                  static_cast<unsigned long long>(ms.taken.load()),
+                  static_cast<unsigned long long>(ms.discarded.load()),
+                  static_cast<unsigned long long>(ms.waits.load()), ms.max_wait_ns.load() * 1e-6);
     }
     if (gnss) {
       std::printf("  gnss: %llu fixes, %llu dropped, %llu disconnects\n",
