@@ -1,24 +1,31 @@
 #pragma once
-// WindowBundleAdjuster: bundle adjustment over the last N keyframes of the VO.
+// WindowBundleAdjuster: bundle adjustment over the last N keyframes of the VO, through relazy's
+// solver.
 //
-// Unknowns: the poses T_k_world of every keyframe in the window except the oldest (held fixed:
-// the gauge), and the world positions of landmarks tracked in at least two of the window's
-// keyframes (same track_id). Cost: stereo reprojection of every such landmark into every
-// keyframe that observed it, m - s(T_k_world p_world), pixel noise sigma, DCS (k) on the whitened
-// residual. Minimised by Levenberg-Marquardt on the normal equations through relazy's
-// solver::SchurComplementSolver (the landmarks eliminated; dense reduced camera system for the
-// window sizes used here, CHOLMOD beyond). Keyframe landmarks themselves are not rewritten: the
-// map keeps the triangulated points and covariances the keyframe was made with.
+// Unknowns: the poses T_k_world of every keyframe in the window except the oldest (a constant
+// solver::PoseVar: the gauge), and the world positions (solver::PointVar) of landmarks tracked in
+// at least two of the window's keyframes (same track_id). Cost: one
+// solver::StereoReprojectionCost per observation, m - s(T_k_world p_world), whitened by the pixel
+// noise sigma, DCS(k) on the whitened residual. Minimised by solver::Solver (Dogleg, the default
+// steam constants) through solver::SchurSolver (landmarks eliminated; dense reduced camera system
+// for the window sizes used here, CHOLMOD beyond). Keyframe landmarks themselves are not
+// rewritten: the map keeps the triangulated points and covariances the keyframe was made with.
 //
 // Inputs: pointers to the window's keyframes, oldest first. Outputs: refined T_k_world of all but
-// the oldest; returns false (poses untouched) when there is nothing to adjust or the system is
-// singular. Buffers are sized at construction; the solver's structure is rebuilt per call (the
-// co-visibility changes with every keyframe), which allocates inside the solver.
+// the oldest; returns ok == false (poses untouched) when there is nothing to adjust, the first
+// linearisation fails or the system is singular.
+// Memory: the variables, cost terms, problem and solver workspace are pooled and sized in the
+// constructor; adjust() allocates only inside the Schur backend's structure analysis, which runs
+// when the window's co-visibility differs from the previous call's (in the VO: every keyframe).
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "estimator/lie/se3.hpp"
-#include "estimator/solver/schur_complement.hpp"
+#include "estimator/solver/problem.hpp"
+#include "estimator/solver/schur_solver.hpp"
+#include "estimator/solver/solver.hpp"
+#include "estimator/solver/stereo_cost.hpp"
 #include "estimator/vision/stereo_camera.hpp"
 
 namespace relazy::vision {
@@ -30,6 +37,8 @@ struct WindowBaConfig {
   int max_points = 2000;
   double pixel_sigma = 1.0;
   double dcs_k = 2.0;
+  // Stop when an accepted step lowers the cost by less than this fraction (steam's default).
+  double relative_cost_change = 1e-4;
 };
 
 struct WindowBaResult {
@@ -39,12 +48,15 @@ struct WindowBaResult {
   int iterations = 0;
   double initial_cost = 0.0;
   double final_cost = 0.0;
+  solver::StopReason stop_reason = solver::StopReason::kNotRun;
 };
 
 class WindowBundleAdjuster {
  public:
   WindowBundleAdjuster(const WindowBaConfig& config, const StereoCamera& camera, int max_keyframes,
                        int max_landmarks_per_keyframe);
+  WindowBundleAdjuster(const WindowBundleAdjuster&) = delete;
+  WindowBundleAdjuster& operator=(const WindowBundleAdjuster&) = delete;
 
   WindowBaResult adjust(Keyframe* const* window, int count);
 
@@ -54,20 +66,17 @@ class WindowBundleAdjuster {
     int kf;        // position in the window (0 = oldest, fixed)
     int landmark;  // index in that keyframe
   };
-  double evaluate(Keyframe* const* window, bool build);
 
   WindowBaConfig config_;
-  StereoCamera camera_;
-  solver::SchurComplementSolver solver_;
+  solver::StereoCamera camera_;
+  solver::Solver solver_;
+  solver::SchurSolver linear_;
+  solver::Problem problem_;
+  std::vector<solver::PoseVar> poses_;    // one per window position
+  std::vector<solver::PointVar> points_;  // one per adjusted landmark
+  // One per observation; (re)constructed in place per call, so no allocation.
+  std::vector<std::optional<solver::StereoReprojectionCost>> terms_;
   std::vector<Obs> obs_;
-  std::vector<int> point_begin_;  // observations of point p: obs_[point_begin_[p] .. [p+1])
-  std::vector<Vec3> p_world_, p_world_trial_;
-  std::vector<lie::Mat4> T_, T_trial_;
-  std::vector<int> block_sizes_;
-  std::vector<std::uint8_t> eliminable_;
-  std::vector<solver::BlockPair> pairs_;
-  std::vector<double> rhs_, dx_;
-  int n_obs_ = 0, n_points_ = 0, n_kf_ = 0;
 };
 
 }  // namespace relazy::vision
