@@ -25,7 +25,7 @@ can:
   drive_heartbeat_ms: 100
   gear_ratio: 50.0
   wheel_radius_m: 0.33
-  velocity_units_per_rps: 1.0
+  velocity_units_per_rps: 1.0   # 0x60FF/0x606C units per motor rev/s: set from the drive manual (e.g. encoder counts per rev)
   track_width_m: 1.2   # effective (slip-inclusive) track width, calibrate on site
 tracker:
   max_speed_mps: 1.0

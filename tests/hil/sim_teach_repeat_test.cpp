@@ -2,7 +2,8 @@
 // simulator's pseudo-terminal (GNSS, NMEA), its shared-memory stereo ring (camera) and the UDP CAN
 // bus (CiA 402 drives). Teach 30 s of the indoor-outdoor route with the simulator's autopilot,
 // then let relazy drive it back from a 0.15 m / 2 degree offset and measure the true lateral
-// error from the simulator's ground truth.
+// error from the simulator's ground truth. The test's own shared-memory ring, pseudo-terminal and
+// UDP ports (from its pid) keep it apart from a demo or another build's HIL test on the machine.
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -60,7 +61,8 @@ std::vector<std::pair<double, double>> read_truth(const std::string& path) {
   return xy;
 }
 
-double lateral(const std::pair<double, double>& p, const std::vector<std::pair<double, double>>& path) {
+double lateral(const std::pair<double, double>& p,
+               const std::vector<std::pair<double, double>>& path) {
   double best = 1e9;
   for (std::size_t i = 1; i < path.size(); ++i) {
     const double ax = path[i - 1].first, ay = path[i - 1].second;
@@ -80,12 +82,41 @@ TEST(Hil, TeachThenRepeatDrivesTheRouteWithCentimetreError) {
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   const std::string scenario = kSrc + "/tools/sim/scenarios/indoor_outdoor.yaml";
-  const std::string config = kSrc + "/config/sim.yaml";
   const std::string map = dir + "/map.db";
+  // config/sim.yaml with this test's endpoints.
+  const int port = 21000 + static_cast<int>(getpid() % 4000) * 2;
+  const std::string shm = "shm:relazy-hil-" + std::to_string(getpid());
+  const std::string pty = dir + "/gnss-pty";
+  const std::string relazy_can =
+      "udp:" + std::to_string(port) + ":127.0.0.1:" + std::to_string(port + 1);
+  const std::string sim_can =
+      "udp:" + std::to_string(port + 1) + ":127.0.0.1:" + std::to_string(port);
+  const std::string config = dir + "/sim.yaml";
+  {
+    std::ifstream in(kSrc + "/config/sim.yaml");
+    std::stringstream text;
+    text << in.rdbuf();
+    std::string yaml = text.str();
+    auto replace = [&](const std::string& from, const std::string& to) {
+      const auto at = yaml.find(from);
+      ASSERT_NE(at, std::string::npos) << "config/sim.yaml has no '" << from << "'";
+      yaml.replace(at, from.size(), to);
+    };
+    replace("source: shm:relazy-sim", "source: " + shm);
+    replace("device: /tmp/relazy-sim-gnss", "device: " + pty);
+    replace("bus: udp:20000:127.0.0.1:20001", "bus: " + relazy_can);
+    std::ofstream(config) << yaml;
+  }
+  const std::vector<std::string> endpoints = {"--can", sim_can,        "--gnss-link",
+                                              pty,     "--camera-shm", shm};
+  auto sim_args = [&](std::vector<std::string> args) {
+    args.insert(args.end(), endpoints.begin(), endpoints.end());
+    return args;
+  };
 
   // Teach.
-  pid_t sim = spawn({kBin + "/relazy-sim", "--scenario", scenario, "--mode", "teach", "--duration",
-                     "34", "--quiet", "--truth", dir + "/teach.csv"},
+  pid_t sim = spawn(sim_args({kBin + "/relazy-sim", "--scenario", scenario, "--mode", "teach",
+                              "--duration", "34", "--quiet", "--truth", dir + "/teach.csv"}),
                     dir + "/sim-teach.log");
   usleep(2'000'000);
   pid_t rel = spawn({kBin + "/relazy", "run", "--config", config, "--mode", "teach", "--no-drive",
@@ -95,8 +126,8 @@ TEST(Hil, TeachThenRepeatDrivesTheRouteWithCentimetreError) {
   wait_exit(sim, 30);
 
   // Repeat: relazy drives.
-  sim = spawn({kBin + "/relazy-sim", "--scenario", scenario, "--mode", "repeat", "--duration", "50",
-               "--quiet", "--truth", dir + "/repeat.csv"},
+  sim = spawn(sim_args({kBin + "/relazy-sim", "--scenario", scenario, "--mode", "repeat",
+                        "--duration", "50", "--quiet", "--truth", dir + "/repeat.csv"}),
               dir + "/sim-repeat.log");
   usleep(2'000'000);
   rel = spawn({kBin + "/relazy", "run", "--config", config, "--mode", "repeat", "--auto-resume",
@@ -112,10 +143,12 @@ TEST(Hil, TeachThenRepeatDrivesTheRouteWithCentimetreError) {
   ASSERT_GT(repeat.size(), 100u);
   double taught = 0.0, driven = 0.0;
   for (std::size_t i = 1; i < teach.size(); ++i)
-    taught += std::hypot(teach[i].first - teach[i - 1].first, teach[i].second - teach[i - 1].second);
+    taught +=
+        std::hypot(teach[i].first - teach[i - 1].first, teach[i].second - teach[i - 1].second);
   std::vector<double> err;
   for (std::size_t i = 1; i < repeat.size(); ++i) {
-    driven += std::hypot(repeat[i].first - repeat[i - 1].first, repeat[i].second - repeat[i - 1].second);
+    driven +=
+        std::hypot(repeat[i].first - repeat[i - 1].first, repeat[i].second - repeat[i - 1].second);
     if (i % 20 == 0) err.push_back(lateral(repeat[i], teach));
   }
   ASSERT_FALSE(err.empty());

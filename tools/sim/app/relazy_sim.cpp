@@ -9,9 +9,13 @@
 // 1 when an output cannot be opened.
 #include <CLI/CLI.hpp>
 
+#include <pthread.h>
+#include <sched.h>
 #include <atomic>
+
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <exception>
 #include <string>
 
@@ -70,6 +74,12 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   bool quiet = false;
   app.add_flag("--quiet", quiet, "no progress lines on stderr");
+  int rt_priority = 30;
+  app.add_option("--rt-priority", rt_priority,
+                 "SCHED_FIFO priority of the stepping thread (drives, plant, GNSS) so that a busy "
+                 "machine does not stall the emulated drives' heartbeats; 0: normal scheduling")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 99));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -95,6 +105,15 @@ int main(int argc, char** argv) {
 
   try {
     relazy::sim::Simulator sim(scenario, opt);
+    // After the constructor: the renderer thread it started keeps normal scheduling.
+    if (rt_priority > 0 && opt.realtime_factor > 0.0) {  // never for as-fast-as-possible runs
+      sched_param sp{};
+      sp.sched_priority = rt_priority;
+      const int err = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+      if (err != 0 && !quiet)
+        std::fprintf(stderr, "relazy-sim: no SCHED_FIFO %d (%s): stepping at normal priority\n",
+                     rt_priority, std::strerror(err));
+    }
     if (!quiet) {
       std::fprintf(stderr,
                    "relazy-sim: scenario '%s' (%s), %s, route %.1f m, seed %llu, CAN %s, GNSS %s, "
