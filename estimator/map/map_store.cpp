@@ -127,6 +127,16 @@ std::int64_t meta_crc(const std::string& k, const std::string& v) {
   return RowCrc().text(k).text(v).value();
 }
 
+// GNSS fixes as the vertex row's blob (see the header), appended to `b`.
+void put_gnss(std::vector<std::uint8_t>& b, const std::vector<GnssPoint>& fixes) {
+  b.reserve(b.size() + fixes.size() * kGnssBytes);
+  for (const GnssPoint& p : fixes) {
+    for (double d : {p.x_m, p.y_m, p.t_s, p.sigma_m}) put(b, d);
+    b.push_back(static_cast<std::uint8_t>(p.fix));
+    b.insert(b.end(), 7, 0);
+  }
+}
+
 // An empty vector's data() may be null, which SQLite would store as NULL: bind a zero-length blob.
 int bind_blob(sqlite3_stmt* s, int i, const std::vector<std::uint8_t>& b) {
   if (b.empty()) return sqlite3_bind_zeroblob(s, i, 0);
@@ -477,12 +487,7 @@ bool MapStore::add_vertex(const Vertex& v, const lie::TransformWithCovariance* T
     lm.insert(lm.end(), l.descriptor.begin(), l.descriptor.end());
   }
   std::vector<std::uint8_t> g;
-  g.reserve(v.gnss.size() * kGnssBytes);
-  for (const GnssPoint& p : v.gnss) {
-    for (double d : {p.x_m, p.y_m, p.t_s, p.sigma_m}) put(g, d);
-    g.push_back(static_cast<std::uint8_t>(p.fix));
-    g.insert(g.end(), 7, 0);
-  }
+  put_gnss(g, v.gnss);
   const std::int64_t key = v.id.key();
   const auto n_lm = static_cast<std::int64_t>(v.landmarks.size());
   const auto n_g = static_cast<std::int64_t>(v.gnss.size());
@@ -530,6 +535,60 @@ bool MapStore::add_vertex(const Vertex& v, const lie::TransformWithCovariance* T
   summary_.landmarks += static_cast<std::uint64_t>(n_lm);
   summary_.gnss_fixes += static_cast<std::uint64_t>(n_g);
   if (T_k_km1) ++summary_.temporal_edges;
+  return true;
+}
+
+bool MapStore::append_gnss(VertexId id, const std::vector<GnssPoint>& fixes) {
+  if (!writable_) return error_ = fail("opened read-only"), false;
+  const std::string name = vertex_name(id);
+  if (id.run >= vertex_counts_.size() || id.index >= vertex_counts_[id.run])
+    return error_ = fail(name + ": not in the map"), false;
+  if (fixes.empty()) return true;
+  if (zone_.zone == 0)
+    return error_ = fail(name + ": GNSS fixes need the map's UTM zone (set_utm_zone)"), false;
+  if (!exec("BEGIN IMMEDIATE")) return false;
+  auto rollback = [&](const std::string& what) {
+    error_ = fail(name + ": " + what);
+    char* err = nullptr;
+    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, &err);
+    sqlite3_free(err);
+    return false;
+  };
+  const std::int64_t key = id.key();
+  Stmt sel{prepare(
+      "SELECT run, idx, t_s, t_mono, n_landmarks, landmarks, n_gnss, gnss, crc FROM vertices "
+      "WHERE key = ?")};
+  if (!sel.s) return rollback(sqlite3_errmsg(db_));
+  sqlite3_bind_int64(sel.s, 1, key);
+  if (sqlite3_step(sel.s) != SQLITE_ROW) return rollback(sqlite3_errmsg(db_));
+  const std::int64_t run = sqlite3_column_int64(sel.s, 0), idx = sqlite3_column_int64(sel.s, 1);
+  const double t_s = sqlite3_column_double(sel.s, 2);
+  const std::int64_t t_mono = sqlite3_column_int64(sel.s, 3);
+  const std::int64_t n_lm = sqlite3_column_int64(sel.s, 4), n_g = sqlite3_column_int64(sel.s, 6);
+  const void* lm = sqlite3_column_blob(sel.s, 5);
+  const auto lm_n = static_cast<std::size_t>(sqlite3_column_bytes(sel.s, 5));
+  const auto* g_old = static_cast<const std::uint8_t*>(sqlite3_column_blob(sel.s, 7));
+  const auto g_old_n = static_cast<std::size_t>(sqlite3_column_bytes(sel.s, 7));
+  // The row is rewritten from what is on disk: it must be intact first.
+  if (vertex_crc(key, run, idx, t_s, t_mono, n_lm, lm, lm_n, n_g, g_old, g_old_n) !=
+          sqlite3_column_int64(sel.s, 8) ||
+      g_old_n != static_cast<std::size_t>(n_g) * kGnssBytes)
+    return rollback("damaged: fails its checksum");
+  std::vector<std::uint8_t> g(g_old, g_old + g_old_n);
+  put_gnss(g, fixes);
+  const auto n_new = n_g + static_cast<std::int64_t>(fixes.size());
+  const std::int64_t crc =
+      vertex_crc(key, run, idx, t_s, t_mono, n_lm, lm, lm_n, n_new, g.data(), g.size());
+  sqlite3_reset(sel.s);  // lm and g_old are not used past here
+  Stmt up{prepare("UPDATE vertices SET n_gnss = ?, gnss = ?, crc = ? WHERE key = ?")};
+  if (!up.s) return rollback(sqlite3_errmsg(db_));
+  sqlite3_bind_int64(up.s, 1, n_new);
+  bind_blob(up.s, 2, g);
+  sqlite3_bind_int64(up.s, 3, crc);
+  sqlite3_bind_int64(up.s, 4, key);
+  if (sqlite3_step(up.s) != SQLITE_DONE) return rollback(sqlite3_errmsg(db_));
+  if (!exec("COMMIT")) return rollback(error_);
+  summary_.gnss_fixes += fixes.size();
   return true;
 }
 

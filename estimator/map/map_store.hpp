@@ -75,6 +75,10 @@ class MapStore {
   // Appends vertex v (v.id.index must be the run's next index). Every vertex after a run's first
   // needs its privileged edge T_{k,k-1}; the first must have none.
   bool add_vertex(const Vertex& v, const lie::TransformWithCovariance* T_k_km1);
+  // Appends GNSS fixes to vertex `id` (already stored), after the ones it holds, in one
+  // transaction that rewrites the vertex row (n_gnss, gnss, crc). Teach uses it for the fixes
+  // received after its last keyframe. Needs the map's UTM zone.
+  bool append_gnss(VertexId id, const std::vector<GnssPoint>& fixes);
   bool add_spatial_edge(const Edge& e);
 
   // ---- reading

@@ -1,7 +1,9 @@
 #include "src/app/teach_session.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <stdexcept>
 
@@ -9,17 +11,16 @@ namespace relazy::app {
 
 TeachSession::TeachSession(const TeachSessionConfig& config, map::MapStore& store,
                            const vision::StereoCamera& camera)
-    : config_(config),
-      store_(store),
-      utm_(store.utm_zone().zone, store.utm_zone().northp) {
+    : config_(config), store_(store), utm_(store.utm_zone().zone, store.utm_zone().northp) {
   map::RunInfo info;
   info.kind = map::RunKind::teach;
   info.started_unix_s =
       std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
   info.source = config.source;
-  info.camera = {camera.fx,       camera.fy,    camera.cx,     camera.cy,
+  info.camera = {camera.fx,         camera.fy,    camera.cx,     camera.cy,
                  camera.baseline_m, camera.width, camera.height, config.T_vehicle_camera};
-  if (!store_.begin_run(info, run_)) throw std::runtime_error(store_.path() + ": " + store_.last_error());
+  if (!store_.begin_run(info, run_))
+    throw std::runtime_error(store_.path() + ": " + store_.last_error());
   vision::VoConfig vo = config.vo;
   vo.T_vehicle_camera = config.T_vehicle_camera;
   vo_ = std::make_unique<vision::VisualOdometry>(vo, camera);
@@ -28,19 +29,32 @@ TeachSession::TeachSession(const TeachSessionConfig& config, map::MapStore& stor
   vertex_.gnss.reserve(config.max_gnss_per_vertex);
 }
 
-TeachSession::~TeachSession() = default;
+TeachSession::~TeachSession() {
+  if (!pending_.empty() && !finish())
+    std::fprintf(stderr, "relazy: teach: GNSS after the last vertex not stored: %s\n",
+                 error_.c_str());
+}
 
 void TeachSession::add_gnss(const msg::GnssFix& fix, double t_s) {
-  if (fix.fix == msg::FixType::none || !std::isfinite(fix.lat_deg) || !std::isfinite(fix.lon_deg))
+  if (fix.fix == msg::FixType::none || !std::isfinite(fix.lat_deg) || !std::isfinite(fix.lon_deg) ||
+      !std::isfinite(t_s))
     return;
-  const bool had_zone = utm_.has_zone();
   map::GnssPoint p;
   if (!utm_.forward(fix.lat_deg, fix.lon_deg, p.x_m, p.y_m)) return;
-  if (!had_zone) store_.set_utm_zone({utm_.zone(), utm_.north()});
   p.t_s = t_s;
   p.sigma_m = std::isfinite(fix.sigma_h_m) ? fix.sigma_h_m : 0.0;
   p.fix = fix.fix;
-  if (pending_.size() < config_.max_gnss_per_vertex) pending_.push_back(p);
+  if (pending_.size() < config_.max_gnss_per_vertex)
+    pending_.push_back(p);
+  else
+    ++gnss_dropped_;
+}
+
+bool TeachSession::ensure_utm_zone() {
+  if (store_.utm_zone().zone != 0) return true;
+  if (store_.set_utm_zone({utm_.zone(), utm_.north()})) return true;
+  error_ = store_.last_error();
+  return false;
 }
 
 bool TeachSession::process(const vision::StereoInput& in, vision::VoResult* result) {
@@ -48,6 +62,18 @@ bool TeachSession::process(const vision::StereoInput& in, vision::VoResult* resu
   if (result) *result = r;
   if (!r.new_keyframe || !r.keyframe) return false;
   const vision::Keyframe& kf = *r.keyframe;
+  const bool first = next_index_ == 0;
+  // The privileged edge to the last stored vertex: T_{k,s} = T_{k,k-1} T_{k-1,s} when keyframe
+  // k-1 was refused.
+  lie::TransformWithCovariance edge;
+  if (!first) {
+    if (!kf.has_edge) {  // VO restarted: nothing relates this keyframe to the map
+      ++store_failures_;
+      error_ = "keyframe " + std::to_string(kf.id) + " has no privileged edge";
+      return false;
+    }
+    edge = carrying_ ? lie::compose(kf.T_k_km1, carry_) : kf.T_k_km1;
+  }
   vertex_.id = {run_, next_index_};
   vertex_.t_s = kf.t_s;
   vertex_.t_mono = kf.t_mono;
@@ -57,20 +83,58 @@ bool TeachSession::process(const vision::StereoInput& in, vision::VoResult* resu
     vertex_.landmarks[u].p_in_vertex = kf.p_k[u];
     vertex_.landmarks[u].cov = kf.cov_k[u];
     static_assert(sizeof(vision::Descriptor) == sizeof(vertex_.landmarks[u].descriptor));
-    std::memcpy(vertex_.landmarks[u].descriptor.data(), kf.desc[u].data(), sizeof(vision::Descriptor));
+    std::memcpy(vertex_.landmarks[u].descriptor.data(), kf.desc[u].data(),
+                sizeof(vision::Descriptor));
   }
-  // The fixes received since the previous keyframe are logged with this one.
+  // The fixes received since the previous vertex are logged with this one.
   vertex_.gnss.assign(pending_.begin(), pending_.end());
-  const bool first = next_index_ == 0;
-  if (!store_.add_vertex(vertex_, first ? nullptr : &kf.T_k_km1)) {
-    ++store_failures_;
+  bool stored = pending_.empty() || ensure_utm_zone();
+  if (stored && !store_.add_vertex(vertex_, first ? nullptr : &edge)) {
     error_ = store_.last_error();
+    stored = false;
+  }
+  if (!stored) {
+    ++store_failures_;
+    if (!first) {
+      carry_ = edge;
+      carrying_ = true;
+    }
     return false;
   }
+  carrying_ = false;
+  if (!first) route_m_ += edge.T.topRightCorner<3, 1>().norm();
   gnss_logged_ += pending_.size();
+  last_vertex_gnss_ = pending_.size();
   pending_.clear();
   ++next_index_;
   return true;
+}
+
+bool TeachSession::finish() {
+  if (pending_.empty()) return true;
+  const std::size_t room = config_.max_gnss_per_vertex > last_vertex_gnss_
+                               ? config_.max_gnss_per_vertex - last_vertex_gnss_
+                               : 0;
+  const std::size_t n = next_index_ == 0 ? 0 : std::min(room, pending_.size());
+  gnss_dropped_ += pending_.size() - n;
+  pending_.resize(n);  // shrinks: no allocation
+  bool ok = true;
+  if (n > 0) {
+    if (!ensure_utm_zone()) {
+      ok = false;
+    } else if (!store_.append_gnss({run_, next_index_ - 1}, pending_)) {
+      error_ = store_.last_error();
+      ok = false;
+    }
+    if (ok) {
+      gnss_logged_ += n;
+      last_vertex_gnss_ += n;
+    } else {
+      gnss_dropped_ += n;
+    }
+  }
+  pending_.clear();
+  return ok;
 }
 
 }  // namespace relazy::app

@@ -1,16 +1,27 @@
 #pragma once
-// TeachSession: the localization thread's work during a teach run (DESIGN.md section 1, "Teach").
+// TeachSession: the work of a teach run (DESIGN.md section 1, "Teach"), shared by the live runtime
+// (`relazy run --mode teach`) and the offline tool (`relazy teach`).
 //
 // Consumes: rectified stereo frames (with optional wheel odometry) and GnssFix, in timestamp
-//           order on one clock (the runtime uses CLOCK_MONOTONIC seconds).
+//           order on one clock (the runtime uses CLOCK_MONOTONIC seconds; `relazy teach` the
+//           camera's clock, with a capture file's receiver times moved onto it).
 // Produces: map vertices, one per VO keyframe, each committed to the MapStore in its own
 //           transaction the moment the keyframe exists: landmarks (points in the keyframe's left
 //           camera frame, covariances, descriptors), the privileged edge T_{k,k-1} with
-//           covariance, the keyframe time, and the GNSS fixes received since the previous
-//           keyframe (UTM in the map's one zone, set by the first fix). Nothing is made consistent
-//           with GNSS and nothing is optimised afterwards: the route can be repeated at once.
+//           covariance, the keyframe time, and the GNSS fixes given (add_gnss) since the previous
+//           keyframe, i.e. those at times in (t_{k-1}, t_k] when fed in time order (UTM in the
+//           map's one zone, set by the first fix). finish() logs the fixes given after the last
+//           keyframe with the last vertex. Nothing is made consistent with GNSS and nothing is
+//           optimised afterwards: the route can be repeated at once.
 // Fails softly: a vertex the store refuses is counted and reported (last_error()); VO keeps
-// running. Fixes without a position (quality 0) are not logged.
+// running, the refused keyframe's fixes wait for the next vertex, and the next vertex's privileged
+// edge spans the refused keyframe(s) (their edges composed), so the chain stays true.
+// GNSS: fixes without a position (fix type none) are not logged; the receiver's horizontal sigma
+// is stored as given, 0 when it reported none (map::GnssPoint). At most max_gnss_per_vertex
+// fixes per vertex (RepeatSession's cache slots hold that many); later ones are dropped and
+// counted (gnss_dropped()).
+// Allocation: none per frame after construction (the vertex and the pending fixes are reused,
+// fixed capacity); SQLite allocates inside the store.
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -26,7 +37,7 @@ namespace relazy::app {
 struct TeachSessionConfig {
   vision::VoConfig vo;
   lie::Mat4 T_vehicle_camera = lie::Mat4::Identity();
-  std::string source;              // camera URI, recorded with the run
+  std::string source;  // camera URI, recorded with the run
   std::uint32_t max_gnss_per_vertex = 64;
 };
 
@@ -35,22 +46,37 @@ class TeachSession {
   // Starts a new teach run in `store` (opened read_write or create). Throws std::runtime_error.
   TeachSession(const TeachSessionConfig& config, map::MapStore& store,
                const vision::StereoCamera& camera);
+  // Calls finish() when it was not called (errors then go to stderr).
   ~TeachSession();
   TeachSession(const TeachSession&) = delete;
   TeachSession& operator=(const TeachSession&) = delete;
 
+  // A fix at time t_s (the frames' clock). It is logged with the next vertex.
   void add_gnss(const msg::GnssFix& fix, double t_s);
   // One frame; true when it became a vertex.
   bool process(const vision::StereoInput& in, vision::VoResult* result = nullptr);
+  // The run ends: the fixes given since the last vertex are appended to it (one transaction).
+  // False when the store refuses them (last_error()). Either way none is pending afterwards:
+  // fixes that could not be logged (refused, over the per-vertex limit, or no vertex at all)
+  // count in gnss_dropped(). Later add_gnss/process calls continue the run.
+  bool finish();
 
   std::uint32_t run() const { return run_; }
   std::uint32_t vertices() const { return next_index_; }
+  // The vertex just stored (after process() returned true, until the next process()).
+  const map::Vertex& last_vertex() const { return vertex_; }
+  // Length of the route: the translations of the stored privileged edges, m.
+  double route_m() const { return route_m_; }
   std::uint64_t gnss_logged() const { return gnss_logged_; }
+  std::uint64_t gnss_pending() const { return pending_.size(); }
+  std::uint64_t gnss_dropped() const { return gnss_dropped_; }
   std::uint64_t store_failures() const { return store_failures_; }
   const std::string& last_error() const { return error_; }
   const vision::VisualOdometry& vo() const { return *vo_; }
 
  private:
+  bool ensure_utm_zone();
+
   TeachSessionConfig config_;
   map::MapStore& store_;
   std::uint32_t run_ = 0;
@@ -59,7 +85,12 @@ class TeachSession {
   gnss::UtmProjection utm_;
   std::vector<map::GnssPoint> pending_;  // fixes since the last vertex (capacity fixed)
   map::Vertex vertex_;                   // reused
-  std::uint64_t gnss_logged_ = 0, store_failures_ = 0;
+  std::size_t last_vertex_gnss_ = 0;     // fixes the last vertex holds
+  // T_{j,s}: the last keyframe j relative to the last stored vertex s, when j was refused.
+  lie::TransformWithCovariance carry_;
+  bool carrying_ = false;
+  double route_m_ = 0.0;
+  std::uint64_t gnss_logged_ = 0, gnss_dropped_ = 0, store_failures_ = 0;
   std::string error_;
 };
 

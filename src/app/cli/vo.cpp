@@ -7,42 +7,27 @@
 #include <cstring>
 #include <string>
 
-#include "estimator/vision/visual_odometry.hpp"
-#include "hal/camera/stereo_source.hpp"
+#include "src/app/camera_setup.hpp"
+#include "src/app/cli/common.hpp"
 #include "src/app/cli/registry.hpp"
 
 namespace {
 
+namespace app = relazy::app;
+namespace vis = relazy::vision;
+
 struct VoOptions {
-  std::string camera;
+  relazy::cli::VoToolOptions tool;
   std::string poses;
-  long max_frames = -1;
-  int window = 7;
   bool quiet = false;
 };
 
 int run_vo(const VoOptions& opt) {
-  namespace cam = relazy::hal::camera;
-  namespace vis = relazy::vision;
-  std::unique_ptr<cam::StereoSource> source;
-  try {
-    source = cam::open_stereo_source(opt.camera);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "relazy vo: %s\n", e.what());
-    return 2;
-  }
-  const cam::StereoCalibration& c = source->calibration();
-  vis::StereoCamera camera;
-  camera.fx = c.fx;
-  camera.fy = c.fy;
-  camera.cx = c.cx;
-  camera.cy = c.cy;
-  camera.baseline_m = c.baseline_m;
-  camera.width = c.width;
-  camera.height = c.height;
-  if (!camera.valid()) {
-    std::fprintf(stderr, "relazy vo: %s: invalid calibration (fx %.3f, baseline %.4f m, %dx%d)\n",
-                 opt.camera.c_str(), c.fx, c.baseline_m, c.width, c.height);
+  const std::string& uri = opt.tool.camera;
+  app::VoCamera cam;
+  std::string error;
+  if (!app::open_vo_camera(uri, cam, error)) {
+    std::fprintf(stderr, "relazy vo: %s\n", error.c_str());
     return 2;
   }
   std::FILE* out = std::fopen(opt.poses.c_str(), "w");
@@ -52,28 +37,21 @@ int run_vo(const VoOptions& opt) {
     return 2;
   }
 
-  vis::VoConfig config;
-  config.window_keyframes = opt.window;
-  vis::VisualOdometry vo(config, camera);
+  vis::VisualOdometry vo(app::tool_vo_config(opt.tool.window), cam.camera);
   long frames = 0, keyframes = 0, lost = 0;
   relazy::msg::StereoFrame frame;
+  vis::StereoInput in;
   int rc = 0;
-  while (opt.max_frames < 0 || frames < opt.max_frames) {
-    const cam::ReadStatus st = source->read(frame);
-    if (st == cam::ReadStatus::end_of_stream) break;
-    if (st != cam::ReadStatus::ok) {
-      std::fprintf(stderr, "relazy vo: %s: frame %ld: %s (%s)\n", opt.camera.c_str(), frames,
-                   cam::to_string(st), source->last_error());
+  while (opt.tool.max_frames < 0 || frames < opt.tool.max_frames) {
+    const app::FrameStatus st = app::next_frame(*cam.source, frame, in, error);
+    if (st == app::FrameStatus::end_of_stream || st == app::FrameStatus::stopped) break;
+    if (st != app::FrameStatus::ok) {
+      std::fprintf(stderr, "relazy vo: %s: frame %ld: %s\n", uri.c_str(), frames, error.c_str());
       rc = 1;
       break;
     }
-    vis::StereoInput in;
-    in.left = &source->pool().left(frame.pool_slot);
-    in.right = &source->pool().right(frame.pool_slot);
-    in.t_s = frame.t_sensor_s;
-    in.t_mono = frame.t_mono;
     const vis::VoResult r = vo.process(in);
-    source->pool().release(frame.pool_slot);
+    cam.source->pool().release(frame.pool_slot);
     if (r.status == vis::VoStatus::kBadInput) {
       std::fprintf(stderr,
                    "relazy vo: frame %ld: image size or type does not match the calibration\n",
@@ -102,8 +80,7 @@ int run_vo(const VoOptions& opt) {
   }
   std::printf("relazy vo: %ld frames, %ld keyframes, %ld lost, poses in %s\n", frames, keyframes,
               lost, opt.poses.c_str());
-  std::printf("per-stage timing (per frame):\n");
-  vo.timings().print(stdout);
+  app::print_vo_timings(vo, stdout);
   return rc;
 }
 
@@ -111,13 +88,9 @@ void add_vo(CLI::App& app) {
   auto opt = std::make_shared<VoOptions>();
   auto* cmd =
       app.add_subcommand("vo", "Stereo visual odometry over a camera source; KITTI-format poses");
-  cmd->add_option("--camera", opt->camera,
-                  "stereo source: kitti:DIR, euroc:DIR, v4l2:..., shm:NAME")
-      ->required();
+  relazy::cli::add_vo_tool_options(cmd, opt->tool);
   cmd->add_option("--poses", opt->poses, "output file, one KITTI 3x4 pose per input frame")
       ->required();
-  cmd->add_option("--max-frames", opt->max_frames, "stop after this many frames");
-  cmd->add_option("--window", opt->window, "keyframes in the bundle-adjustment window (5-10)");
   cmd->add_flag("--quiet", opt->quiet, "no per-frame line on stderr");
   cmd->callback([opt] { relazy::cli::set_exit_code(run_vo(*opt)); });
 }

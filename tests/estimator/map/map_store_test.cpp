@@ -282,3 +282,47 @@ TEST(MapStore, EveryCommittedVertexSurvivesSigkillOfTheWriter) {
     test::remove_map(p);
   }
 }
+
+TEST(MapStore, AppendsGnssToAStoredVertexInOneTransaction) {
+  const std::string p = test::temp_map_path("append_gnss");
+  test::remove_map(p);
+  // Vertex 4 of the fixture holds two fixes, vertex 5 none (k % 3 == 2).
+  const std::vector<map::GnssPoint> more = {
+      {500010.25, 4800002.5, 103.125, 0.04, msg::FixType::rtk_float},
+      {500011.5, 4800003.0, 103.25, 0.0, msg::FixType::rtk_fixed}};
+  {
+    MapStore s(p, MapStore::Mode::create);
+    EXPECT_FALSE(s.append_gnss({0, 0}, more));
+    EXPECT_NE(s.last_error().find("not in the map"), std::string::npos) << s.last_error();
+    test::write_teach_run(s, 6);
+    const std::uint64_t before = s.summary().gnss_fixes;
+    ASSERT_TRUE(s.append_gnss({0, 4}, more)) << s.last_error();
+    ASSERT_TRUE(s.append_gnss({0, 5}, more)) << s.last_error();
+    EXPECT_TRUE(s.append_gnss({0, 5}, {}));  // nothing to add
+    EXPECT_FALSE(s.append_gnss({0, 6}, more));
+    EXPECT_EQ(s.summary().gnss_fixes, before + 4);
+  }
+  {
+    MapStore nozone(p + ".nozone", MapStore::Mode::create);
+    test::write_teach_run(nozone, 2, false);
+    EXPECT_FALSE(nozone.append_gnss({0, 1}, more));
+    EXPECT_NE(nozone.last_error().find("UTM zone"), std::string::npos) << nozone.last_error();
+    test::remove_map(p + ".nozone");
+  }
+  // Reopened (verify() re-checks every row's CRC): the fixture's fixes, then the appended ones,
+  // bit for bit; the other vertices untouched.
+  MapStore s(p, MapStore::Mode::read_only);
+  EXPECT_EQ(s.summary().gnss_fixes, 2u * 4u + 4u);  // vertices 0, 1, 3, 4 of the fixture have 2
+  map::Vertex v;
+  for (std::uint32_t k : {4u, 5u}) {
+    ASSERT_TRUE(s.load_vertex({0, k}, v)) << s.last_error();
+    map::Vertex expect = test::make_vertex(0, k);
+    expect.gnss.insert(expect.gnss.end(), more.begin(), more.end());
+    EXPECT_TRUE(test::same_vertex(v, expect)) << k;
+  }
+  for (std::uint32_t k : {0u, 1u, 2u, 3u}) {
+    ASSERT_TRUE(s.load_vertex({0, k}, v));
+    EXPECT_TRUE(test::same_vertex(v, test::make_vertex(0, k))) << k;
+  }
+  test::remove_map(p);
+}

@@ -186,6 +186,84 @@ TEST(RelazyTeach, MergesGnssCaptureByReceiverTime) {
   test::remove_map(p);
 }
 
+// A GGA sentence without a position (quality 0), as receivers send before their first fix.
+std::string gga_no_fix(double t_of_day) {
+  const int hh = static_cast<int>(t_of_day / 3600),
+            mm = static_cast<int>(std::fmod(t_of_day, 3600) / 60);
+  char body[120];
+  std::snprintf(body, sizeof body, "GPGGA,%02d%02d%05.2f,,,,,0,00,,,M,,M,,", hh, mm,
+                std::fmod(t_of_day, 60.0));
+  unsigned cs = 0;
+  for (const char* c = body; *c; ++c) cs ^= static_cast<unsigned char>(*c);
+  char line[160];
+  std::snprintf(line, sizeof line, "$%s*%02X\r\n", body, cs);
+  return line;
+}
+
+// The capture's fixes in shuffled file order at an irregular rate, with no-position sentences
+// between, running 1.6 s past the last frame; automatic offset. Each fix must sit on the vertex
+// whose times bracket it, t_{k-1} < t <= t_k (camera time t = receiver time - first fix's
+// receiver time + first frame's time, 0 here), and those after the last vertex on the last
+// vertex: computed here from the file's times and the map's vertex times.
+TEST(RelazyTeach, GnssFileFixesLandOnTheVertexWhoseTimesBracketThem) {
+  RELAZY_REQUIRE_DATA(kSeq);
+  const std::string dir = test::shared_data_path(kSeq);
+  const std::string p = test::temp_map_path("teach_bracket");
+  const std::string nmea = p + ".nmea";
+  test::remove_map(p);
+  // Receiver time of fix j: 13:00:00.00 + 0.01 * (13 j + (j % 3)) s (hundredths, as GGA writes).
+  std::vector<int> hundredths;
+  for (int j = 0;; ++j) {
+    const int h = 13 * j + (j % 3);
+    if (h > 660) break;  // 6.6 s; the 51 frames end at 5.0 s
+    hundredths.push_back(h);
+  }
+  std::vector<std::size_t> order(hundredths.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = (i * 7) % order.size();
+  ASSERT_NE(order.size() % 7, 0u);  // 7 coprime with the count: a permutation
+  {
+    std::ofstream f(nmea);
+    for (std::size_t i : order) {
+      const double t = 46800.0 + 0.01 * hundredths[i];
+      f << gga(t, 49.0 + 1e-5 * static_cast<double>(i), 8.4);
+      if (i % 5 == 0) f << gga_no_fix(t + 0.05);  // its own epoch: no fix is 0.05 s after another
+    }
+  }
+  Proc r = run(kRelazy + " teach --camera kitti:" + dir + " --map " + p + " --gnss " + nmea);
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("receiver time + -46800.000 s = camera time"), std::string::npos) << r.out;
+  map::MapStore s(p, map::MapStore::Mode::read_only);
+  const auto vs = all_vertices(s);
+  ASSERT_GE(vs.size(), 25u);
+  ASSERT_GT(0.01 * hundredths.back(), vs.back().t_s + 1.0);
+  EXPECT_EQ(s.summary().gnss_fixes, hundredths.size());
+  // Expected vertex of each fix, by its camera time.
+  std::vector<std::vector<double>> expected(vs.size());
+  for (int h : hundredths) {
+    const double t = 0.01 * h;
+    std::size_t k = 0;
+    while (k + 1 < vs.size() && t > vs[k].t_s + 1e-6) ++k;
+    expected[k].push_back(t);
+  }
+  std::size_t after_last = 0;
+  for (int h : hundredths) after_last += 0.01 * h > vs.back().t_s + 1e-6;
+  EXPECT_GE(after_last, 10u);
+  EXPECT_NE(r.out.find("(" + std::to_string(after_last) + " of them after the last keyframe"),
+            std::string::npos)
+      << r.out;
+  for (std::size_t k = 0; k < vs.size(); ++k) {
+    ASSERT_EQ(vs[k].gnss.size(), expected[k].size()) << "vertex " << k;
+    for (std::size_t i = 0; i < expected[k].size(); ++i) {
+      const map::GnssPoint& g = vs[k].gnss[i];  // in receiver-time order
+      EXPECT_NEAR(g.t_s, expected[k][i], 1e-6) << "vertex " << k;
+      EXPECT_EQ(g.fix, msg::FixType::rtk_fixed);
+      EXPECT_EQ(g.sigma_m, 0.0);  // GGA carries no sigma: stored as "none reported"
+    }
+  }
+  std::remove(nmea.c_str());
+  test::remove_map(p);
+}
+
 TEST(RelazyTeach, KillDuringTeachKeepsEveryCommittedVertex) {
   RELAZY_REQUIRE_DATA(kSeq);
   const std::string dir = test::shared_data_path(kSeq);
