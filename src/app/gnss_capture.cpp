@@ -36,16 +36,30 @@ bool read_gnss_capture(const std::string& path, std::vector<msg::GnssFix>& fixes
 
 GnssCaptureMerge::GnssCaptureMerge(const std::vector<msg::GnssFix>& fixes) {
   constexpr double kDay = 86400.0;
+  // The first dated fix, if any: undated ones (a receiver that learns the date later, or never
+  // sends it with every epoch) are put on the UTC day that brings them within 12 h of it.
+  double t_dated = NAN;
+  for (const msg::GnssFix& f : fixes)
+    if (f.utc_valid && std::isfinite(f.t_utc)) {
+      t_dated = f.t_utc;
+      break;
+    }
   double day = 0.0, last_tod = NAN;
   fixes_.reserve(fixes.size());
   for (const msg::GnssFix& f : fixes) {
     if (!std::isfinite(f.t_utc)) continue;
     double t = f.t_utc;
     if (!f.utc_valid && f.time_of_day_valid) {
-      // Time of day only: a step back of more than half a day is midnight passing.
-      if (std::isfinite(last_tod) && f.t_utc < last_tod - kDay / 2) day += kDay;
-      last_tod = f.t_utc;
-      t += day;
+      if (std::isfinite(t_dated)) {
+        t += std::floor(t_dated / kDay) * kDay;
+        if (t - t_dated > kDay / 2) t -= kDay;
+        if (t_dated - t > kDay / 2) t += kDay;
+      } else {
+        // Time of day only: a step back of more than half a day is midnight passing.
+        if (std::isfinite(last_tod) && f.t_utc < last_tod - kDay / 2) day += kDay;
+        last_tod = f.t_utc;
+        t += day;
+      }
     }
     if (f.fix == msg::FixType::none || !std::isfinite(f.lat_deg) || !std::isfinite(f.lon_deg))
       continue;

@@ -10,7 +10,8 @@
 //           (TeachSession::finish() then logs them with the last vertex).
 // Offset: given, or automatic at the first frame: 0 when both clocks are Unix time (> 1e9 s),
 //         otherwise the first frame's time minus the first fix's. A receiver without the date
-//         reports the time of day: it is unwrapped across midnight in capture order.
+//         reports the time of day: it is unwrapped across midnight in capture order, or, when
+//         the capture has dated fixes too, put on the day within 12 h of the first of them.
 // Kept: fixes with a position (fix type other than none, finite lat/lon) and a receiver time.
 #include <cmath>
 #include <cstddef>

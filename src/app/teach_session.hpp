@@ -20,8 +20,8 @@
 // is stored as given, 0 when it reported none (map::GnssPoint). At most max_gnss_per_vertex
 // fixes per vertex (RepeatSession's cache slots hold that many); later ones are dropped and
 // counted (gnss_dropped()).
-// Allocation: none per frame after construction (the vertex and the pending fixes are reused,
-// fixed capacity); SQLite allocates inside the store.
+// Capacity: the vertex and the pending fixes are reused with capacity fixed at construction;
+// VO and MapStore (while writing a vertex) allocate on their own.
 #include <cstdint>
 #include <memory>
 #include <string>

@@ -4,8 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <fcntl.h>
+#include <pty.h>
 #include <signal.h>
 #include <sys/wait.h>
+#include <termios.h>
 #include <unistd.h>
 
 #include <Eigen/Dense>
@@ -261,6 +263,71 @@ TEST(RelazyTeach, GnssFileFixesLandOnTheVertexWhoseTimesBracketThem) {
     }
   }
   std::remove(nmea.c_str());
+  test::remove_map(p);
+}
+
+// A receiver on a serial device (a pty): the GNSS thread's fixes, by receive time against the
+// frames' capture times, are stored; a fix handed over before frame k has a camera time at or
+// before t_k, so on every vertex but the last (which also takes those after the last frame) the
+// fixes are no later than the vertex.
+TEST(RelazyTeach, StoresTheFixesOfAGnssDevice) {
+  RELAZY_REQUIRE_DATA(kSeq);
+  const std::string dir = test::shared_data_path(kSeq);
+  const std::string p = test::temp_map_path("teach_device");
+  const std::string out = p + ".out";
+  test::remove_map(p);
+  int master = -1, slave = -1;
+  char name[256] = {};
+  ASSERT_EQ(::openpty(&master, &slave, name, nullptr, nullptr), 0);
+  ::fcntl(master, F_SETFL, ::fcntl(master, F_GETFL) | O_NONBLOCK);
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    if (!std::freopen(out.c_str(), "w", stdout) ||
+        !std::freopen((out + ".err").c_str(), "w", stderr))
+      _exit(126);
+    const std::string cam = "kitti:" + dir;
+    ::execl(kRelazy.c_str(), "relazy", "teach", "--camera", cam.c_str(), "--map", p.c_str(),
+            "--gnss", name, static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  // A fix every 20 ms until teach ends (at most 60 s); the GNSS thread makes the port raw and
+  // flushes it when it opens, so the first few may be lost.
+  int status = 0, sent = 0;
+  for (int i = 0; i < 3000; ++i) {
+    if (::waitpid(child, &status, WNOHANG) == child) break;
+    termios tio{};
+    if (::tcgetattr(slave, &tio) == 0 && !(tio.c_lflag & ICANON)) {
+      const std::string s = gga(43200.0 + 0.02 * sent, 49.0 + 1e-6 * sent, 8.4);
+      if (::write(master, s.data(), s.size()) == static_cast<ssize_t>(s.size())) ++sent;
+    }
+    ::usleep(20'000);
+    if (i == 2999) {
+      ::kill(child, SIGKILL);
+      ::waitpid(child, &status, 0);
+    }
+  }
+  ::close(master);
+  ::close(slave);
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
+  std::ifstream f(out);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  map::MapStore s(p, map::MapStore::Mode::read_only);
+  const auto vs = all_vertices(s);
+  ASSERT_GE(vs.size(), 25u);
+  std::printf("device: %d fixes written, %llu stored\n", sent,
+              static_cast<unsigned long long>(s.summary().gnss_fixes));
+  EXPECT_GE(s.summary().gnss_fixes, 5u) << ss.str();
+  EXPECT_LE(s.summary().gnss_fixes, static_cast<std::uint64_t>(sent));
+  EXPECT_NE(ss.str().find(std::to_string(s.summary().gnss_fixes) + " GNSS fixes stored"),
+            std::string::npos)
+      << ss.str();
+  EXPECT_EQ(s.utm_zone().zone, 32);
+  for (std::size_t k = 0; k + 1 < vs.size(); ++k)
+    for (const auto& g : vs[k].gnss) EXPECT_LE(g.t_s, vs[k].t_s + 1e-6) << "vertex " << k;
+  std::remove(out.c_str());
+  std::remove((out + ".err").c_str());
   test::remove_map(p);
 }
 
