@@ -1,0 +1,83 @@
+// `relazy vo` end to end on the real KITTI frames (it shares its camera and VO set-up with
+// `relazy teach`, src/app/camera_setup.hpp): one KITTI pose line per input frame, the end point
+// against KITTI's ground truth, and clear refusals.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "tests/support/shared_data.hpp"
+
+namespace {
+
+const std::string kRelazy = std::string(RELAZY_BINARY_DIR) + "/relazy";
+
+struct Proc {
+  int status;
+  std::string out;
+};
+
+Proc run(const std::string& cmd) {
+  Proc r{-1, {}};
+  FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  r.status = ::pclose(p);
+  return r;
+}
+
+std::vector<Eigen::Matrix4d> read_kitti_poses(const std::string& path) {
+  std::vector<Eigen::Matrix4d> out;
+  std::ifstream f(path);
+  std::string line;
+  while (std::getline(f, line)) {
+    std::istringstream is(line);
+    Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 4; ++c) is >> T(r, c);
+    if (is) out.push_back(T);
+  }
+  return out;
+}
+
+TEST(RelazyVo, WritesOneKittiPosePerFrameNearGroundTruth) {
+  RELAZY_REQUIRE_DATA("kitti/seq06_0-50");
+  const std::string dir = relazy::test::shared_data_path("kitti/seq06_0-50");
+  const std::string out = ::testing::TempDir() + "relazy_vo_cli_poses.txt";
+  Proc r = run(kRelazy + " vo --camera kitti:" + dir + " --poses " + out + " --quiet");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("relazy vo: 51 frames"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("per-stage timing (per frame):"), std::string::npos) << r.out;
+  const auto poses = read_kitti_poses(out), gt = read_kitti_poses(dir + "/poses.txt");
+  ASSERT_EQ(poses.size(), 51u);
+  ASSERT_EQ(gt.size(), 51u);
+  EXPECT_TRUE(poses[0].isIdentity(1e-12));
+  const double dist = gt.back().block<3, 1>(0, 3).norm();
+  const double err = (poses.back().block<3, 1>(0, 3) - gt.back().block<3, 1>(0, 3)).norm();
+  std::printf("relazy vo: end-point error %.3f m of %.1f m\n", err, dist);
+  EXPECT_LT(err, 0.015 * dist);
+  // --max-frames stops early.
+  r = run(kRelazy + " vo --camera kitti:" + dir + " --poses " + out + " --quiet --max-frames 4");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(read_kitti_poses(out).size(), 4u);
+  std::remove(out.c_str());
+}
+
+TEST(RelazyVo, RefusesBadInputsWithMessages) {
+  Proc r = run(kRelazy + " vo --camera kitti:/nonexistent --poses /tmp/x.txt");
+  EXPECT_EQ(WEXITSTATUS(r.status), 2);
+  EXPECT_NE(r.out.find("/nonexistent: not a directory"), std::string::npos) << r.out;
+  RELAZY_REQUIRE_DATA("kitti/seq06_0-50");
+  const std::string dir = relazy::test::shared_data_path("kitti/seq06_0-50");
+  r = run(kRelazy + " vo --camera kitti:" + dir + " --poses /nonexistent/dir/poses.txt");
+  EXPECT_EQ(WEXITSTATUS(r.status), 2);
+  EXPECT_NE(r.out.find("cannot write /nonexistent/dir/poses.txt"), std::string::npos) << r.out;
+}
+
+}  // namespace
