@@ -15,13 +15,14 @@
 #include "hal/gnss/gnss_decoder.hpp"
 #include "hal/gnss/novatel.hpp"
 #include "tests/support/shared_data.hpp"
+#include "tests/support/temp_path.hpp"
 
 namespace relazy::gnss {
 namespace {
 
 // Runs GeoConvert with `args` on `input` lines; returns its output lines (empty if unavailable).
 std::vector<std::string> geoconvert(const std::string& args, const std::string& input) {
-  const std::string in_path = ::testing::TempDir() + "relazy_geoconvert_in.txt";
+  const std::string in_path = relazy::test::temp_path("relazy_geoconvert_in.txt");
   {
     std::ofstream f(in_path);
     f << input;

@@ -1,9 +1,9 @@
 // `relazy gnss decode` end to end: the binary run on real captures and on stdin; its JSON lines
 // checked key by key and against gpsd's reference decode.
 #include <gtest/gtest.h>
-#include <termios.h>
 #include <pty.h>
 #include <sys/wait.h>
+#include <termios.h>
 #include <unistd.h>
 
 #include <csignal>
@@ -18,6 +18,7 @@
 
 #include "tests/hal/gnss/capture_util.hpp"
 #include "tests/support/shared_data.hpp"
+#include "tests/support/temp_path.hpp"
 
 namespace relazy::hal::gnss {
 namespace {
@@ -32,9 +33,8 @@ struct CliRun {
 
 CliRun run(const std::string& args, const std::string& stdin_text = "") {
   CliRun r;
-  const std::string dir = ::testing::TempDir();
-  const std::string in = dir + "relazy_gnss_decode_in.txt",
-                    err = dir + "relazy_gnss_decode_err.txt";
+  const std::string in = relazy::test::temp_path("relazy_gnss_decode_in.txt"),
+                    err = relazy::test::temp_path("relazy_gnss_decode_err.txt");
   std::ofstream(in) << stdin_text;
   const std::string cmd = kBinary + " gnss decode " + args + " < " + in + " 2> " + err;
   FILE* p = popen(cmd.c_str(), "r");
@@ -51,6 +51,8 @@ CliRun run(const std::string& args, const std::string& stdin_text = "") {
   std::stringstream ss;
   ss << e.rdbuf();
   r.err = ss.str();
+  std::filesystem::remove(in);
+  std::filesystem::remove(err);
   return r;
 }
 
@@ -205,8 +207,8 @@ TEST(GnssDecodeCli, ReadsASerialDeviceUntilInterrupted) {
   int master = -1, slave = -1;
   char name[256] = {};
   ASSERT_EQ(openpty(&master, &slave, name, nullptr, nullptr), 0);
-  const std::string out_path = ::testing::TempDir() + "relazy_gnss_decode_dev.txt";
-  const std::string err_path = ::testing::TempDir() + "relazy_gnss_decode_dev.err";
+  const std::string out_path = relazy::test::temp_path("relazy_gnss_decode_dev.txt");
+  const std::string err_path = relazy::test::temp_path("relazy_gnss_decode_dev.err");
   const pid_t pid = fork();
   ASSERT_GE(pid, 0);
   if (pid == 0) {

@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <fstream>
 
+#include "tests/support/temp_path.hpp"
+
 namespace relazy::app {
 namespace {
 
@@ -70,7 +72,7 @@ TEST(GnssCaptureMerge, UndatedFixesBeforeTheDateJoinTheDatedOnes) {
 }
 
 TEST(ReadGnssCapture, DecodesAFileAndNamesAMissingOne) {
-  const std::string p = ::testing::TempDir() + "relazy_gnss_capture_test.nmea";
+  const std::string p = relazy::test::temp_path("relazy_gnss_capture_test.nmea");
   {
     // GGA with its checksum (XOR of the characters between '$' and '*', computed here).
     const std::string body =

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "tests/support/shared_data.hpp"
+#include "tests/support/temp_path.hpp"
 
 namespace {
 
@@ -49,7 +50,7 @@ std::vector<Eigen::Matrix4d> read_kitti_poses(const std::string& path) {
 TEST(RelazyVo, WritesOneKittiPosePerFrameNearGroundTruth) {
   RELAZY_REQUIRE_DATA("kitti/seq06_0-50");
   const std::string dir = relazy::test::shared_data_path("kitti/seq06_0-50");
-  const std::string out = ::testing::TempDir() + "relazy_vo_cli_poses.txt";
+  const std::string out = relazy::test::temp_path("relazy_vo_cli_poses.txt");
   Proc r = run(kRelazy + " vo --camera kitti:" + dir + " --poses " + out + " --quiet");
   ASSERT_EQ(r.status, 0) << r.out;
   EXPECT_NE(r.out.find("relazy vo: 51 frames"), std::string::npos) << r.out;
