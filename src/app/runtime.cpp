@@ -7,9 +7,14 @@
 
 #include <array>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
 #include <memory>
+#include <sstream>
 #include <thread>
 #include <vector>
 
@@ -18,12 +23,12 @@
 #include "hal/camera/stereo_source.hpp"
 #include "hal/can/can_bus.hpp"
 #include "src/app/gnss_thread.hpp"
+#include "src/app/input_recorder.hpp"
+#include "src/app/localization_pipeline.hpp"
 #include "src/app/map_io_thread.hpp"
 #include "src/app/motor_thread.hpp"
-#include "src/app/repeat_session.hpp"
 #include "src/app/signals.hpp"
 #include "src/app/spsc_queue.hpp"
-#include "src/app/teach_session.hpp"
 
 namespace relazy::app {
 namespace {
@@ -62,8 +67,6 @@ void start_with_thread_config(const ThreadConfig& t, const char* name, F&& start
   pthread_setschedparam(pthread_self(), policy, &saved);
   pthread_setaffinity_np(pthread_self(), sizeof saved_cpus, &saved_cpus);
 }
-
-double mono_s(msg::MonoNs t) { return msg::ns_to_s(t); }
 
 lie::Mat4 T_vehicle_camera(const RelazyConfig& c) { return c.robot.T_vehicle_camera.matrix(); }
 
@@ -123,6 +126,49 @@ control::Cia402MasterConfig master_config(const RelazyConfig& c) {
   return m;
 }
 
+// Where this run records its inputs: --record, else a new file in runtime.log_dir, else nowhere.
+std::string record_path(const RelazyConfig& c, const RuntimeOptions& o) {
+  if (!o.record_path.empty() || c.runtime.log_dir.empty()) return o.record_path;
+  std::filesystem::create_directories(c.runtime.log_dir);
+  const std::time_t now = std::time(nullptr);
+  std::tm utc{};
+  gmtime_r(&now, &utc);
+  char name[64];
+  std::strftime(name, sizeof name, "%Y%m%dT%H%M%SZ", &utc);
+  return c.runtime.log_dir + "/relazy-" + (o.mode == RunMode::teach ? "teach-" : "repeat-") + name +
+         ".rlog";
+}
+
+LogHeader log_header(const RelazyConfig& c, const RuntimeOptions& o, const hal::camera::StereoCalibration& cal,
+                     const std::string& map_path) {
+  LogHeader h;
+  h.mode = o.mode == RunMode::teach ? 0 : 1;
+  h.teach_run = o.teach_run;
+  h.start_unix_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                        std::chrono::system_clock::now().time_since_epoch())
+                        .count();
+  h.fx = cal.fx;
+  h.fy = cal.fy;
+  h.cx = cal.cx;
+  h.cy = cal.cy;
+  h.baseline_m = cal.baseline_m;
+  h.width = static_cast<std::uint32_t>(cal.width);
+  h.height = static_cast<std::uint32_t>(cal.height);
+  h.relazy_version = o.version;
+  h.config_name = c.source_file;
+  h.config_text = o.config_text;
+  if (h.config_text.empty()) {
+    std::ifstream in(c.source_file);
+    if (!in) throw InputLogError(c.source_file + ": cannot re-read the configuration to record it");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    h.config_text = ss.str();
+  }
+  h.camera_source = c.camera.source;
+  h.map_path = std::filesystem::absolute(map_path).string();
+  return h;
+}
+
 struct Threads {
   std::atomic<bool> running{true};
   std::atomic<bool> end_of_stream{false};
@@ -157,30 +203,12 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   const auto& cal = camera->calibration();
   const vision::StereoCamera cam{cal.fx, cal.fy, cal.cx, cal.cy, cal.baseline_m, cal.width, cal.height};
 
-  std::unique_ptr<MapIoThread> map_io;  // outlives repeat_session, which reads through it
-  std::unique_ptr<TeachSession> teach_session;
-  std::unique_ptr<RepeatSession> repeat_session;
+  std::unique_ptr<MapIoThread> map_io;  // outlives the pipeline, whose repeat session reads through it
+  std::unique_ptr<LocalizationPipeline> pipeline;
   try {
-    if (teach) {
-      TeachSessionConfig tc;
-      tc.T_vehicle_camera = T_vehicle_camera(cfg);
-      tc.source = cfg.camera.source;
-      tc.vo.features.max_features = cfg.camera.max_features;
-      teach_session = std::make_unique<TeachSession>(tc, *store, cam);
-    } else {
-      RepeatSessionConfig rc;
-      rc.T_vehicle_camera = T_vehicle_camera(cfg);
-      rc.vo.features.max_features = cfg.camera.max_features;
-      rc.path_error.width_m = cfg.gnss.window_width_m;
-      rc.path_error.min_points = cfg.gnss.min_points;
-      rc.path_error.min_speed_mps = cfg.gnss.min_speed_mps;
-      rc.path_error.max_time_gap_s = cfg.gnss.max_gap_s;
-      rc.path_error.T_vehicle_antenna = cfg.robot.T_vehicle_antenna.matrix();
-      for (int i = 0; i < 6; ++i) rc.localizer.gnss.sigma(i) = cfg.gnss.sigma[static_cast<std::size_t>(i)] * (i < 3 ? 1.0 : M_PI / 180.0);
-      rc.localizer.gnss.dcs_k = cfg.gnss.dcs_k;
-      rc.localizer.max_position_sigma_m = cfg.safety.max_position_sigma_m;
-      rc.cache_slots = static_cast<std::uint32_t>(cfg.map.cache_vertices);
+    if (!teach) {
       // The map I/O thread reads the teach vertices ahead of the robot on its own connection.
+      const RepeatSessionConfig rc = repeat_session_config(cfg);
       MapIoConfig mc;
       mc.path = map_path;
       mc.max_landmarks = rc.max_landmarks;
@@ -188,10 +216,30 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
       mc.slots = std::min(MapIoThread::kMaxSlots, 2 * rc.teach_window_vertices + 4);
       map_io = std::make_unique<MapIoThread>(mc);
       map_io->start();
-      repeat_session = std::make_unique<RepeatSession>(rc, *store, opt.teach_run, cam, map_io.get());
     }
+    pipeline = std::make_unique<LocalizationPipeline>(cfg, opt.mode, *store, opt.teach_run, cam, map_io.get());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "relazy: %s\n", e.what());
+    return 2;
+  }
+  TeachSession* teach_session = pipeline->teach();
+  RepeatSession* repeat_session = pipeline->repeat();
+
+  // ---- input log (replay): fixed slots sized for this camera, written by its own thread
+  std::unique_ptr<InputRecorder> recorder;
+  try {
+    const std::string log = record_path(cfg, opt);
+    if (!log.empty()) {
+      InputRecorderConfig rc;
+      rc.path = log;
+      rc.frame_width = cal.width;
+      rc.frame_height = cal.height;
+      recorder = std::make_unique<InputRecorder>(rc, log_header(cfg, opt, cal, map_path));
+      recorder->start();
+      pipeline->set_recorder(recorder.get());
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "relazy: input log: %s\n", e.what());
     return 2;
   }
 
@@ -297,32 +345,27 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
           f = newer;
         }
       }
-      // Timestamp order: the fixes received before this frame first.
+      // Timestamp order: the fixes received before this frame first. The recorder sees each
+      // input just before the estimator does (replay feeds them back in this order).
       while (pending_count > 0) {
         const msg::GnssFix& fix = pending[static_cast<std::size_t>(pending_head)];
         if (fix.t_mono > f.t_mono) break;
-        if (teach) teach_session->add_gnss(fix, mono_s(fix.t_mono));
-        else repeat_session->add_gnss(fix, mono_s(fix.t_mono));
+        pipeline->add_gnss(fix);
         pending_head = (pending_head + 1) % kPendingFixes;
         --pending_count;
       }
-      vision::StereoInput in;
-      in.left = &camera->pool().left(f.pool_slot);
-      in.right = &camera->pool().right(f.pool_slot);
-      in.t_s = mono_s(f.t_mono);
-      in.t_mono = f.t_mono;
-      in.wheel = wheel.valid ? &wheel : nullptr;
+      const cv::Mat& left = camera->pool().left(f.pool_slot);
+      const cv::Mat& right = camera->pool().right(f.pool_slot);
+      const FrameOutcome out = pipeline->process(f, left, right, wheel.valid ? &wheel : nullptr);
       if (teach) {
-        if (teach_session->process(in)) {
+        if (out.keyframe) {
           t.keyframes.fetch_add(1, std::memory_order_relaxed);
-          t.vertex.store(teach_session->vertices(), std::memory_order_relaxed);
+          t.vertex.store(out.vertex, std::memory_order_relaxed);
         }
       } else {
-        bool kf = false;
-        const msg::LocalizationEstimate e = repeat_session->process(in, &kf);
-        publish_estimate(estimates, e);
-        t.keyframes.fetch_add(kf ? 1 : 0, std::memory_order_relaxed);
-        t.vertex.store(e.vertex_index, std::memory_order_relaxed);
+        publish_estimate(estimates, out.estimate);
+        t.keyframes.fetch_add(out.keyframe ? 1 : 0, std::memory_order_relaxed);
+        t.vertex.store(out.vertex, std::memory_order_relaxed);
       }
       camera->pool().release(f.pool_slot);
       t.frames.fetch_add(1, std::memory_order_relaxed);
@@ -361,6 +404,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
                   static_cast<unsigned long long>(gnss->stats().disconnects.load()));
     }
     if (motor) motor->print_stats(stdout);
+    if (recorder) recorder->print_stats(stdout);
     std::fflush(stdout);
   };
 
@@ -401,6 +445,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   t.running = false;
   camera_thread.join();
   localization_thread.join();
+  if (recorder) recorder->stop();  // after the localization thread, its only producer
   if (motor) motor->stop();
   if (gnss) gnss->stop();
   print_stats();

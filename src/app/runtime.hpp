@@ -18,14 +18,21 @@
 // and counter to stdout. SIGUSR2: resume driving after a safety stop (the explicit command the
 // safety logic waits for). Optional mlockall and SCHED_FIFO priorities / CPU affinity per thread
 // from the configuration.
+//
+// Recording (--record LOG, or a new file in runtime.log_dir): the localization thread records
+// exactly what it feeds the estimator, in that order — each GNSS fix as it is merged, the wheel
+// odometry passed with a frame, the frame, then the estimate (repeat) or the vertex (teach) it
+// gave — through an InputRecorder (src/app/input_recorder.hpp: fixed slots, a lock-free queue,
+// a writer thread doing the file I/O; a full pool drops and counts, never blocks). The log's
+// header holds the mode, the configuration text, the teach run and the camera calibration, so
+// `relazy replay` (src/app/replay.hpp) can rebuild the same estimator.
 #include <cstdint>
 #include <string>
 
 #include "src/app/config.hpp"
+#include "src/app/localization_pipeline.hpp"
 
 namespace relazy::app {
-
-enum class RunMode : std::uint8_t { teach, repeat };
 
 struct RuntimeOptions {
   RunMode mode = RunMode::repeat;
@@ -34,6 +41,10 @@ struct RuntimeOptions {
   bool drive = true;           // start the motor thread (needs can.bus and can.drives)
   bool auto_resume = false;    // release the power-up safety latch once the drives are enabled
   double duration_s = 0.0;     // stop after this long (0: until a signal or end of stream)
+  std::string record_path;     // input log to create; empty: a new file in config.runtime.log_dir
+                               // when that is set, else no recording
+  std::string config_text;     // the configuration as loaded (recorded); empty: re-read the file
+  std::string version;         // relazy's version (recorded)
 };
 
 // Runs until stopped; returns the process exit code. Errors at start-up (config, map, devices)

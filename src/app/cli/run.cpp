@@ -2,7 +2,13 @@
 // camera, GNSS, localization and motor threads; see src/app/runtime.hpp.
 //
 //   relazy run --config /etc/relazy/robot.yaml --mode repeat [--map MAP.db] [--run N]
+//              [--record LOG]
+//
+// --record LOG writes the run's inputs to LOG for `relazy replay` (src/app/input_log.hpp); without
+// it, runtime.log_dir of the configuration (when set) gets a new log per run.
 #include <cstdio>
+#include <fstream>
+#include <sstream>
 #include <string>
 
 #include "src/app/cli/registry.hpp"
@@ -24,9 +30,19 @@ void add_run(CLI::App& app) {
   cmd->add_flag("--auto-resume", opt.auto_resume,
                 "release the power-up safety latch once the drives are enabled (simulation)");
   cmd->add_option("--duration", opt.duration_s, "stop after this many seconds");
+  cmd->add_option("--record", opt.record_path,
+                  "record the inputs to this new input log for `relazy replay` (default: a new file "
+                  "in runtime.log_dir when set)");
   cmd->callback([] {
     try {
-      const relazy::app::RelazyConfig cfg = relazy::app::load_config(config_path);
+      // Read once: the text parsed is the text recorded.
+      std::ifstream in(config_path);
+      if (!in) throw relazy::app::ConfigError(config_path + ": cannot open configuration file");
+      std::stringstream ss;
+      ss << in.rdbuf();
+      opt.config_text = ss.str();
+      opt.version = RELAZY_VERSION_STRING;
+      const relazy::app::RelazyConfig cfg = relazy::app::parse_config(opt.config_text, config_path);
       opt.mode = mode == "teach" ? relazy::app::RunMode::teach : relazy::app::RunMode::repeat;
       opt.drive = !no_drive;
       relazy::cli::set_exit_code(relazy::app::run_runtime(cfg, opt));

@@ -1,0 +1,90 @@
+#include "src/app/localization_pipeline.hpp"
+
+#include <cmath>
+
+namespace relazy::app {
+
+TeachSessionConfig teach_session_config(const RelazyConfig& cfg) {
+  TeachSessionConfig tc;
+  tc.T_vehicle_camera = cfg.robot.T_vehicle_camera.matrix();
+  tc.source = cfg.camera.source;
+  tc.vo.features.max_features = cfg.camera.max_features;
+  return tc;
+}
+
+RepeatSessionConfig repeat_session_config(const RelazyConfig& cfg) {
+  RepeatSessionConfig rc;
+  rc.T_vehicle_camera = cfg.robot.T_vehicle_camera.matrix();
+  rc.vo.features.max_features = cfg.camera.max_features;
+  rc.path_error.width_m = cfg.gnss.window_width_m;
+  rc.path_error.min_points = cfg.gnss.min_points;
+  rc.path_error.min_speed_mps = cfg.gnss.min_speed_mps;
+  rc.path_error.max_time_gap_s = cfg.gnss.max_gap_s;
+  rc.path_error.T_vehicle_antenna = cfg.robot.T_vehicle_antenna.matrix();
+  for (int i = 0; i < 6; ++i)
+    rc.localizer.gnss.sigma(i) =
+        cfg.gnss.sigma[static_cast<std::size_t>(i)] * (i < 3 ? 1.0 : M_PI / 180.0);
+  rc.localizer.gnss.dcs_k = cfg.gnss.dcs_k;
+  rc.localizer.max_position_sigma_m = cfg.safety.max_position_sigma_m;
+  rc.cache_slots = static_cast<std::uint32_t>(cfg.map.cache_vertices);
+  return rc;
+}
+
+LocalizationPipeline::LocalizationPipeline(const RelazyConfig& config, RunMode mode,
+                                           map::MapStore& store, std::uint32_t teach_run,
+                                           const vision::StereoCamera& camera,
+                                           map::VertexLoader* loader)
+    : mode_(mode) {
+  if (mode == RunMode::teach)
+    teach_ = std::make_unique<TeachSession>(teach_session_config(config), store, camera);
+  else
+    repeat_ = std::make_unique<RepeatSession>(repeat_session_config(config), store, teach_run,
+                                              camera, loader);
+}
+
+void LocalizationPipeline::add_gnss(const msg::GnssFix& fix) {
+  if (recorder_) recorder_->record_gnss(fix);
+  const double t_s = msg::ns_to_s(fix.t_mono);
+  if (teach_)
+    teach_->add_gnss(fix, t_s);
+  else
+    repeat_->add_gnss(fix, t_s);
+}
+
+FrameOutcome LocalizationPipeline::process(const msg::StereoFrame& frame, const cv::Mat& left,
+                                           const cv::Mat& right, const msg::WheelOdometry* wheel) {
+  if (recorder_) {
+    if (wheel) recorder_->record_wheel(*wheel);
+    recorder_->record_frame(frame, left, right);
+  }
+  vision::StereoInput in;
+  in.left = &left;
+  in.right = &right;
+  in.t_s = msg::ns_to_s(frame.t_mono);
+  in.t_mono = frame.t_mono;
+  in.wheel = wheel;
+  FrameOutcome out;
+  if (teach_) {
+    vision::VoResult r;
+    out.keyframe = teach_->process(in, &r);
+    out.vertex = teach_->vertices();
+    if (out.keyframe && r.keyframe) {
+      const vision::Keyframe& kf = *r.keyframe;
+      out.teach_vertex.run = teach_->run();
+      out.teach_vertex.index = teach_->vertices() - 1;
+      out.teach_vertex.landmarks = static_cast<std::uint32_t>(kf.size);
+      out.teach_vertex.has_edge = kf.has_edge;
+      out.teach_vertex.T_k_km1 = kf.T_k_km1.T;
+      out.teach_vertex.cov = kf.T_k_km1.cov;
+      out.teach_vertex_t_mono = kf.t_mono;
+      if (recorder_) recorder_->record_vertex(kf.t_mono, out.teach_vertex);
+    }
+  } else {
+    out.estimate = repeat_->process(in, &out.keyframe);
+    out.vertex = out.estimate.vertex_index;
+    if (recorder_) recorder_->record_estimate(out.estimate);
+  }
+  return out;
+}
+
+}  // namespace relazy::app

@@ -1,0 +1,80 @@
+#pragma once
+// LocalizationPipeline: the localization thread's per-message work, built from the configuration
+// — shared by `relazy run` (src/app/runtime.cpp, real-time threads) and `relazy replay`
+// (src/app/replay.cpp, no threads), so that both construct the estimator and feed it identically
+// (the same session configuration, times on the same clock, the same wheel prior). That sameness
+// is what makes a replayed estimate bit-identical to the recorded one.
+//
+// Consumes: GnssFix (add_gnss, in timestamp order, before the frame they precede) and rectified
+//           stereo frames with their CLOCK_MONOTONIC time and the wheel odometry current then.
+// Produces: per frame, in repeat mode, a msg::LocalizationEstimate (RepeatSession); in teach mode,
+//           whether the frame became a map vertex (TeachSession commits it to the MapStore).
+// Time: the sessions see CLOCK_MONOTONIC seconds (t_mono * 1e-9) for frames and fixes alike.
+// Recording (set_recorder): each input is handed to the InputRecorder just before the estimator
+// gets it — fix; wheel prior, frame; then the estimate or vertex it gave — so the log holds what
+// was consumed in the order it was consumed. The recorder never blocks or allocates here.
+#include <cstdint>
+#include <memory>
+
+#include <opencv2/core.hpp>
+
+#include "estimator/map/map_store.hpp"
+#include "estimator/map/vertex_cache.hpp"
+#include "estimator/vision/stereo_camera.hpp"
+#include "src/app/config.hpp"
+#include "src/app/input_log.hpp"
+#include "src/app/input_recorder.hpp"
+#include "src/app/repeat_session.hpp"
+#include "src/app/teach_session.hpp"
+#include "src/msg/gnss_fix.hpp"
+#include "src/msg/localization_estimate.hpp"
+#include "src/msg/wheel_odometry.hpp"
+
+namespace relazy::app {
+
+enum class RunMode : std::uint8_t { teach, repeat };
+
+TeachSessionConfig teach_session_config(const RelazyConfig& config);
+RepeatSessionConfig repeat_session_config(const RelazyConfig& config);
+
+struct FrameOutcome {
+  bool keyframe = false;                // repeat: a live keyframe; teach: a new map vertex
+  msg::LocalizationEstimate estimate;   // repeat only
+  std::uint32_t vertex = 0;             // repeat: vertex m; teach: vertices so far
+  VertexRecord teach_vertex;            // teach, when keyframe: the vertex just stored
+  msg::MonoNs teach_vertex_t_mono = 0;  //   and its keyframe's time
+};
+
+class LocalizationPipeline {
+ public:
+  // Teach: starts a new teach run in `store` (create / read_write). Repeat: follows `teach_run`,
+  // reading vertices from `store` on this thread or through `loader` (the runtime's MapIoThread;
+  // the estimates are the same either way). `store` and `loader` must outlive the pipeline.
+  // Throws std::runtime_error (map, camera mismatch).
+  LocalizationPipeline(const RelazyConfig& config, RunMode mode, map::MapStore& store,
+                       std::uint32_t teach_run, const vision::StereoCamera& camera,
+                       map::VertexLoader* loader = nullptr);
+
+  // Records every input and result from now on (nullptr: stop). Not owned.
+  void set_recorder(InputRecorder* recorder) { recorder_ = recorder; }
+
+  void add_gnss(const msg::GnssFix& fix);
+  // One frame: `frame` gives its times (t_mono is the estimator's clock), `left`/`right` its
+  // pixels; `wheel` the latest valid wheel odometry, or nullptr.
+  FrameOutcome process(const msg::StereoFrame& frame, const cv::Mat& left, const cv::Mat& right,
+                       const msg::WheelOdometry* wheel);
+
+  RunMode mode() const { return mode_; }
+  TeachSession* teach() { return teach_.get(); }
+  RepeatSession* repeat() { return repeat_.get(); }
+  const TeachSession* teach() const { return teach_.get(); }
+  const RepeatSession* repeat() const { return repeat_.get(); }
+
+ private:
+  RunMode mode_;
+  InputRecorder* recorder_ = nullptr;
+  std::unique_ptr<TeachSession> teach_;
+  std::unique_ptr<RepeatSession> repeat_;
+};
+
+}  // namespace relazy::app

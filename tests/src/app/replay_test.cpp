@@ -1,0 +1,276 @@
+// Replay end to end on real stereo (KITTI 06, frames 0-50): a run recorded while it happens, then
+// fed back through `relazy replay`, must reproduce every estimate bit for bit — once through the
+// binaries exactly as an operator would (`relazy run --record`, `relazy replay`), and once
+// in-process with GNSS fixes and wheel odometry in the log as well.
+#include "src/app/replay.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <vector>
+
+#include "estimator/gnss/utm.hpp"
+#include "hal/camera/stereo_source.hpp"
+#include "src/app/input_recorder.hpp"
+#include "src/app/localization_pipeline.hpp"
+#include "tests/support/shared_data.hpp"
+
+namespace relazy::app {
+namespace {
+
+const std::string kBin = RELAZY_BINARY_DIR;
+
+std::string fresh_dir(const std::string& name) {
+  const std::string d = kBin + "/replay_test/" + name;
+  std::filesystem::remove_all(d);
+  std::filesystem::create_directories(d);
+  return d;
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// Runs a command line, stdout and stderr to `log`; returns the exit code.
+int run(const std::string& cmd, const std::string& log) {
+  const int st = std::system((cmd + " > " + log + " 2>&1").c_str());
+  return WIFEXITED(st) ? WEXITSTATUS(st) : 128;
+}
+
+// A configuration for the KITTI car: the camera 1.65 m up looking forward; no GNSS, no drives.
+std::string kitti_config(const std::string& data_dir, int max_features) {
+  std::ostringstream c;
+  c << "robot:\n"
+       "  name: kitti\n"
+       "  T_vehicle_camera: {xyz: [0.0, 0.0, 1.65], rpy_deg: [-90, 0, -90]}\n"
+       "camera:\n"
+       "  source: kitti:"
+    << data_dir << "\n"
+    << "  pool_frames: 8\n"
+       "  max_features: "
+    << max_features << "\n"
+    << "gnss:\n"
+       "  enabled: false\n";
+  return c.str();
+}
+
+TEST(Replay, RelazyReplayReproducesARecordedRunBitForBit) {
+  RELAZY_REQUIRE_DATA("kitti/seq06_0-50/calib.txt");
+  const std::string relazy = kBin + "/relazy";
+  if (!std::filesystem::exists(relazy)) GTEST_SKIP() << relazy << " not built";
+  const std::string data = test::shared_data_path("kitti/seq06_0-50");
+  const std::string d = fresh_dir("cli");
+  const std::string config = d + "/kitti.yaml";
+  std::ofstream(config) << kitti_config(data, 1500);
+  const std::string map = d + "/teach.db";
+
+  // Teach, recorded; its replay rebuilds the map vertex for vertex.
+  ASSERT_EQ(run(relazy + " run --config " + config + " --mode teach --no-drive --map " + map +
+                    " --record " + d + "/teach.rlog",
+                d + "/teach.out"),
+            0)
+      << slurp(d + "/teach.out");
+  EXPECT_NE(slurp(d + "/teach.out").find(" 0 dropped (pool full)"), std::string::npos)
+      << slurp(d + "/teach.out");
+  ASSERT_EQ(run(relazy + " replay --log " + d + "/teach.rlog --map " + d + "/teach-replayed.db",
+                d + "/teach-replay.out"),
+            0)
+      << slurp(d + "/teach-replay.out");
+  const std::string teach_replay = slurp(d + "/teach-replay.out");
+  EXPECT_NE(teach_replay.find("51 frames"), std::string::npos) << teach_replay;
+  EXPECT_NE(teach_replay.find(" vertices, 0 differ"), std::string::npos) << teach_replay;
+  std::printf("%s", teach_replay.c_str());
+
+  // Repeat, recorded: every frame's estimate is in the log.
+  ASSERT_EQ(run(relazy + " run --config " + config + " --mode repeat --no-drive --map " + map +
+                    " --record " + d + "/repeat.rlog",
+                d + "/repeat.out"),
+            0)
+      << slurp(d + "/repeat.out");
+  const std::string repeat_out = slurp(d + "/repeat.out");
+  EXPECT_NE(repeat_out.find("0 dropped (pool full)"), std::string::npos) << repeat_out;
+  std::printf("%s", repeat_out.c_str());
+  const auto log_bytes = std::filesystem::file_size(d + "/repeat.rlog");
+  std::printf("repeat log: %.1f MB, %.1f kB per frame\n", static_cast<double>(log_bytes) * 1e-6,
+              static_cast<double>(log_bytes) / 51 * 1e-3);
+
+  // Replayed twice: both reproduce all 51 estimates, and each other, bit for bit.
+  for (const char* k : {"a", "b"}) {
+    const std::string out = d + "/replay-" + k + ".out";
+    ASSERT_EQ(run(relazy + " replay --log " + d + "/repeat.rlog --estimates " + d + "/replay-" + k +
+                      ".csv",
+                  out),
+              0)
+        << slurp(out);
+    const std::string text = slurp(out);
+    EXPECT_NE(text.find("51 frames"), std::string::npos) << text;
+    EXPECT_NE(text.find("51 estimates, 0 differ"), std::string::npos) << text;
+    std::printf("%s", text.c_str());
+  }
+  const std::string a = slurp(d + "/replay-a.csv");
+  EXPECT_EQ(std::count(a.begin(), a.end(), '\n'), 52);
+  EXPECT_EQ(a, slurp(d + "/replay-b.csv"));
+
+  // The check is not vacuous: the same inputs through an estimator configured differently (fewer
+  // features) must be reported as different, with exit code 1.
+  {
+    InputLogReader in(d + "/repeat.rlog");
+    InputLogWriter out(d + "/repeat-altered.rlog");
+    LogRecord r;
+    ASSERT_TRUE(in.next(r));
+    LogHeader h = decode_header(in, r);
+    h.config_text = kitti_config(data, 600);
+    ASSERT_TRUE(out.append(RecordType::header, r.t_mono, encode_header(h)));
+    while (in.next(r)) ASSERT_TRUE(out.append(r.type, r.t_mono, r.payload));
+  }
+  EXPECT_EQ(run(relazy + " replay --log " + d + "/repeat-altered.rlog", d + "/altered.out"), 1)
+      << slurp(d + "/altered.out");
+  EXPECT_EQ(slurp(d + "/altered.out").find("51 estimates, 0 differ"), std::string::npos);
+
+  // A log cut short by a crash still replays up to the cut.
+  {
+    const std::string full = slurp(d + "/repeat.rlog");
+    std::ofstream(d + "/repeat-torn.rlog", std::ios::binary) << full.substr(0, full.size() / 2);
+  }
+  EXPECT_EQ(run(relazy + " replay --log " + d + "/repeat-torn.rlog", d + "/torn.out"), 0)
+      << slurp(d + "/torn.out");
+  EXPECT_NE(slurp(d + "/torn.out").find("torn tail"), std::string::npos) << slurp(d + "/torn.out");
+}
+
+// In-process, with every input type: teach the even frames with GNSS fixes, repeat the odd frames
+// with GNSS and wheel odometry through the same LocalizationPipeline + InputRecorder as the
+// runtime, then replay_log() twice.
+TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
+  RELAZY_REQUIRE_DATA("kitti/seq06_0-50/calib.txt");
+  const std::string data = test::shared_data_path("kitti/seq06_0-50");
+  const std::string d = fresh_dir("gnss");
+  auto src = hal::camera::open_stereo_source("kitti:" + data);
+  const auto& c = src->calibration();
+  const vision::StereoCamera cam{c.fx, c.fy, c.cx, c.cy, c.baseline_m, c.width, c.height};
+  std::vector<cv::Mat> left, right;
+  std::vector<msg::StereoFrame> meta;
+  msg::StereoFrame f;
+  while (src->read(f) == hal::camera::ReadStatus::ok) {
+    left.push_back(src->pool().left(f.pool_slot).clone());
+    right.push_back(src->pool().right(f.pool_slot).clone());
+    meta.push_back(f);
+    src->pool().release(f.pool_slot);
+  }
+  ASSERT_EQ(left.size(), 51u);
+  // Ground truth camera centres (KITTI poses: x right, z forward) as UTM near Toronto (zone 17N):
+  // east = forward, north = left.
+  std::vector<Eigen::Vector2d> en;
+  {
+    std::ifstream in(data + "/poses.txt");
+    std::string line;
+    while (std::getline(in, line)) {
+      std::istringstream ss(line);
+      double p[12];
+      for (double& v : p) ss >> v;
+      en.emplace_back(630000.0 + p[11], 4850000.0 - p[3]);
+    }
+  }
+  ASSERT_EQ(en.size(), 51u);
+  gnss::UtmProjection utm(17, true);
+  auto fix_at = [&](double frame, msg::MonoNs t) {
+    frame = std::max(0.0, frame);
+    const int i = std::min(49, static_cast<int>(frame));
+    const double a = frame - i;
+    const Eigen::Vector2d p =
+        (1 - a) * en[static_cast<std::size_t>(i)] + a * en[static_cast<std::size_t>(i + 1)];
+    msg::GnssFix g;
+    g.t_mono = t;
+    EXPECT_TRUE(utm.reverse(p.x(), p.y(), g.lat_deg, g.lon_deg));
+    g.fix = msg::FixType::rtk_fixed;
+    g.sigma_h_m = 0.02;
+    return g;
+  };
+  // KITTI drives ~12 m/s: windows of 8 m hold enough fixes at 15 Hz (teach) and 10 Hz (repeat).
+  const std::string text = kitti_config(data, 1500) + "  window_width_m: 8.0\n  min_points: 3\n";
+  const RelazyConfig cfg = parse_config(text, "kitti-test.yaml");
+  const std::string map = d + "/teach.db";
+  {
+    map::MapStore store(map, map::MapStore::Mode::create);
+    LocalizationPipeline teach(cfg, RunMode::teach, store, 0, cam);
+    for (std::size_t i = 0; i < 51; i += 2) {
+      const msg::MonoNs t = 1'000'000'000 + static_cast<msg::MonoNs>(i) * 100'000'000;
+      for (int k = 2; k >= 0; --k)
+        teach.add_gnss(fix_at(static_cast<double>(i) - 0.5 * k, t - k * 50'000'000));
+      msg::StereoFrame m = meta[i];
+      m.t_mono = t;
+      teach.process(m, left[i], right[i], nullptr);
+    }
+    ASSERT_GT(teach.teach()->vertices(), 3u);
+  }
+
+  const std::string log = d + "/repeat.rlog";
+  std::vector<msg::LocalizationEstimate> live;
+  int gnss_used = 0;
+  {
+    map::MapStore store(map, map::MapStore::Mode::read_write);
+    LocalizationPipeline repeat(cfg, RunMode::repeat, store, 0, cam);
+    LogHeader h;
+    h.mode = 1;
+    h.fx = c.fx, h.fy = c.fy, h.cx = c.cx, h.cy = c.cy, h.baseline_m = c.baseline_m;
+    h.width = static_cast<std::uint32_t>(c.width);
+    h.height = static_cast<std::uint32_t>(c.height);
+    h.config_name = "kitti-test.yaml";
+    h.config_text = text;
+    h.map_path = map;
+    InputRecorderConfig rc;
+    rc.path = log;
+    rc.frame_width = c.width;
+    rc.frame_height = c.height;
+    rc.frame_slots = 64;  // the test produces faster than real time: no drops
+    InputRecorder rec(rc, h);
+    rec.start();
+    repeat.set_recorder(&rec);
+    for (std::size_t i = 1; i < 51; i += 2) {
+      const msg::MonoNs t = 50'000'000'000 + static_cast<msg::MonoNs>(i) * 100'000'000;
+      for (int k = 1; k >= 0; --k)
+        repeat.add_gnss(fix_at(static_cast<double>(i) - 0.5 * k, t - k * 50'000'000));
+      msg::WheelOdometry w;
+      w.t_mono = t - 10'000'000;
+      w.v_mps = (en[i + 1] - en[i - 1]).norm() / 0.2;
+      w.left_mps = w.right_mps = w.v_mps;
+      w.valid = true;
+      msg::StereoFrame m = meta[i];
+      m.t_mono = t;
+      const FrameOutcome out = repeat.process(m, left[i], right[i], &w);
+      live.push_back(out.estimate);
+      gnss_used += out.estimate.source == msg::LocalizationSource::gnss ||
+                   out.estimate.source == msg::LocalizationSource::vision_gnss;
+    }
+    rec.stop();
+    EXPECT_EQ(rec.stats().dropped.load(), 0u);
+  }
+  std::printf("repeat: %zu estimates, %d with a GNSS term\n", live.size(), gnss_used);
+  // The fixes must have reached the localizer, or this test would not cover them.
+  EXPECT_GT(gnss_used, 10);
+
+  for (int pass = 0; pass < 2; ++pass) {
+    ReplayOptions o;
+    o.log_path = log;
+    ReplayReport rep;
+    replay_log(o, rep);
+    print_replay_report(o, rep, stdout);
+    EXPECT_EQ(rep.frames, 25u);
+    EXPECT_EQ(rep.fixes, 50u);
+    EXPECT_EQ(rep.wheel, 25u);
+    EXPECT_EQ(rep.compared, 25u);
+    EXPECT_EQ(rep.differ, 0u);
+    EXPECT_EQ(rep.unchecked, 0u);
+    EXPECT_TRUE(rep.clean_end);
+    EXPECT_EQ(rep.gaps, 0u);
+  }
+}
+
+}  // namespace
+}  // namespace relazy::app
