@@ -19,20 +19,6 @@ void pose_jacobian(const lie::Mat3& P, const lie::Vec3& p, Eigen::Matrix<double,
 }
 }  // namespace
 
-bool StereoCamera::project(const lie::Vec3& p, lie::Vec3* uvu, lie::Mat3* jacobian) const {
-  const double z = p.z();
-  if (!(z >= min_depth)) return false;
-  const double iz = 1.0 / z;
-  const double xl = p.x() * iz, y = p.y() * iz, xr = (p.x() - baseline) * iz;
-  *uvu << fx * xl + cx, fy * y + cy, fx * xr + cx;
-  if (jacobian) {
-    *jacobian << fx * iz, 0.0, -fx * xl * iz,  //
-        0.0, fy * iz, -fy * y * iz,            //
-        fx * iz, 0.0, -fx * xr * iz;
-  }
-  return true;
-}
-
 StereoReprojectionCost::StereoReprojectionCost(PoseVar* T_cam_world, PointVar* p_world,
                                                const StereoCamera& camera,
                                                const lie::Vec3& measurement,

@@ -1,10 +1,11 @@
 #pragma once
 // Rectified-stereo reprojection cost terms.
 //
-// StereoCamera: a rectified stereo pair, left camera frame: x right, y down, z forward (optical
-// axis); the right camera sits at +baseline along x. A point p = (x, y, z) in the left camera
-// frame projects to the measurement (u_l, v, u_r) in pixels:
-//   u_l = fx x / z + cx,   v = fy y / z + cy,   u_r = fx (x - baseline) / z + cx.
+// StereoCamera: the one rectified stereo camera model of relazy (estimator/vision's
+// StereoCamera derives from it and adds the image size). Left camera frame: x right, y down,
+// z forward (optical axis); the right camera sits at +baseline_m along x. A point
+// p = (x, y, z) in the left camera frame projects to the measurement (u_l, v, u_r) in pixels:
+//   u_l = fx x / z + cx,   v = fy y / z + cy,   u_r = fx (x - baseline_m) / z + cx.
 // Points closer than min_depth (or behind the camera) do not project.
 //
 // StereoReprojectionCost (3 residuals; a PoseVar T_cam_world and a PointVar p_world):
@@ -21,11 +22,33 @@ namespace relazy::solver {
 
 struct StereoCamera {
   double fx = 0.0, fy = 0.0, cx = 0.0, cy = 0.0;
-  double baseline = 0.0;  // metres, right camera at +baseline along the left camera's x axis
-  double min_depth = 1e-3;
+  double baseline_m = 0.0;  // right camera at +baseline_m along the left camera's x axis
+  double min_depth = 1e-3;  // metres
 
-  // (u_l, v, u_r) of p_cam, and optionally d(u_l, v, u_r)/d p_cam. False if p_cam.z < min_depth.
-  bool project(const lie::Vec3& p_cam, lie::Vec3* uvu, lie::Mat3* jacobian = nullptr) const;
+  // (u_l, v, u_r) of p_cam, with no depth check: p_cam.z must be > 0.
+  lie::Vec3 project(const lie::Vec3& p_cam) const {
+    const double iz = 1.0 / p_cam.z();
+    return {fx * (p_cam.x() * iz) + cx, fy * (p_cam.y() * iz) + cy,
+            fx * ((p_cam.x() - baseline_m) * iz) + cx};
+  }
+  // d(u_l, v, u_r) / d p_cam, with no depth check: p_cam.z must be > 0.
+  lie::Mat3 project_jacobian(const lie::Vec3& p_cam) const {
+    const double iz = 1.0 / p_cam.z();
+    const double xl = p_cam.x() * iz, y = p_cam.y() * iz, xr = (p_cam.x() - baseline_m) * iz;
+    lie::Mat3 J;
+    J << fx * iz, 0.0, -fx * xl * iz,  //
+        0.0, fy * iz, -fy * y * iz,    //
+        fx * iz, 0.0, -fx * xr * iz;
+    return J;
+  }
+  // (u_l, v, u_r) of p_cam, and optionally d(u_l, v, u_r)/d p_cam. False (outputs untouched) if
+  // p_cam.z < min_depth.
+  bool project(const lie::Vec3& p_cam, lie::Vec3* uvu, lie::Mat3* jacobian = nullptr) const {
+    if (!(p_cam.z() >= min_depth)) return false;
+    *uvu = project(p_cam);
+    if (jacobian) *jacobian = project_jacobian(p_cam);
+    return true;
+  }
 };
 
 class StereoReprojectionCost final : public SizedCostTerm<3, 6, 3> {

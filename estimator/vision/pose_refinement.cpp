@@ -8,11 +8,7 @@ namespace relazy::vision {
 PoseRefiner::PoseRefiner(const StereoCamera& camera, int max_correspondences, double pixel_sigma,
                          double dcs_k, int max_iterations)
     : camera_(camera), sigma2_(pixel_sigma * pixel_sigma), dcs_k_(dcs_k), linear_(6) {
-  solver_camera_.fx = camera.fx;
-  solver_camera_.fy = camera.fy;
-  solver_camera_.cx = camera.cx;
-  solver_camera_.cy = camera.cy;
-  solver_camera_.baseline = camera.baseline_m;
+  solver_camera_ = camera;  // the projection model, without the image size
   solver_camera_.min_depth = 0.05;
   terms_.reserve(static_cast<std::size_t>(max_correspondences));
   for (int i = 0; i < max_correspondences; ++i) {

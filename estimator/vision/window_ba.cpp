@@ -27,11 +27,7 @@ WindowBundleAdjuster::WindowBundleAdjuster(const WindowBaConfig& config, const S
       solver_(options_of(config)),
       poses_(static_cast<std::size_t>(std::max(max_keyframes, 0))),
       points_(static_cast<std::size_t>(std::max(config.max_points, 0))) {
-  camera_.fx = camera.fx;
-  camera_.fy = camera.fy;
-  camera_.cx = camera.cx;
-  camera_.cy = camera.cy;
-  camera_.baseline = camera.baseline_m;
+  camera_ = camera;  // the projection model, without the image size
   camera_.min_depth = kMinDepthM;
   const int n_obs = std::max(max_keyframes, 0) * std::max(max_landmarks_per_keyframe, 0);
   obs_.resize(static_cast<std::size_t>(n_obs));

@@ -42,7 +42,7 @@ LocalizerConfig make_config() {
   c.camera.fx = c.camera.fy = 500.0;
   c.camera.cx = 320.0;
   c.camera.cy = 240.0;
-  c.camera.baseline = 0.24;
+  c.camera.baseline_m = 0.24;
   c.pixel_sigma = 1.0;
   c.max_matches = 300;
   return c;

@@ -34,7 +34,7 @@ struct Ba {
     cam.fy = p.cam.fv;
     cam.cx = p.cam.cu;
     cam.cy = p.cam.cv;
-    cam.baseline = p.cam.baseline;
+    cam.baseline_m = p.cam.baseline;
     for (const Mat4& T : p.T_start) problem.add_variable(&poses.emplace_back(T));
     poses.front().set_constant(true);
     for (const Vec3& x : p.p_start) problem.add_variable(&points.emplace_back(x));

@@ -19,7 +19,7 @@ inline StereoCamera test_camera() {
   c.fy = 480.0;
   c.cx = 320.0;
   c.cy = 240.0;
-  c.baseline = 0.24;
+  c.baseline_m = 0.24;
   return c;
 }
 

@@ -128,12 +128,7 @@ TEST(WindowBundleAdjuster, MatchesDenseGaussNewton) {
   SyntheticWindow s(5, 250, sigma, 0.05, 23);
 
   // Reference: dense Gauss-Newton, run to convergence.
-  solver::StereoCamera cam;
-  cam.fx = s.cam.fx;
-  cam.fy = s.cam.fy;
-  cam.cx = s.cam.cx;
-  cam.cy = s.cam.cy;
-  cam.baseline = s.cam.baseline_m;
+  solver::StereoCamera cam = s.cam;
   cam.min_depth = 0.1;
   std::deque<solver::PoseVar> poses;
   std::deque<solver::PointVar> points;

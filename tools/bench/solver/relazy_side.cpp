@@ -20,7 +20,7 @@ solver::StereoCamera camera_of(const StereoCamera& c) {
   s.fy = c.fv;
   s.cx = c.cu;
   s.cy = c.cv;
-  s.baseline = c.baseline;
+  s.baseline_m = c.baseline;
   return s;
 }
 
