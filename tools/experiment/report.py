@@ -1,0 +1,224 @@
+#!/usr/bin/python3
+"""The paper's results (Congram and Barfoot, section VI) for a simulated experiment run by
+tools/experiment/run.sh: per repeat, the true path-tracking error at "jig" locations (Table I),
+which sensors localized the robot and the longest stretch without a correction (Fig. 5), and
+whether the repeat completed or stopped safely.
+
+Inputs, in the experiment directory:
+  teach-truth.csv                 relazy-sim --truth of the teach run (t,x,y,yaw)
+  repeat-N-truth.csv              the same for repeat N
+  repeat-N-estimates.csv          optional: relazy replay --estimates of repeat N (one row per
+                                  frame: t_mono_ns,keyframe,vertex,x,y,z,yaw,sigma_xy,source,safe)
+  repeats.csv                     N,label,lighting,gnss (written by run.sh)
+
+usage: tools/experiment/report.py DIR [--jig NAME:X,Y ...] [--plot OUT.png]
+
+The jig error is measured as the paper's ruled boards do: where the repeat crosses the line
+through the jig point perpendicular to the taught path, its signed lateral offset (left of the
+teach direction positive) and its heading minus the teach heading there.
+"""
+import argparse
+import csv
+import math
+import os
+import sys
+
+# Jigs on tools/sim/scenarios/indoor_outdoor.yaml: the building's south door, its middle, its
+# north door, and the open ground of the last leg.
+DEFAULT_JIGS = [("entering", 38.0, 18.0), ("inside", 38.0, 33.0), ("exiting", 38.0, 48.0),
+                ("last leg", 0.0, 36.0)]
+
+
+def read_truth(path):
+    with open(path) as f:
+        return [(float(r["t"]), float(r["x"]), float(r["y"]), float(r["yaw"]))
+                for r in csv.DictReader(f)]
+
+
+def wrap(a):
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def jig_error(teach, repeat, jx, jy):
+    """(lateral m, yaw deg) where the repeat crosses the jig line, or None if it never did."""
+    # The taught pose nearest the jig point defines the jig line (ruled board across the path).
+    k = min(range(len(teach)), key=lambda i: (teach[i][1] - jx) ** 2 + (teach[i][2] - jy) ** 2)
+    _, tx, ty, tyaw = teach[k]
+    ux, uy = math.cos(tyaw), math.sin(tyaw)   # along the taught path
+    nx, ny = -uy, ux                          # left of it
+    prev = None
+    for s in repeat:
+        along = (s[1] - tx) * ux + (s[2] - ty) * uy
+        lat = (s[1] - tx) * nx + (s[2] - ty) * ny
+        if prev is not None and prev[0] < 0.0 <= along and abs(lat) < 2.0:
+            a = -prev[0] / (along - prev[0])
+            lateral = prev[1] + a * (lat - prev[1])
+            yaw = wrap(prev[2] + a * wrap(s[3] - prev[2]) - tyaw)
+            return lateral, math.degrees(yaw)
+        prev = (along, lat, s[3])
+    return None
+
+
+def path_length(truth):
+    return sum(math.hypot(b[1] - a[1], b[2] - a[2]) for a, b in zip(truth, truth[1:]))
+
+
+def cumulative(truth):
+    out, s = [0.0], 0.0
+    for a, b in zip(truth, truth[1:]):
+        s += math.hypot(b[1] - a[1], b[2] - a[2])
+        out.append(s)
+    return out
+
+
+def read_estimates(path):
+    if not os.path.exists(path):
+        return None
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+# msg::LocalizationSource
+SOURCES = {"0": "none", "1": "dead_reckoning", "2": "vision", "3": "gnss", "4": "vision_gnss"}
+
+
+def sensor_stats(est, teach_s_of_vertex):
+    """Shares of live keyframes by what corrected them, the longest teach-path stretch (m) with
+    no vision or GNSS correction (dead reckoning), and the estimated 1-sigma position error."""
+    counts = {}
+    longest, start = 0.0, None
+    last_s = 0.0
+    sigmas = []
+    for r in est:
+        sigmas.append(float(r["sigma_xy"]))
+        if r.get("keyframe") != "1":
+            continue
+        src = SOURCES.get(r["source"], r["source"])
+        counts[src] = counts.get(src, 0) + 1
+        v = int(r["vertex"])
+        s = teach_s_of_vertex(v)
+        last_s = s
+        corrected = src in ("vision", "gnss", "vision_gnss")
+        if corrected:
+            if start is not None:
+                longest = max(longest, s - start)
+            start = None
+        elif start is None and src == "dead_reckoning":
+            start = s
+    if start is not None:
+        longest = max(longest, last_s - start)
+    n = max(1, sum(counts.values()))
+    sigma = (sum(sigmas) / len(sigmas), max(sigmas)) if sigmas else (float("nan"),) * 2
+    return {k: 100.0 * c / n for k, c in counts.items()}, longest, sigma
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("dir")
+    ap.add_argument("--jig", action="append", default=[],
+                    help="NAME:X,Y in the simulator's world frame (repeatable)")
+    ap.add_argument("--plot", help="write a figure of the lateral error along the route")
+    args = ap.parse_args()
+    jigs = DEFAULT_JIGS
+    if args.jig:
+        jigs = []
+        for j in args.jig:
+            name, xy = j.split(":")
+            x, y = (float(v) for v in xy.split(","))
+            jigs.append((name, x, y))
+
+    teach = read_truth(os.path.join(args.dir, "teach-truth.csv"))
+    teach_len = path_length(teach)
+    with open(os.path.join(args.dir, "repeats.csv")) as f:
+        repeats = list(csv.DictReader(f))
+
+    # Vertex index -> distance along the teach path, from the map export if run.sh wrote one.
+    vertex_s = []
+    export = os.path.join(args.dir, "map.csv")
+    if os.path.exists(export):
+        with open(export) as f:
+            rows = list(csv.DictReader(f))
+        s, prev = 0.0, None
+        for r in rows:
+            p = (float(r["x_m"]), float(r["y_m"]), float(r["z_m"]))
+            if prev is not None:
+                s += math.dist(p, prev)
+            vertex_s.append(s)
+            prev = p
+
+    def s_of_vertex(v):
+        return vertex_s[min(v, len(vertex_s) - 1)] if vertex_s else float(v)
+
+    print(f"taught route: {teach_len:.1f} m")
+    header = f"{'repeat':<24}{'driven':>8}  " + "".join(f"{n:>18}" for n, _, _ in jigs)
+    print("\nTrue path-tracking error at the jigs: lateral (m) / heading (deg)")
+    print(header)
+    abs_lat, abs_yaw = [], []
+    summary = []
+    for r in repeats:
+        n = r["N"]
+        truth = read_truth(os.path.join(args.dir, f"repeat-{n}-truth.csv"))
+        driven = path_length(truth)
+        cells = []
+        for _, jx, jy in jigs:
+            e = jig_error(teach, truth, jx, jy)
+            if e is None:
+                cells.append(f"{'--':>18}")
+            else:
+                cells.append(f"{e[0]:>+10.3f} / {e[1]:>+5.1f}")
+                abs_lat.append(abs(e[0]))
+                abs_yaw.append(abs(e[1]))
+        label = f"{n} {r['label']}"
+        print(f"{label:<24}{driven:>7.1f}m  " + "".join(cells))
+        est = read_estimates(os.path.join(args.dir, f"repeat-{n}-estimates.csv"))
+        if est:
+            shares, longest, sigma = sensor_stats(est, s_of_vertex)
+            stopped = sum(1 for e in est if e["safe"] != "1")
+            summary.append((label, shares, longest, sigma, stopped, len(est)))
+    if abs_lat:
+        print(f"\nmean absolute error over {len(abs_lat)} jig crossings: "
+              f"{sum(abs_lat) / len(abs_lat):.3f} m lateral, "
+              f"{sum(abs_yaw) / len(abs_yaw):.2f} deg heading")
+    if summary:
+        print("\nWhat corrected each live keyframe (% of keyframes), the longest stretch of the "
+              "route without a vision or GNSS correction, the estimated 1-sigma position error "
+              "(mean / max) and the frames whose estimate was unsafe (the tracker stops)")
+        srcs = ["vision_gnss", "vision", "gnss", "dead_reckoning", "none"]
+        print(f"{'repeat':<24}" + "".join(f"{s:>15}" for s in srcs) +
+              f"{'longest DR':>12}{'sigma':>16}{'unsafe':>14}")
+        for label, shares, longest, sigma, unsafe, n in summary:
+            print(f"{label:<24}" + "".join(f"{shares.get(s, 0.0):>14.1f}%" for s in srcs) +
+                  f"{longest:>11.1f}m{sigma[0]:>8.3f}/{sigma[1]:.3f}m{unsafe:>7}/{n}")
+
+    if args.plot:
+        try:
+            import matplotlib
+            matplotlib.use("Agg")
+            import matplotlib.pyplot as plt
+        except ImportError:
+            print("no matplotlib (apt install python3-matplotlib): no plot", file=sys.stderr)
+            return 0
+        fig, ax = plt.subplots(figsize=(9, 4))
+        path = teach[::20]
+        cum = cumulative(path)
+        for r in repeats:
+            truth = read_truth(os.path.join(args.dir, f"repeat-{r['N']}-truth.csv"))[::20]
+            xs, ys = [], []
+            for s in truth:
+                k = min(range(len(path)), key=lambda i: (path[i][1] - s[1]) ** 2 + (path[i][2] - s[2]) ** 2)
+                ux, uy = math.cos(path[k][3]), math.sin(path[k][3])
+                xs.append(cum[k])
+                ys.append((s[1] - path[k][1]) * -uy + (s[2] - path[k][2]) * ux)
+            ax.plot(xs, ys, lw=0.8, label=f"{r['N']} {r['label']}")
+        ax.set_xlabel("distance along the taught route (m)")
+        ax.set_ylabel("true lateral error (m)")
+        ax.grid(True, lw=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=120)
+        print(f"plot: {args.plot}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
