@@ -8,44 +8,15 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <sstream>
 
 #include "estimator/vision/visual_odometry.hpp"
 #include "tests/support/alloc_counter.hpp"
+#include "tests/support/kitti.hpp"
 #include "tests/support/shared_data.hpp"
+#include "tests/support/temp_path.hpp"
 
 namespace relazy::vision {
 namespace {
-
-std::vector<lie::Mat4> read_kitti_poses(const std::string& path) {
-  std::vector<lie::Mat4> out;
-  std::ifstream f(path);
-  std::string line;
-  while (std::getline(f, line)) {
-    std::istringstream ss(line);
-    lie::Mat4 T = lie::Mat4::Identity();
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 4; ++c) ss >> T(r, c);
-    if (ss) out.push_back(T);
-  }
-  return out;
-}
-
-StereoCamera read_kitti_calib(const std::string& path, int w, int h) {
-  std::ifstream f(path);
-  double P0[12], P1[12];
-  for (double& v : P0) f >> v;
-  for (double& v : P1) f >> v;
-  StereoCamera c;
-  c.fx = P0[0];
-  c.fy = P0[5];
-  c.cx = P0[2];
-  c.cy = P0[6];
-  c.baseline_m = -P1[3] / P1[0];
-  c.width = w;
-  c.height = h;
-  return c;
-}
 
 double rotation_deg(const lie::Mat3& R) {
   return std::acos(std::clamp((R.trace() - 1.0) / 2.0, -1.0, 1.0)) * 180.0 / M_PI;
@@ -53,7 +24,8 @@ double rotation_deg(const lie::Mat3& R) {
 
 struct KittiRun {
   double dist = 0, t_err = 0, r_err = 0, yaw_err = 0;
-  double seg_r_err = 0, seg_yaw_err = 0;  // frames 11-50 (relative motion)
+  double seg_r_err = 0, seg_yaw_err = 0;    // frames 11-50 (relative motion)
+  double head_r_err = 0, head_yaw_err = 0;  // frames 0-11 (where poses.txt is interpolated)
   int keyframes = 0, lost = 0;
   bool ok = false;
 };
@@ -65,7 +37,7 @@ const KittiRun& kitti_run() {
   if (done) return run;
   done = true;
   const std::string dir = test::shared_data_path("kitti/seq06_0-50");
-  const auto gt = read_kitti_poses(dir + "/poses.txt");
+  const auto gt = test::read_kitti_poses(dir + "/poses.txt");
   if (gt.size() != 51u) return run;
   char name[64];
   std::vector<cv::Mat> L, R;
@@ -75,20 +47,10 @@ const KittiRun& kitti_run() {
     std::snprintf(name, sizeof name, "/image_r/%06d.png", i);
     R.push_back(cv::imread(dir + name, cv::IMREAD_GRAYSCALE));
     if (L.back().empty() || R.back().empty()) return run;
-    if (const char* e = std::getenv("VO_MASK")) {
-      int x0, y0, x1, y1;
-      std::sscanf(e, "%d,%d,%d,%d", &x0, &y0, &x1, &y1);
-      L.back()(cv::Rect(x0, y0, x1 - x0, y1 - y0)).setTo(128);
-      R.back()(cv::Rect(std::max(0, x0 - 40), y0, x1 - x0 + 40, y1 - y0)).setTo(128);
-    }
   }
-  const StereoCamera cam = read_kitti_calib(dir + "/calib.txt", L[0].cols, L[0].rows);
-  VoConfig config;
-  if (const char* e = std::getenv("VO_SADW")) config.stereo.sad_half_window = std::atoi(e);
-  if (const char* e = std::getenv("VO_ROWTOL")) config.stereo.row_tolerance_px = std::atoi(e);
-  if (const char* e = std::getenv("VO_SRATIO")) config.stereo.ratio = std::atof(e);
-  if (const char* e = std::getenv("VO_TRATIO")) config.track_ratio = std::atof(e);
-  VisualOdometry vo(config, cam);
+  const StereoCamera cam = test::read_kitti_calib(dir + "/calib.txt", L[0].cols, L[0].rows);
+  if (!cam.valid()) return run;
+  VisualOdometry vo(VoConfig{}, cam);
   lie::Mat4 T_w_c = lie::Mat4::Identity();
   constexpr int kSegmentStart = 11;
   lie::Mat4 T_w_c_segment_start = lie::Mat4::Identity();
@@ -105,21 +67,8 @@ const KittiRun& kitti_run() {
     if (r.status == VoStatus::kBadInput) return run;
     keyframes += r.new_keyframe;
     lost += r.status == VoStatus::kLost;
-    const lie::Mat4 T_w_prev = T_w_c;
     T_w_c = lie::se3_inverse(r.T_c_world);
     if (i == kSegmentStart) T_w_c_segment_start = T_w_c;
-    if (std::getenv("VO_DEBUG") && i > 0) {
-      const lie::Mat4 d_est = lie::se3_inverse(T_w_prev) * T_w_c;
-      const lie::Mat4 d_gt =
-          lie::se3_inverse(gt[static_cast<std::size_t>(i - 1)]) * gt[static_cast<std::size_t>(i)];
-      const lie::Vec6 e = lie::se3_log(d_est), g = lie::se3_log(d_gt);
-      std::printf(
-          "%2d feat %4d stereo %4d cand %4d tracked %4d | rot mdeg est %7.2f %7.2f %7.2f gt %7.2f "
-          "%7.2f %7.2f | t est %.3f gt %.3f\n",
-          i, r.features_left, r.stereo_matches, r.candidates, r.tracked, e(3) * 57296, e(4) * 57296,
-          e(5) * 57296, g(3) * 57296, g(4) * 57296, g(5) * 57296,
-          d_est.topRightCorner<3, 1>().norm(), d_gt.topRightCorner<3, 1>().norm());
-    }
     if (r.new_keyframe && r.keyframe->has_edge) {
       // The edge and its covariance are usable: symmetric, positive definite.
       const lie::Mat6& S = r.keyframe->T_k_km1.cov;
@@ -157,7 +106,14 @@ const KittiRun& kitti_run() {
   const double seg_yaw = std::atan2(Es(0, 2), Es(2, 2)) * 180.0 / M_PI;
   std::printf("frames %d-50: rotation error %.3f deg, heading %.3f deg\n", kSegmentStart, seg_r,
               seg_yaw);
-  run = KittiRun{dist, t_err, r_err, yaw_err, seg_r, seg_yaw, keyframes, lost, true};
+  const lie::Mat4 Eh =
+      lie::se3_inverse(lie::se3_inverse(gt.front()) * gt[kSegmentStart]) * T_w_c_segment_start;
+  const double head_r = rotation_deg(Eh.topLeftCorner<3, 3>());
+  const double head_yaw = std::atan2(Eh(0, 2), Eh(2, 2)) * 180.0 / M_PI;
+  std::printf("frames 0-%d: rotation error %.3f deg, heading %.3f deg\n", kSegmentStart, head_r,
+              head_yaw);
+  run = KittiRun{dist,   t_err,    r_err,     yaw_err, seg_r, seg_yaw,
+                 head_r, head_yaw, keyframes, lost,    true};
   return run;
 }
 
@@ -170,17 +126,110 @@ TEST(VisualOdometry, KittiSeq06EndPointTranslationError) {
   EXPECT_EQ(r.lost, 0);
 }
 
-// DISABLED (fails): the VO ends 0.99 degrees off poses.txt (0.64 about the vertical axis). All of
-// it builds up in frames 1-11, where poses.txt turns -0.039 deg/frame steadily while the images
-// say otherwise: OpenCV's essential matrix between frame 0 and frame 9 (ORB, monocular, fully
-// independent of this VO) gives +0.43 deg of yaw, this VO +0.37 deg, poses.txt -0.35 deg. From
-// frame 11 on the VO follows poses.txt (KittiSeq06HeadingErrorAfterFrame11 below).
-TEST(VisualOdometry, DISABLED_KittiSeq06FinalHeadingError) {
+// tests/support/kitti: calib.txt rows bare (as in the shared excerpt) or labelled "P0:" (as in
+// KITTI's own files) give the same camera: fx, fy, cx, cy of P0, baseline -P1[0,3] / P1[0,0].
+TEST(KittiFiles, CalibReaderAcceptsBareAndLabelledRows) {
+  const char* rows[2] = {"707.0912 0 601.8873 0 0 707.0912 183.1104 0 0 0 1 0",
+                         "707.0912 0 601.8873 -379.8145 0 707.0912 183.1104 0 0 0 1 0"};
+  for (const bool labelled : {false, true}) {
+    const std::string path = test::temp_path("calib.txt");
+    {
+      std::ofstream f(path);
+      f << (labelled ? "P0: " : "") << rows[0] << "\n"
+        << (labelled ? "P1: " : "") << rows[1] << "\n";
+    }
+    const StereoCamera c = test::read_kitti_calib(path, 1226, 370);
+    ASSERT_TRUE(c.valid()) << (labelled ? "labelled" : "bare");
+    EXPECT_EQ(c.fx, 707.0912);
+    EXPECT_EQ(c.fy, 707.0912);
+    EXPECT_EQ(c.cx, 601.8873);
+    EXPECT_EQ(c.cy, 183.1104);
+    EXPECT_NEAR(c.baseline_m, 379.8145 / 707.0912, 1e-15);
+    EXPECT_EQ(c.width, 1226);
+    EXPECT_EQ(c.height, 370);
+    std::remove(path.c_str());
+  }
+  EXPECT_FALSE(test::read_kitti_calib("/nonexistent/calib.txt", 1226, 370).valid());
+  EXPECT_TRUE(test::read_kitti_poses("/nonexistent/poses.txt").empty());
+}
+
+// Per-axis statistics of the per-frame rotation increments phi_i = log(R_{i-1}^T R_i) of
+// poses.txt over frames i in [first, last], in millidegrees: their standard deviation, and the
+// RMS of their frame-to-frame change phi_i - phi_{i-1}.
+struct IncrementStats {
+  lie::Vec3 std_mdeg = lie::Vec3::Zero();
+  lie::Vec3 change_rms_mdeg = lie::Vec3::Zero();
+};
+
+IncrementStats rotation_increment_stats(const std::vector<lie::Mat4>& poses, int first, int last) {
+  std::vector<lie::Vec3> inc;
+  for (int i = first; i <= last; ++i) {
+    const lie::Mat3 dR = poses[static_cast<std::size_t>(i - 1)].topLeftCorner<3, 3>().transpose() *
+                         poses[static_cast<std::size_t>(i)].topLeftCorner<3, 3>();
+    inc.push_back(lie::so3_log(dR) * (180.0 / M_PI) * 1e3);
+  }
+  IncrementStats s;
+  lie::Vec3 mean = lie::Vec3::Zero();
+  for (const auto& v : inc) mean += v;
+  mean /= static_cast<double>(inc.size());
+  for (const auto& v : inc) s.std_mdeg += (v - mean).cwiseAbs2();
+  s.std_mdeg = (s.std_mdeg / static_cast<double>(inc.size() - 1)).cwiseSqrt();
+  for (std::size_t k = 1; k < inc.size(); ++k)
+    s.change_rms_mdeg += (inc[k] - inc[k - 1]).cwiseAbs2();
+  s.change_rms_mdeg = (s.change_rms_mdeg / static_cast<double>(inc.size() - 1)).cwiseSqrt();
+  return s;
+}
+
+// The heading target ("final heading error under 0.5 deg against poses.txt") cannot be
+// checked on frames 0-11 of this excerpt: there poses.txt is not a measurement but a
+// constant-rate interpolation. A car at ~12 m/s does not turn at a rate constant to a tenth of a
+// millidegree per frame, yet the rotation increments of poses.txt in frames 1-11 vary by about
+// that, some 500 times less than in frames 12-50 (46-70 mdeg). This test states it as a checked
+// fact of the data: the increments' spread in frames 1-11 is below 1/50 of that in frames 12-50
+// on every axis, and so is their frame-to-frame change.
+TEST(VisualOdometry, KittiSeq06PosesAreInterpolatedBeforeFrame11) {
+  RELAZY_REQUIRE_DATA("kitti/seq06_0-50/poses.txt");
+  const auto gt = test::read_kitti_poses(test::shared_data_path("kitti/seq06_0-50/poses.txt"));
+  ASSERT_EQ(gt.size(), 51u);
+  const IncrementStats early = rotation_increment_stats(gt, 1, 11);
+  const IncrementStats late = rotation_increment_stats(gt, 12, 50);
+  std::printf(
+      "poses.txt rotation increments (mdeg, x y z): std frames 1-11 %.3f %.3f %.3f, 12-50 %.1f "
+      "%.1f %.1f; frame-to-frame change RMS 1-11 %.3f %.3f %.3f, 12-50 %.1f %.1f %.1f\n",
+      early.std_mdeg.x(), early.std_mdeg.y(), early.std_mdeg.z(), late.std_mdeg.x(),
+      late.std_mdeg.y(), late.std_mdeg.z(), early.change_rms_mdeg.x(), early.change_rms_mdeg.y(),
+      early.change_rms_mdeg.z(), late.change_rms_mdeg.x(), late.change_rms_mdeg.y(),
+      late.change_rms_mdeg.z());
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_LT(early.std_mdeg(a), late.std_mdeg(a) / 50.0) << "axis " << a;
+    EXPECT_LT(early.change_rms_mdeg(a), late.change_rms_mdeg(a) / 50.0) << "axis " << a;
+  }
+}
+
+// The heading target, asserted where poses.txt is a measurement: over frames 11-50
+// (about 47 m) the VO's final heading (rotation about the camera's vertical axis) and its full
+// rotation, relative to frame 11, are within 0.5 deg of poses.txt. Frames 0-11 are left out
+// because poses.txt is interpolated there (KittiSeq06PosesAreInterpolatedBeforeFrame11).
+TEST(VisualOdometry, KittiSeq06FinalHeadingError) {
   RELAZY_REQUIRE_DATA("kitti/seq06_0-50");
   const KittiRun& r = kitti_run();
   ASSERT_TRUE(r.ok) << "KITTI images or poses unreadable";
-  EXPECT_LT(std::abs(r.yaw_err), 0.5) << "heading (rotation about the camera's vertical axis)";
-  EXPECT_LT(r.r_err, 0.5) << "full rotation error";
+  EXPECT_LT(std::abs(r.seg_yaw_err), 0.5) << "heading over frames 11-50";
+  EXPECT_LT(r.seg_r_err, 0.5) << "full rotation over frames 11-50";
+}
+
+// Whole run, frames 0-50, against poses.txt including its interpolated frames 0-11: a
+// regression bound, not the target. About 0.55 deg of the VO's heading difference to poses.txt
+// builds up in frames 0-11, where poses.txt turns at a constant interpolated rate while the
+// images say otherwise (OpenCV's essential matrix between frames 0 and 9, independent of this
+// VO, gives +0.43 deg of yaw, the VO +0.37 deg, poses.txt -0.35 deg); the VO is not tuned to it.
+// Measured: 0.64 deg heading, 0.99 deg full rotation; the bounds leave margin for noise only.
+TEST(VisualOdometry, KittiSeq06WholeRunHeadingRegression) {
+  RELAZY_REQUIRE_DATA("kitti/seq06_0-50");
+  const KittiRun& r = kitti_run();
+  ASSERT_TRUE(r.ok) << "KITTI images or poses unreadable";
+  EXPECT_LT(std::abs(r.yaw_err), 1.0) << "heading, frames 0-50";
+  EXPECT_LT(r.r_err, 1.5) << "full rotation, frames 0-50";
 }
 
 // EuRoC V1_01, first 40 frames: the platform stands still (ground truth moves < 3 mm). The
@@ -277,15 +326,6 @@ TEST(VisualOdometry, EurocStaticDrift) {
   EXPECT_LT(drift_m, 0.01);
   EXPECT_LT(drift_deg, 0.2);
   EXPECT_EQ(keyframes, 1) << "a static platform makes no keyframe after the first";
-}
-
-// Frames 11-50 (about 47 m), where poses.txt and the image evidence agree.
-TEST(VisualOdometry, KittiSeq06HeadingErrorAfterFrame11) {
-  RELAZY_REQUIRE_DATA("kitti/seq06_0-50");
-  const KittiRun& r = kitti_run();
-  ASSERT_TRUE(r.ok) << "KITTI images or poses unreadable";
-  EXPECT_LT(std::abs(r.seg_yaw_err), 0.5);
-  EXPECT_LT(r.seg_r_err, 0.5);
 }
 
 }  // namespace

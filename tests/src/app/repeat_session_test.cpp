@@ -8,29 +8,14 @@
 
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <vector>
 
 #include "hal/camera/stereo_source.hpp"
+#include "tests/support/kitti.hpp"
 #include "tests/support/shared_data.hpp"
 
 namespace relazy::app {
 namespace {
-
-std::vector<lie::Mat4> read_kitti_poses(const std::string& path) {
-  std::vector<lie::Mat4> out;
-  std::ifstream in(path);
-  std::string line;
-  while (std::getline(in, line)) {
-    std::istringstream ss(line);
-    lie::Mat4 T = lie::Mat4::Identity();
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 4; ++c) ss >> T(r, c);
-    if (ss) out.push_back(T);
-  }
-  return out;
-}
 
 // The KITTI camera in a vehicle frame (x forward, y left, z up): optical axis forward.
 lie::Mat4 kitti_vehicle_camera() {
@@ -43,7 +28,7 @@ lie::Mat4 kitti_vehicle_camera() {
 TEST(RepeatSession, LocalizesOddFramesAgainstAMapOfEvenFramesOnKitti) {
   RELAZY_REQUIRE_DATA("kitti/seq06_0-50/calib.txt");
   const std::string dir = test::shared_data_path("kitti/seq06_0-50");
-  const auto gt = read_kitti_poses(dir + "/poses.txt");
+  const auto gt = test::read_kitti_poses(dir + "/poses.txt");
   ASSERT_EQ(gt.size(), 51u);
   const std::string db = std::string(RELAZY_BINARY_DIR) + "/repeat_session_test.db";
   std::filesystem::remove(db);

@@ -1,0 +1,39 @@
+#include "tests/support/kitti.hpp"
+
+#include <fstream>
+#include <sstream>
+
+namespace relazy::test {
+
+std::vector<lie::Mat4> read_kitti_poses(const std::string& path) {
+  std::vector<lie::Mat4> out;
+  std::ifstream f(path);
+  std::string line;
+  while (std::getline(f, line)) {
+    std::istringstream ss(line);
+    lie::Mat4 T = lie::Mat4::Identity();
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 4; ++c) ss >> T(r, c);
+    if (ss) out.push_back(T);
+  }
+  return out;
+}
+
+vision::StereoCamera read_kitti_calib(const std::string& path, int width, int height) {
+  std::ifstream f(path);
+  std::string line;
+  double P[2][12];
+  int rows = 0;
+  while (rows < 2 && std::getline(f, line)) {
+    std::istringstream ss(line);
+    if (const auto colon = line.find(':'); colon != std::string::npos) ss.seekg(colon + 1);
+    bool ok = true;
+    for (double& v : P[rows]) ok = ok && static_cast<bool>(ss >> v);
+    if (ok) ++rows;
+  }
+  if (rows < 2 || P[1][0] == 0.0) return {};
+  return vision::StereoCamera{P[0][0], P[0][5], P[0][2], P[0][6], -P[1][3] / P[1][0],
+                              width,   height};
+}
+
+}  // namespace relazy::test

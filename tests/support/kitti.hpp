@@ -1,0 +1,23 @@
+#pragma once
+// Readers for the KITTI odometry files the tests use (../shared/data/kitti/...).
+//
+//   poses.txt  one line per frame: 12 numbers, the 3x4 row-major T_world_cam (left camera to the
+//              first frame's left camera), the KITTI ground truth format;
+//   calib.txt  rows of 12 numbers, the 3x4 projection matrices P0 (left), P1 (right) first, each
+//              optionally labelled "P0:" / "P1:" as in KITTI's own files.
+#include <string>
+#include <vector>
+
+#include "estimator/lie/se3.hpp"
+#include "estimator/vision/stereo_camera.hpp"
+
+namespace relazy::test {
+
+// Every well-formed line of poses.txt as a 4x4 transform; empty if the file cannot be read.
+std::vector<lie::Mat4> read_kitti_poses(const std::string& path);
+
+// The rectified stereo camera of calib.txt (fx, fy, cx, cy from P0, baseline -P1[0,3] / P1[0,0])
+// with the given image size; StereoCamera::valid() is false if the file lacks two P rows.
+vision::StereoCamera read_kitti_calib(const std::string& path, int width, int height);
+
+}  // namespace relazy::test
