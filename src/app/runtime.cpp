@@ -370,6 +370,19 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
       camera->pool().release(f.pool_slot);
       t.frames.fetch_add(1, std::memory_order_relaxed);
     }
+    // Teach ends: the fixes that came after the last frame belong to the route too (they are
+    // appended to the last vertex, as relazy teach does).
+    if (teach) {
+      msg::GnssFix g;
+      while (fixes.pop(g)) {
+        if (pending_count == kPendingFixes) break;
+        pending[static_cast<std::size_t>((pending_head + pending_count++) % kPendingFixes)] = g;
+      }
+      for (; pending_count > 0; --pending_count) {
+        pipeline->add_gnss(pending[static_cast<std::size_t>(pending_head)]);
+        pending_head = (pending_head + 1) % kPendingFixes;
+      }
+    }
   });
 
   if (gnss) start_with_thread_config(cfg.runtime.gnss, "gnss", [&] { gnss->start(); });
@@ -457,6 +470,11 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
                   control::to_string(d.link), control::canopen::to_string(d.state),
                   control::to_string(d.fault), d.sdo_abort, d.emcy_code, d.emcy_count);
     }
+  }
+  if (teach_session && !teach_session->finish()) {
+    std::fprintf(stderr, "relazy: the last GNSS fixes were not stored: %s\n",
+                 teach_session->last_error().c_str());
+    exit_code = 1;
   }
   if (teach_session && teach_session->store_failures() > 0) {
     std::fprintf(stderr, "relazy: %llu vertices not stored: %s\n",

@@ -17,6 +17,8 @@
 #include <string>
 #include <vector>
 
+#include "estimator/map/map_store.hpp"
+
 namespace {
 
 const std::string kBin = RELAZY_BINARY_DIR;
@@ -124,6 +126,20 @@ TEST(Hil, TeachThenRepeatDrivesTheRouteWithCentimetreError) {
                     dir + "/relazy-teach.log");
   ASSERT_EQ(wait_exit(rel, 90), 0) << "see " << dir << "/relazy-teach.log";
   wait_exit(sim, 30);
+  {
+    // The map: every vertex, GNSS at the vertices outdoors, and the fixes received after the
+    // last keyframe kept with the last vertex rather than lost.
+    relazy::map::MapStore store(map, relazy::map::MapStore::Mode::read_only);
+    const std::uint32_t n = store.vertex_count(0);
+    ASSERT_GT(n, 20u);
+    relazy::map::Vertex last;
+    ASSERT_TRUE(store.load_vertex({0, n - 1}, last)) << store.last_error();
+    std::size_t after = 0;
+    for (const auto& g : last.gnss) after += g.t_s > last.t_s;
+    EXPECT_GT(after, 0u) << "no fix after the last keyframe's time on the last vertex";
+    // The simulated receiver gives 10 fixes a second outdoors; relazy taught for 30 s outdoors.
+    EXPECT_GT(store.summary().gnss_fixes, 240u);
+  }
 
   // Repeat: relazy drives.
   sim = spawn(sim_args({kBin + "/relazy-sim", "--scenario", scenario, "--mode", "repeat",
