@@ -18,10 +18,7 @@ VertexCache::VertexCache(MapStore& store, std::size_t slots, std::size_t max_lan
       slots_(slots),
       max_landmarks_(max_landmarks),
       max_gnss_(max_gnss) {
-  for (Slot& s : slots_) {
-    s.v.vertex.landmarks.reserve(max_landmarks);
-    s.v.vertex.gnss.reserve(max_gnss);
-  }
+  reserve_slots();
 }
 
 VertexCache::VertexCache(VertexLoader& loader, std::size_t slots, std::size_t max_landmarks,
@@ -31,9 +28,13 @@ VertexCache::VertexCache(VertexLoader& loader, std::size_t slots, std::size_t ma
       slots_(slots),
       max_landmarks_(max_landmarks),
       max_gnss_(max_gnss) {
+  reserve_slots();
+}
+
+void VertexCache::reserve_slots() {
   for (Slot& s : slots_) {
-    s.v.vertex.landmarks.reserve(max_landmarks);
-    s.v.vertex.gnss.reserve(max_gnss);
+    s.v.vertex.landmarks.reserve(max_landmarks_);
+    s.v.vertex.gnss.reserve(max_gnss_);
   }
 }
 

@@ -82,6 +82,7 @@ class VertexCache {
     bool used = false;
     CachedVertex v;
   };
+  void reserve_slots();
   std::optional<StoreVertexLoader> own_loader_;  // when constructed from a MapStore
   VertexLoader* loader_;
   std::uint32_t lookahead_ = 0;

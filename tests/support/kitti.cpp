@@ -1,7 +1,10 @@
 #include "tests/support/kitti.hpp"
 
 #include <fstream>
+#include <memory>
 #include <sstream>
+
+#include "hal/camera/stereo_source.hpp"
 
 namespace relazy::test {
 
@@ -34,6 +37,33 @@ vision::StereoCamera read_kitti_calib(const std::string& path, int width, int he
   if (rows < 2 || P[1][0] == 0.0) return {};
   return vision::StereoCamera{P[0][0], P[0][5], P[0][2], P[0][6], -P[1][3] / P[1][0],
                               width,   height};
+}
+
+KittiFrames read_kitti_frames(const std::string& dir) {
+  KittiFrames out;
+  std::unique_ptr<hal::camera::StereoSource> src;
+  try {
+    src = hal::camera::open_stereo_source("kitti:" + dir);
+  } catch (const std::exception&) {
+    return out;
+  }
+  const auto& c = src->calibration();
+  out.camera = vision::StereoCamera{c.fx, c.fy, c.cx, c.cy, c.baseline_m, c.width, c.height};
+  msg::StereoFrame f;
+  while (src->read(f) == hal::camera::ReadStatus::ok) {
+    out.left.push_back(src->pool().left(f.pool_slot).clone());
+    out.right.push_back(src->pool().right(f.pool_slot).clone());
+    out.frames.push_back(f);
+    src->pool().release(f.pool_slot);
+  }
+  return out;
+}
+
+lie::Mat4 kitti_vehicle_camera() {
+  lie::Mat4 T = lie::Mat4::Identity();
+  T.topLeftCorner<3, 3>() << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+  T.topRightCorner<3, 1>() = lie::Vec3(0.0, 0.0, 1.65);
+  return T;
 }
 
 }  // namespace relazy::test

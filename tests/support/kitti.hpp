@@ -8,8 +8,11 @@
 #include <string>
 #include <vector>
 
+#include <opencv2/core.hpp>
+
 #include "estimator/lie/se3.hpp"
 #include "estimator/vision/stereo_camera.hpp"
+#include "src/msg/stereo_frame.hpp"
 
 namespace relazy::test {
 
@@ -19,5 +22,19 @@ std::vector<lie::Mat4> read_kitti_poses(const std::string& path);
 // The rectified stereo camera of calib.txt (fx, fy, cx, cy from P0, baseline -P1[0,3] / P1[0,0])
 // with the given image size; StereoCamera::valid() is false if the file lacks two P rows.
 vision::StereoCamera read_kitti_calib(const std::string& path, int width, int height);
+
+// Every frame of a KITTI sequence directory read through relazy's own camera source
+// (hal/camera, "kitti:DIR"), copied out of its pool: the images, each frame's times, and the
+// camera model of its calibration. Empty `left` when the directory cannot be opened.
+struct KittiFrames {
+  vision::StereoCamera camera;
+  std::vector<cv::Mat> left, right;
+  std::vector<msg::StereoFrame> frames;  // t_mono, t_sensor_s of each
+};
+KittiFrames read_kitti_frames(const std::string& dir);
+
+// The KITTI left camera in a ground vehicle's frame (x forward, y left, z up): optical axis
+// forward, 1.65 m above the ground (the recording car's camera height).
+lie::Mat4 kitti_vehicle_camera();
 
 }  // namespace relazy::test

@@ -10,11 +10,11 @@
 #include <filesystem>
 #include <thread>
 
-#include "hal/camera/stereo_source.hpp"
 #include "src/app/repeat_session.hpp"
 #include "src/app/teach_session.hpp"
 #include "tests/estimator/map/map_fixture.hpp"
 #include "tests/support/alloc_counter.hpp"
+#include "tests/support/kitti.hpp"
 #include "tests/support/shared_data.hpp"
 
 namespace relazy::app {
@@ -37,16 +37,21 @@ class MapIoFixture : public ::testing::Test {
     return io.stats().reads.load() >= n;
   }
 
+  // The I/O thread for this map with room for `slots` vertices of make_vertex's size.
+  MapIoConfig io_config(std::uint32_t slots, std::size_t max_landmarks = 64) const {
+    MapIoConfig c;
+    c.path = path_;
+    c.slots = slots;
+    c.max_landmarks = max_landmarks;
+    c.max_gnss = 4;
+    return c;
+  }
+
   std::string path_;
 };
 
 TEST_F(MapIoFixture, CacheThroughTheThreadHoldsWhatTheStoreHolds) {
-  MapIoConfig c;
-  c.path = path_;
-  c.slots = 12;
-  c.max_landmarks = 64;
-  c.max_gnss = 4;
-  MapIoThread io(c);
+  MapIoThread io(io_config(12));
   io.start();
   map::VertexCache cache(io, 10, 64, 4, /*lookahead=*/4);
   map::MapStore direct(path_, map::MapStore::Mode::read_only);
@@ -75,12 +80,7 @@ TEST_F(MapIoFixture, CacheThroughTheThreadHoldsWhatTheStoreHolds) {
 }
 
 TEST_F(MapIoFixture, ReadsAheadSoTheConsumerNeitherWaitsNorAllocates) {
-  MapIoConfig c;
-  c.path = path_;
-  c.slots = 12;
-  c.max_landmarks = 64;
-  c.max_gnss = 4;
-  MapIoThread io(c);
+  MapIoThread io(io_config(12));
   io.start();
   map::VertexCache cache(io, 10, 64, 4, /*lookahead=*/4);
   ASSERT_TRUE(cache.prefetch(0, 0, 6)) << cache.error();
@@ -99,12 +99,7 @@ TEST_F(MapIoFixture, ReadsAheadSoTheConsumerNeitherWaitsNorAllocates) {
 }
 
 TEST_F(MapIoFixture, JumpsBackDiscardReadAheadAndStillLoad) {
-  MapIoConfig c;
-  c.path = path_;
-  c.slots = 8;
-  c.max_landmarks = 64;
-  c.max_gnss = 4;
-  MapIoThread io(c);
+  MapIoThread io(io_config(8));
   io.start();
   map::VertexCache cache(io, 10, 64, 4, /*lookahead=*/6);
   ASSERT_TRUE(cache.prefetch(0, 30, 36)) << cache.error();
@@ -116,12 +111,8 @@ TEST_F(MapIoFixture, JumpsBackDiscardReadAheadAndStillLoad) {
 }
 
 TEST_F(MapIoFixture, ErrorsComeBackWithTheStoresReason) {
-  MapIoConfig c;
-  c.path = path_;
-  c.slots = 4;
-  c.max_landmarks = 10;  // make_vertex has 40..46 landmarks
-  c.max_gnss = 4;
-  MapIoThread io(c);
+  // make_vertex has 40..46 landmarks: too many for slots of 10
+  MapIoThread io(io_config(4, 10));
   map::VertexCache cache(io, 8, 10, 4, 2);
   EXPECT_FALSE(cache.prefetch(0, 0, 1));
   EXPECT_NE(cache.error().find("not running"), std::string::npos) << cache.error();
@@ -131,36 +122,21 @@ TEST_F(MapIoFixture, ErrorsComeBackWithTheStoresReason) {
   EXPECT_THROW(MapIoThread(MapIoConfig{path_ + ".absent", 4, 10, 4, 1.0}), map::MapError);
 }
 
-// The KITTI camera in a vehicle frame (x forward, y left, z up).
-lie::Mat4 kitti_vehicle_camera() {
-  lie::Mat4 T = lie::Mat4::Identity();
-  T.topLeftCorner<3, 3>() << 0, 0, 1, -1, 0, 0, 0, -1, 0;
-  T.topRightCorner<3, 1>() = lie::Vec3(0.0, 0.0, 1.65);
-  return T;
-}
-
 TEST(MapIoThreadRepeat, EstimatesAreBitIdenticalToReadingOnTheLocalizationThread) {
   RELAZY_REQUIRE_DATA("kitti/seq06_0-50/calib.txt");
   const std::string dir = test::shared_data_path("kitti/seq06_0-50");
   const std::string db = std::string(RELAZY_BINARY_DIR) + "/map_io_thread_test.db";
   test::remove_map(db);
-  auto src = hal::camera::open_stereo_source("kitti:" + dir);
-  const auto& c = src->calibration();
-  const vision::StereoCamera cam{c.fx, c.fy, c.cx, c.cy, c.baseline_m, c.width, c.height};
-  std::vector<cv::Mat> left, right;
+  const test::KittiFrames kitti = test::read_kitti_frames(dir);
+  const vision::StereoCamera& cam = kitti.camera;
+  const std::vector<cv::Mat>&left = kitti.left, &right = kitti.right;
   std::vector<double> times;
-  msg::StereoFrame f;
-  while (src->read(f) == hal::camera::ReadStatus::ok) {
-    left.push_back(src->pool().left(f.pool_slot).clone());
-    right.push_back(src->pool().right(f.pool_slot).clone());
-    times.push_back(f.t_sensor_s);
-    src->pool().release(f.pool_slot);
-  }
+  for (const msg::StereoFrame& f : kitti.frames) times.push_back(f.t_sensor_s);
   ASSERT_EQ(left.size(), 51u);
   {  // Teach on the even frames.
     map::MapStore store(db, map::MapStore::Mode::create);
     TeachSessionConfig tc;
-    tc.T_vehicle_camera = kitti_vehicle_camera();
+    tc.T_vehicle_camera = test::kitti_vehicle_camera();
     TeachSession teach(tc, store, cam);
     for (std::size_t i = 0; i < left.size(); i += 2) {
       vision::StereoInput in{&left[i], &right[i], times[i], 0, nullptr};
@@ -170,7 +146,7 @@ TEST(MapIoThreadRepeat, EstimatesAreBitIdenticalToReadingOnTheLocalizationThread
   // Repeat on the odd frames twice: vertices read on this thread, then through the I/O thread
   // with a small window so that the cache slides (and reads ahead) along the run.
   RepeatSessionConfig rc;
-  rc.T_vehicle_camera = kitti_vehicle_camera();
+  rc.T_vehicle_camera = test::kitti_vehicle_camera();
   rc.teach_window_vertices = 2;
   rc.cache_slots = 8;
   auto run = [&](map::VertexLoader* loader) {

@@ -10,20 +10,11 @@
 #include <filesystem>
 #include <vector>
 
-#include "hal/camera/stereo_source.hpp"
 #include "tests/support/kitti.hpp"
 #include "tests/support/shared_data.hpp"
 
 namespace relazy::app {
 namespace {
-
-// The KITTI camera in a vehicle frame (x forward, y left, z up): optical axis forward.
-lie::Mat4 kitti_vehicle_camera() {
-  lie::Mat4 T = lie::Mat4::Identity();
-  T.topLeftCorner<3, 3>() << 0, 0, 1, -1, 0, 0, 0, -1, 0;
-  T.topRightCorner<3, 1>() = lie::Vec3(0.0, 0.0, 1.65);
-  return T;
-}
 
 TEST(RepeatSession, LocalizesOddFramesAgainstAMapOfEvenFramesOnKitti) {
   RELAZY_REQUIRE_DATA("kitti/seq06_0-50/calib.txt");
@@ -33,18 +24,11 @@ TEST(RepeatSession, LocalizesOddFramesAgainstAMapOfEvenFramesOnKitti) {
   const std::string db = std::string(RELAZY_BINARY_DIR) + "/repeat_session_test.db";
   std::filesystem::remove(db);
 
-  auto src = hal::camera::open_stereo_source("kitti:" + dir);
-  const auto& c = src->calibration();
-  const vision::StereoCamera cam{c.fx, c.fy, c.cx, c.cy, c.baseline_m, c.width, c.height};
-  std::vector<cv::Mat> left, right;
+  const test::KittiFrames kitti = test::read_kitti_frames(dir);
+  const vision::StereoCamera& cam = kitti.camera;
+  const std::vector<cv::Mat>&left = kitti.left, &right = kitti.right;
   std::vector<double> times;
-  msg::StereoFrame f;
-  while (src->read(f) == hal::camera::ReadStatus::ok) {
-    left.push_back(src->pool().left(f.pool_slot).clone());
-    right.push_back(src->pool().right(f.pool_slot).clone());
-    times.push_back(f.t_sensor_s);
-    src->pool().release(f.pool_slot);
-  }
+  for (const msg::StereoFrame& f : kitti.frames) times.push_back(f.t_sensor_s);
   ASSERT_EQ(left.size(), 51u);
 
   // Teach: VO over the even frames, every keyframe a vertex.
@@ -52,7 +36,7 @@ TEST(RepeatSession, LocalizesOddFramesAgainstAMapOfEvenFramesOnKitti) {
   {
     map::MapStore store(db, map::MapStore::Mode::create);
     TeachSessionConfig tc;
-    tc.T_vehicle_camera = kitti_vehicle_camera();
+    tc.T_vehicle_camera = test::kitti_vehicle_camera();
     tc.source = "kitti:" + dir;
     TeachSession teach(tc, store, cam);
     for (std::size_t i = 0; i < left.size(); i += 2) {
@@ -70,7 +54,7 @@ TEST(RepeatSession, LocalizesOddFramesAgainstAMapOfEvenFramesOnKitti) {
   // Repeat: the odd frames.
   map::MapStore store(db, map::MapStore::Mode::read_only);
   RepeatSessionConfig rc;
-  rc.T_vehicle_camera = kitti_vehicle_camera();
+  rc.T_vehicle_camera = test::kitti_vehicle_camera();
   RepeatSession session(rc, store, 0, cam);
   int keyframes = 0, localized = 0;
   double max_err = 0.0, sum_err = 0.0;
@@ -88,7 +72,8 @@ TEST(RepeatSession, LocalizesOddFramesAgainstAMapOfEvenFramesOnKitti) {
     // Truth: T_{c_q c_m} = P_q^-1 P_m (P camera-to-world), moved into vehicle frames.
     const lie::Mat4 P_m = gt[static_cast<std::size_t>(vertex_frame[e.vertex_index])];
     const lie::Mat4 T_cc = lie::se3_inverse(gt[i]) * P_m;
-    const lie::Mat4 T_qm_true = kitti_vehicle_camera() * T_cc * lie::se3_inverse(kitti_vehicle_camera());
+    const lie::Mat4 T_qm_true =
+        test::kitti_vehicle_camera() * T_cc * lie::se3_inverse(test::kitti_vehicle_camera());
     const double err = (T_qm_true.topRightCorner<3, 1>() - e.T_qm.topRightCorner<3, 1>()).norm();
     // The nearest vertex really is the nearest (within the 1 m spacing of the map).
     EXPECT_LT((T_qm_true.topRightCorner<3, 1>().norm()), 1.5) << "frame " << i;
@@ -96,8 +81,10 @@ TEST(RepeatSession, LocalizesOddFramesAgainstAMapOfEvenFramesOnKitti) {
     sum_err += err;
     EXPECT_TRUE(e.safe);
   }
-  std::printf("repeat on KITTI 06: %d keyframes, %d localized by vision, mean |dT_qm| %.3f m, "
-              "max %.3f m\n", keyframes, localized, sum_err / std::max(keyframes, 1), max_err);
+  std::printf(
+      "repeat on KITTI 06: %d keyframes, %d localized by vision, mean |dT_qm| %.3f m, "
+      "max %.3f m\n",
+      keyframes, localized, sum_err / std::max(keyframes, 1), max_err);
   EXPECT_GE(keyframes, 8);
   EXPECT_EQ(localized, keyframes);
   // Against ground truth: relative to a vertex at most ~1 m away, VO-grade accuracy.

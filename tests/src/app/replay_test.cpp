@@ -14,9 +14,9 @@
 #include <vector>
 
 #include "estimator/gnss/utm.hpp"
-#include "hal/camera/stereo_source.hpp"
 #include "src/app/input_recorder.hpp"
 #include "src/app/localization_pipeline.hpp"
+#include "tests/support/kitti.hpp"
 #include "tests/support/shared_data.hpp"
 
 namespace relazy::app {
@@ -151,18 +151,10 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
   RELAZY_REQUIRE_DATA("kitti/seq06_0-50/calib.txt");
   const std::string data = test::shared_data_path("kitti/seq06_0-50");
   const std::string d = fresh_dir("gnss");
-  auto src = hal::camera::open_stereo_source("kitti:" + data);
-  const auto& c = src->calibration();
-  const vision::StereoCamera cam{c.fx, c.fy, c.cx, c.cy, c.baseline_m, c.width, c.height};
-  std::vector<cv::Mat> left, right;
-  std::vector<msg::StereoFrame> meta;
-  msg::StereoFrame f;
-  while (src->read(f) == hal::camera::ReadStatus::ok) {
-    left.push_back(src->pool().left(f.pool_slot).clone());
-    right.push_back(src->pool().right(f.pool_slot).clone());
-    meta.push_back(f);
-    src->pool().release(f.pool_slot);
-  }
+  const test::KittiFrames kitti = test::read_kitti_frames(data);
+  const vision::StereoCamera& cam = kitti.camera;
+  const std::vector<cv::Mat>&left = kitti.left, &right = kitti.right;
+  const std::vector<msg::StereoFrame>& meta = kitti.frames;
   ASSERT_EQ(left.size(), 51u);
   // Ground truth camera centres (KITTI poses: x right, z forward) as UTM near Toronto (zone 17N):
   // east = forward, north = left.
@@ -218,16 +210,16 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
     LocalizationPipeline repeat(cfg, RunMode::repeat, store, 0, cam);
     LogHeader h;
     h.mode = 1;
-    h.fx = c.fx, h.fy = c.fy, h.cx = c.cx, h.cy = c.cy, h.baseline_m = c.baseline_m;
-    h.width = static_cast<std::uint32_t>(c.width);
-    h.height = static_cast<std::uint32_t>(c.height);
+    h.fx = cam.fx, h.fy = cam.fy, h.cx = cam.cx, h.cy = cam.cy, h.baseline_m = cam.baseline_m;
+    h.width = static_cast<std::uint32_t>(cam.width);
+    h.height = static_cast<std::uint32_t>(cam.height);
     h.config_name = "kitti-test.yaml";
     h.config_text = text;
     h.map_path = map;
     InputRecorderConfig rc;
     rc.path = log;
-    rc.frame_width = c.width;
-    rc.frame_height = c.height;
+    rc.frame_width = cam.width;
+    rc.frame_height = cam.height;
     rc.frame_slots = 64;  // the test produces faster than real time: no drops
     InputRecorder rec(rc, h);
     rec.start();
