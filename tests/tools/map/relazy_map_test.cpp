@@ -9,25 +9,15 @@
 #include <sstream>
 
 #include "tests/estimator/map/map_fixture.hpp"
+#include "tests/support/process.hpp"
 
 using namespace relazy;
 
 namespace {
 
-struct Proc {
-  int status;
-  std::string out;
-};
-
+using Proc = relazy::test::CommandResult;
 Proc run(const std::string& cmd) {
-  Proc r{-1, {}};
-  FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  r.status = ::pclose(p);
-  return r;
+  return relazy::test::run_command(cmd);
 }
 
 const std::string kTool = std::string(RELAZY_BINARY_DIR) + "/relazy-map";

@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "tests/support/kitti.hpp"
+#include "tests/support/process.hpp"
 #include "tests/support/shared_data.hpp"
 #include "tests/support/temp_path.hpp"
 
@@ -17,35 +19,12 @@ namespace {
 
 const std::string kRelazy = std::string(RELAZY_BINARY_DIR) + "/relazy";
 
-struct Proc {
-  int status;
-  std::string out;
-};
-
+using Proc = relazy::test::CommandResult;
 Proc run(const std::string& cmd) {
-  Proc r{-1, {}};
-  FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  r.status = ::pclose(p);
-  return r;
+  return relazy::test::run_command(cmd);
 }
 
-std::vector<Eigen::Matrix4d> read_kitti_poses(const std::string& path) {
-  std::vector<Eigen::Matrix4d> out;
-  std::ifstream f(path);
-  std::string line;
-  while (std::getline(f, line)) {
-    std::istringstream is(line);
-    Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 4; ++c) is >> T(r, c);
-    if (is) out.push_back(T);
-  }
-  return out;
-}
+using relazy::test::read_kitti_poses;
 
 TEST(RelazyVo, WritesOneKittiPosePerFrameNearGroundTruth) {
   RELAZY_REQUIRE_DATA("kitti/seq06_0-50");
