@@ -5,15 +5,7 @@
 namespace relazy::app {
 
 vision::StereoCamera stereo_camera(const hal::camera::StereoCalibration& c) {
-  vision::StereoCamera cam;
-  cam.fx = c.fx;
-  cam.fy = c.fy;
-  cam.cx = c.cx;
-  cam.cy = c.cy;
-  cam.baseline_m = c.baseline_m;
-  cam.width = c.width;
-  cam.height = c.height;
-  return cam;
+  return {c.fx, c.fy, c.cx, c.cy, c.baseline_m, c.width, c.height};
 }
 
 bool open_vo_camera(const std::string& uri, VoCamera& out, std::string& error,

@@ -22,6 +22,7 @@
 #include "estimator/map/map_store.hpp"
 #include "hal/camera/stereo_source.hpp"
 #include "hal/can/can_bus.hpp"
+#include "src/app/camera_setup.hpp"
 #include "src/app/gnss_thread.hpp"
 #include "src/app/input_recorder.hpp"
 #include "src/app/localization_pipeline.hpp"
@@ -68,7 +69,9 @@ void start_with_thread_config(const ThreadConfig& t, const char* name, F&& start
   pthread_setaffinity_np(pthread_self(), sizeof saved_cpus, &saved_cpus);
 }
 
-lie::Mat4 T_vehicle_camera(const RelazyConfig& c) { return c.robot.T_vehicle_camera.matrix(); }
+lie::Mat4 T_vehicle_camera(const RelazyConfig& c) {
+  return c.robot.T_vehicle_camera.matrix();
+}
 
 // The taught path in vehicle frames, composed from the teach run's privileged edges; the taught
 // speed at each vertex from the vertex times.
@@ -113,7 +116,8 @@ control::Cia402MasterConfig master_config(const RelazyConfig& c) {
   m.n_drives = std::min(c.can.drives.size(), control::Cia402MasterConfig::kMaxDrives);
   for (std::size_t i = 0; i < m.n_drives; ++i) {
     m.drives[i].node_id = static_cast<std::uint8_t>(c.can.drives[i].node_id);
-    m.drives[i].side = c.can.drives[i].side == "left" ? control::WheelSide::left : control::WheelSide::right;
+    m.drives[i].side =
+        c.can.drives[i].side == "left" ? control::WheelSide::left : control::WheelSide::right;
     m.drives[i].inverted = c.can.drives[i].inverted;
   }
   m.period_ns = static_cast<std::int64_t>(c.can.period_ms * 1e6);
@@ -139,8 +143,8 @@ std::string record_path(const RelazyConfig& c, const RuntimeOptions& o) {
          ".rlog";
 }
 
-LogHeader log_header(const RelazyConfig& c, const RuntimeOptions& o, const hal::camera::StereoCalibration& cal,
-                     const std::string& map_path) {
+LogHeader log_header(const RelazyConfig& c, const RuntimeOptions& o,
+                     const hal::camera::StereoCalibration& cal, const std::string& map_path) {
   LogHeader h;
   h.mode = o.mode == RunMode::teach ? 0 : 1;
   h.teach_run = o.teach_run;
@@ -201,9 +205,10 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     return 2;
   }
   const auto& cal = camera->calibration();
-  const vision::StereoCamera cam{cal.fx, cal.fy, cal.cx, cal.cy, cal.baseline_m, cal.width, cal.height};
+  const vision::StereoCamera cam = stereo_camera(cal);
 
-  std::unique_ptr<MapIoThread> map_io;  // outlives the pipeline, whose repeat session reads through it
+  std::unique_ptr<MapIoThread>
+      map_io;  // outlives the pipeline, whose repeat session reads through it
   std::unique_ptr<LocalizationPipeline> pipeline;
   try {
     if (!teach) {
@@ -217,7 +222,8 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
       map_io = std::make_unique<MapIoThread>(mc);
       map_io->start();
     }
-    pipeline = std::make_unique<LocalizationPipeline>(cfg, opt.mode, *store, opt.teach_run, cam, map_io.get());
+    pipeline = std::make_unique<LocalizationPipeline>(cfg, opt.mode, *store, opt.teach_run, cam,
+                                                      map_io.get());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "relazy: %s\n", e.what());
     return 2;
@@ -389,13 +395,14 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   if (motor) start_with_thread_config(cfg.runtime.motor, "motor", [&] { motor->start(); });
 
   auto print_stats = [&] {
-    std::printf("relazy %s: %llu frames (%llu skipped to stay current, %llu waits for a free pool "
-                "slot, %llu dropped by the source), %llu keyframes, vertex %u\n",
-                teach ? "teach" : "repeat", static_cast<unsigned long long>(t.frames.load()),
-                static_cast<unsigned long long>(t.skipped.load()),
-                static_cast<unsigned long long>(t.pool_waits.load()),
-                static_cast<unsigned long long>(camera->frames_dropped()),
-                static_cast<unsigned long long>(t.keyframes.load()), t.vertex.load());
+    std::printf(
+        "relazy %s: %llu frames (%llu skipped to stay current, %llu waits for a free pool "
+        "slot, %llu dropped by the source), %llu keyframes, vertex %u\n",
+        teach ? "teach" : "repeat", static_cast<unsigned long long>(t.frames.load()),
+        static_cast<unsigned long long>(t.skipped.load()),
+        static_cast<unsigned long long>(t.pool_waits.load()),
+        static_cast<unsigned long long>(camera->frames_dropped()),
+        static_cast<unsigned long long>(t.keyframes.load()), t.vertex.load());
     char line[200];
     if (repeat_session) {
       repeat_session->keyframe_latency().format("  localization per keyframe", line, sizeof line);
@@ -403,17 +410,19 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     }
     if (map_io) {
       const MapIoStats& ms = map_io->stats();
-      std::printf("  map I/O: %llu vertices read ahead, %llu taken, %llu discarded, %llu waits "
-                  "(longest %.1f ms)\n",
-                  static_cast<unsigned long long>(ms.reads.load()),
-                  static_cast<unsigned long long>(ms.taken.load()),
-                  static_cast<unsigned long long>(ms.discarded.load()),
-                  static_cast<unsigned long long>(ms.waits.load()), ms.max_wait_ns.load() * 1e-6);
+      std::printf(
+          "  map I/O: %llu vertices read ahead, %llu taken, %llu discarded, %llu waits "
+          "(longest %.1f ms)\n",
+          static_cast<unsigned long long>(ms.reads.load()),
+          static_cast<unsigned long long>(ms.taken.load()),
+          static_cast<unsigned long long>(ms.discarded.load()),
+          static_cast<unsigned long long>(ms.waits.load()), ms.max_wait_ns.load() * 1e-6);
     }
     if (gnss) {
       std::printf("  gnss: %llu fixes, %llu dropped, %llu disconnects\n",
                   static_cast<unsigned long long>(gnss->stats().fixes.load()),
-                  static_cast<unsigned long long>(gnss->stats().fixes_dropped.load() + t.fixes_dropped.load()),
+                  static_cast<unsigned long long>(gnss->stats().fixes_dropped.load() +
+                                                  t.fixes_dropped.load()),
                   static_cast<unsigned long long>(gnss->stats().disconnects.load()));
     }
     if (motor) motor->print_stats(stdout);
@@ -430,7 +439,8 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     const msg::MonoNs now = msg::mono_now_ns();
     // The watchdog is fed only while the localization loop is alive.
-    if (now - t.heartbeat.load(std::memory_order_relaxed) < 2'000'000'000) sd_notify(0, "WATCHDOG=1");
+    if (now - t.heartbeat.load(std::memory_order_relaxed) < 2'000'000'000)
+      sd_notify(0, "WATCHDOG=1");
     sd_notifyf(0, "STATUS=%s, vertex %u, %llu frames", teach ? "teach" : "repeat", t.vertex.load(),
                static_cast<unsigned long long>(t.frames.load()));
     if (take_stats_request()) print_stats();
@@ -466,8 +476,8 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     const auto& m = motor->master();
     for (std::size_t i = 0; i < m.drive_count(); ++i) {
       const control::DriveStatus& d = m.drive(i);
-      std::printf("  drive %zu: link %s, state %s, fault %s (sdo abort 0x%08x, emcy 0x%04x x%u)\n", i,
-                  control::to_string(d.link), control::canopen::to_string(d.state),
+      std::printf("  drive %zu: link %s, state %s, fault %s (sdo abort 0x%08x, emcy 0x%04x x%u)\n",
+                  i, control::to_string(d.link), control::canopen::to_string(d.state),
                   control::to_string(d.fault), d.sdo_abort, d.emcy_code, d.emcy_count);
     }
   }

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "hal/camera/stereo_source.hpp"
+#include "src/app/camera_setup.hpp"
 
 namespace relazy::test {
 
@@ -47,8 +48,7 @@ KittiFrames read_kitti_frames(const std::string& dir) {
   } catch (const std::exception&) {
     return out;
   }
-  const auto& c = src->calibration();
-  out.camera = vision::StereoCamera{c.fx, c.fy, c.cx, c.cy, c.baseline_m, c.width, c.height};
+  out.camera = app::stereo_camera(src->calibration());
   msg::StereoFrame f;
   while (src->read(f) == hal::camera::ReadStatus::ok) {
     out.left.push_back(src->pool().left(f.pool_slot).clone());

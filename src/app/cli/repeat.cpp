@@ -11,6 +11,7 @@
 #include <string>
 
 #include "hal/camera/stereo_source.hpp"
+#include "src/app/camera_setup.hpp"
 #include "src/app/cli/registry.hpp"
 #include "src/app/config.hpp"
 #include "src/app/repeat_session.hpp"
@@ -20,11 +21,16 @@ namespace {
 const char* source_name(relazy::msg::LocalizationSource s) {
   using S = relazy::msg::LocalizationSource;
   switch (s) {
-    case S::none: return "none";
-    case S::dead_reckoning: return "dead_reckoning";
-    case S::vision: return "vision";
-    case S::gnss: return "gnss";
-    case S::vision_gnss: return "vision_gnss";
+    case S::none:
+      return "none";
+    case S::dead_reckoning:
+      return "dead_reckoning";
+    case S::vision:
+      return "vision";
+    case S::gnss:
+      return "gnss";
+    case S::vision_gnss:
+      return "vision_gnss";
   }
   return "none";
 }
@@ -50,11 +56,11 @@ int run_repeat(const Options& o) {
   }
   auto src = hal::camera::open_stereo_source(o.camera);
   const auto& c = src->calibration();
-  const vision::StereoCamera cam{c.fx, c.fy, c.cx, c.cy, c.baseline_m, c.width, c.height};
+  const vision::StereoCamera cam = relazy::app::stereo_camera(c);
   app::RepeatSessionConfig rc;
   // The map remembers how its camera was mounted; a config given here overrides it.
-  rc.T_vehicle_camera = o.config.empty() ? teach->camera.T_vehicle_camera
-                                         : cfg.robot.T_vehicle_camera.matrix();
+  rc.T_vehicle_camera =
+      o.config.empty() ? teach->camera.T_vehicle_camera : cfg.robot.T_vehicle_camera.matrix();
   rc.start_vertex = o.start_vertex;
   rc.path_error.width_m = cfg.gnss.window_width_m;
   rc.localizer.max_position_sigma_m = cfg.safety.max_position_sigma_m;
@@ -88,8 +94,8 @@ int run_repeat(const Options& o) {
     if (out) {
       const double yaw = std::atan2(e.T_qm(1, 0), e.T_qm(0, 0));
       const double sxy = std::sqrt(std::max(0.0, e.cov_T_qm(0, 0) + e.cov_T_qm(1, 1)));
-      std::fprintf(out, "%.6f,%d,%u,%.4f,%.4f,%.4f,%.5f,%.4f,%s,%d,%d,%s\n", f.t_sensor_s, kf ? 1 : 0,
-                   e.vertex_index, e.T_qm(0, 3), e.T_qm(1, 3), e.T_qm(2, 3), yaw, sxy,
+      std::fprintf(out, "%.6f,%d,%u,%.4f,%.4f,%.4f,%.5f,%.4f,%s,%d,%d,%s\n", f.t_sensor_s,
+                   kf ? 1 : 0, e.vertex_index, e.T_qm(0, 3), e.T_qm(1, 3), e.T_qm(2, 3), yaw, sxy,
                    source_name(e.source), e.safe ? 1 : 0, kf ? rep.localization.vision_inliers : 0,
                    kf ? gnss::to_string(rep.gnss.status) : "");
     }
@@ -99,15 +105,19 @@ int run_repeat(const Options& o) {
     std::fprintf(stderr, "relazy repeat: camera: %s\n", src->last_error());
   char line[160];
   session.keyframe_latency().format("localization per keyframe", line, sizeof line);
-  std::printf("relazy repeat: %d frames, %d keyframes (%d localized by vision), final vertex %u of "
-              "%u\n%s\n", frames, keyframes, vision, session.vertex(), session.teach_vertices(), line);
+  std::printf(
+      "relazy repeat: %d frames, %d keyframes (%d localized by vision), final vertex %u of "
+      "%u\n%s\n",
+      frames, keyframes, vision, session.vertex(), session.teach_vertices(), line);
   return st == hal::camera::ReadStatus::error ? 1 : 0;
 }
 
 void add_repeat(CLI::App& app) {
   static Options o;
-  auto* cmd = app.add_subcommand("repeat", "Localize a stereo stream against a taught map (no driving)");
-  cmd->add_option("--camera", o.camera, "stereo source URI (kitti:DIR, euroc:DIR, shm:NAME, v4l2:...)")
+  auto* cmd =
+      app.add_subcommand("repeat", "Localize a stereo stream against a taught map (no driving)");
+  cmd->add_option("--camera", o.camera,
+                  "stereo source URI (kitti:DIR, euroc:DIR, shm:NAME, v4l2:...)")
       ->required();
   cmd->add_option("--map", o.map, "map file written by relazy teach")->required();
   cmd->add_option("--run", o.run, "teach run id in the map (default 0)");
