@@ -262,6 +262,43 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
     EXPECT_TRUE(rep.clean_end);
     EXPECT_EQ(rep.gaps, 0u);
   }
+
+  // The same log as if the recorder had dropped the 10th frame: a gap record in its place. The
+  // estimates before it still match; its own estimate has no frame to compare with.
+  const std::string gappy = d + "/repeat-gap.rlog";
+  std::uint64_t gap_offset = 0;
+  {
+    InputLogReader in(log);
+    InputLogWriter out(gappy);
+    LogRecord r;
+    int frames = 0;
+    std::uint8_t buf[16];
+    while (in.next(r)) {
+      if (r.type == RecordType::frame && ++frames == 10) {
+        gap_offset = out.bytes();
+        ASSERT_TRUE(out.append(RecordType::gap, r.t_mono, {buf, encode_gap(1, buf)}));
+      } else if (r.type == RecordType::end) {
+        std::uint64_t written = 0, dropped = 0;
+        decode_end(in, r, &written, &dropped);
+        ASSERT_TRUE(
+            out.append(RecordType::end, r.t_mono, {buf, encode_end(written, dropped + 1, buf)}));
+      } else {
+        ASSERT_TRUE(out.append(r.type, r.t_mono, r.payload));
+      }
+    }
+  }
+  ReplayOptions o;
+  o.log_path = gappy;
+  ReplayReport rep;
+  replay_log(o, rep);
+  print_replay_report(o, rep, stdout);
+  EXPECT_EQ(rep.frames, 24u);
+  EXPECT_EQ(rep.gaps, 1u);
+  EXPECT_EQ(rep.dropped, 1u);
+  EXPECT_EQ(rep.unchecked, 1u);
+  EXPECT_EQ(rep.compared, 24u);
+  EXPECT_TRUE(rep.differ == 0 || rep.first_difference_offset > gap_offset)
+      << "a difference before the gap at " << gap_offset << ": " << rep.first_difference_offset;
 }
 
 }  // namespace
