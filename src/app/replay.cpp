@@ -200,6 +200,10 @@ void replay_log(const ReplayOptions& o, ReplayReport& rep) {
   }
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   rep.torn_bytes = reader.torn_bytes();
+  // As relazy run does at the end of a teach: the fixes after the last frame go to the last vertex.
+  if (rep.mode == RunMode::teach && !pipeline.teach()->finish())
+    throw std::runtime_error(
+        o.map_path + ": the last GNSS fixes were not stored: " + pipeline.teach()->last_error());
   if (rep.mode == RunMode::teach && pipeline.teach()->store_failures() > 0)
     throw std::runtime_error(o.map_path + ": " +
                              std::to_string(pipeline.teach()->store_failures()) +
