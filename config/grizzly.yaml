@@ -42,7 +42,9 @@ map:
   cache_vertices: 64
 runtime:
   mlockall: true
-  log_dir: /var/log/relazy
+  log_dir: /var/log/relazy   # every run records its inputs for relazy replay (~9 MB/s at 10 Hz 1226x370)
+  log_max_mb: 8192           # one run stops recording at 8 GB
+  log_dir_max_mb: 65536      # the oldest logs are deleted to keep /var/log/relazy under 64 GB
   threads:
     camera: {priority: 40, cpu: 1}
     gnss: {priority: 45, cpu: 0}

@@ -52,7 +52,8 @@ class Section {
 
   void get_positive(const char* key, double& out) {
     get(key, out);
-    if (!(out > 0.0) || !std::isfinite(out)) fail(node_[key] ? node_[key] : node_, key, "must be > 0");
+    if (!(out > 0.0) || !std::isfinite(out))
+      fail(node_[key] ? node_[key] : node_, key, "must be > 0");
   }
   void get_positive(const char* key, int& out) {
     get(key, out);
@@ -74,7 +75,8 @@ class Section {
     seen_.insert(key);
     if (!has(key)) return;
     const YAML::Node n = node_[key];
-    if (!n.IsSequence() || n.size() != N) fail(n, key, "expected a list of " + std::to_string(N) + " numbers");
+    if (!n.IsSequence() || n.size() != N)
+      fail(n, key, "expected a list of " + std::to_string(N) + " numbers");
     for (std::size_t i = 0; i < N; ++i) {
       try {
         out[i] = n[i].as<double>();
@@ -93,7 +95,8 @@ class Section {
   const YAML::Node& node() const { return node_; }
   std::string join(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
 
-  [[noreturn]] void fail(const YAML::Node& at, const std::string& key, const std::string& what) const {
+  [[noreturn]] void fail(const YAML::Node& at, const std::string& key,
+                         const std::string& what) const {
     std::ostringstream os;
     os << file_;
     if (at && at.Mark().line >= 0) os << ":" << at.Mark().line + 1;
@@ -104,10 +107,14 @@ class Section {
  private:
   template <class T>
   static const char* type_name() {
-    if constexpr (std::is_same_v<T, bool>) return "true or false";
-    else if constexpr (std::is_integral_v<T>) return "an integer";
-    else if constexpr (std::is_floating_point_v<T>) return "a number";
-    else return "a string";
+    if constexpr (std::is_same_v<T, bool>)
+      return "true or false";
+    else if constexpr (std::is_integral_v<T>)
+      return "an integer";
+    else if constexpr (std::is_floating_point_v<T>)
+      return "a number";
+    else
+      return "a string";
   }
 
   YAML::Node node_;
@@ -173,7 +180,8 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
         Section d(list[i], s.join("drives[" + std::to_string(i) + "]"), file);
         DriveConfig dc;
         d.get("node_id", dc.node_id);
-        if (dc.node_id < 1 || dc.node_id > 127) d.fail(list[i]["node_id"], "node_id", "must be 1..127");
+        if (dc.node_id < 1 || dc.node_id > 127)
+          d.fail(list[i]["node_id"], "node_id", "must be 1..127");
         d.get_one_of("side", dc.side, {"left", "right"});
         d.get("inverted", dc.inverted);
         k.drives.push_back(dc);
@@ -221,6 +229,10 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
     Section s = top.sub("runtime");
     s.get("mlockall", c.runtime.mlockall);
     s.get("log_dir", c.runtime.log_dir);
+    s.get_positive("log_max_mb", c.runtime.log_max_mb);
+    s.get_positive("log_dir_max_mb", c.runtime.log_dir_max_mb);
+    if (c.runtime.log_max_mb > c.runtime.log_dir_max_mb)
+      s.fail(s.node(), "log_max_mb", "must not exceed log_dir_max_mb");
     Section th = s.sub("threads");
     read_thread(th.sub("camera"), c.runtime.camera);
     read_thread(th.sub("gnss"), c.runtime.gnss);

@@ -40,15 +40,15 @@ struct RobotConfig {
 };
 
 struct CameraConfig {
-  std::string source;        // kitti:DIR, euroc:DIR, v4l2:/dev/videoN[,/dev/videoM], shm:NAME
-  std::string calibration;   // YAML calibration for v4l2 sources
-  int pool_frames = 8;       // preallocated stereo frames
-  int max_features = 2000;   // per image
+  std::string source;       // kitti:DIR, euroc:DIR, v4l2:/dev/videoN[,/dev/videoM], shm:NAME
+  std::string calibration;  // YAML calibration for v4l2 sources
+  int pool_frames = 8;      // preallocated stereo frames
+  int max_features = 2000;  // per image
 };
 
 struct GnssConfig {
   bool enabled = true;
-  std::string device;        // serial device or capture file; empty: no GNSS
+  std::string device;  // serial device or capture file; empty: no GNSS
   int baud = 115200;
   std::string min_fix = "rtk_float";  // weakest fix type used by the path-tracking error
   double window_width_m = 1.0;        // teach and live window length along the path
@@ -70,13 +70,13 @@ struct DriveConfig {
 struct CanConfig {
   std::string bus = "socketcan:can0";  // or udp:LOCAL_PORT:PEER_HOST:PEER_PORT
   std::vector<DriveConfig> drives;
-  double period_ms = 20.0;             // motor loop (50 Hz)
-  int heartbeat_ms = 100;              // relazy's heartbeat producer
-  int drive_heartbeat_ms = 100;        // drives' heartbeat producer
-  double gear_ratio = 1.0;             // motor revolutions per wheel revolution
+  double period_ms = 20.0;       // motor loop (50 Hz)
+  int heartbeat_ms = 100;        // relazy's heartbeat producer
+  int drive_heartbeat_ms = 100;  // drives' heartbeat producer
+  double gear_ratio = 1.0;       // motor revolutions per wheel revolution
   double wheel_radius_m = 0.15;
-  double velocity_units_per_rps = 1.0; // drive velocity units (0x60FF) per motor rev/s
-  double track_width_m = 0.5;          // effective (skid-steer) track width
+  double velocity_units_per_rps = 1.0;  // drive velocity units (0x60FF) per motor rev/s
+  double track_width_m = 0.5;           // effective (skid-steer) track width
 };
 
 struct TrackerConfig {
@@ -91,7 +91,7 @@ struct SafetyConfig {
   double estimate_timeout_s = 1.0;
   double max_position_sigma_m = 0.5;  // dead-reckoning uncertainty that stops the robot
   double stop_decel_mps2 = 1.0;
-  std::string deadman_device;         // /dev/input/jsN; empty: no dead-man
+  std::string deadman_device;  // /dev/input/jsN; empty: no dead-man
   int deadman_button = 0;
 };
 
@@ -107,7 +107,9 @@ struct MapConfig {
 struct RuntimeConfig {
   bool mlockall = false;
   ThreadConfig camera, gnss, localization, motor;
-  std::string log_dir;  // raw-input log for replay; empty: no log
+  std::string log_dir;              // raw-input log for replay; empty: no log
+  double log_max_mb = 8192.0;       // one log stops recording at this size
+  double log_dir_max_mb = 32768.0;  // oldest relazy-*.rlog in log_dir deleted to stay under this
 };
 
 struct RelazyConfig {

@@ -81,7 +81,9 @@ void InputRecorder::stop() {
 InputRecorder::Slot* InputRecorder::acquire(Pool& p) {
   // Slots are taken round-robin and the writer frees them in queue order, so the slot at the
   // cursor is the oldest one: busy means every slot is.
-  if (closed_ || p.busy[p.next].load(std::memory_order_acquire) != 0) {
+  const bool log_full =
+      config_.max_bytes > 0 && stats_.bytes.load(std::memory_order_relaxed) >= config_.max_bytes;
+  if (closed_ || log_full || p.busy[p.next].load(std::memory_order_acquire) != 0) {
     ++pending_drops_;
     stats_.dropped.fetch_add(1, std::memory_order_relaxed);
     return nullptr;
@@ -218,7 +220,8 @@ void InputRecorder::print_stats(std::FILE* out) const {
   char lat[160];
   stats_.frame_write.format("frame write", lat, sizeof lat);
   std::fprintf(out,
-               "  record %s: %llu records (%llu frames), %.1f MB, %llu dropped (pool full), %llu "
+               "  record %s: %llu records (%llu frames), %.1f MB, %llu dropped (pool full or size "
+               "limit), %llu "
                "write errors; %s\n",
                config_.path.c_str(), static_cast<unsigned long long>(stats_.records.load()),
                static_cast<unsigned long long>(stats_.frames.load()),

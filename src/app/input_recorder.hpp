@@ -38,13 +38,17 @@ struct InputRecorderConfig {
   int frame_height = 0;
   int frame_slots = 16;
   int small_slots = 1024;
+  // Size limit of the log (0: none). Once the file has reached it, every further input is
+  // dropped and counted like a full pool (one gap record, then the end record): a long run on
+  // the robot cannot fill its disk.
+  std::uint64_t max_bytes = 0;
 };
 
 struct InputRecorderStats {
   std::atomic<std::uint64_t> records{0};  // written to the file
   std::atomic<std::uint64_t> frames{0};
   std::atomic<std::uint64_t> bytes{0};    // file size
-  std::atomic<std::uint64_t> dropped{0};  // pool full (or a frame larger than the slots)
+  std::atomic<std::uint64_t> dropped{0};  // pool full, log at max_bytes, or a frame too large
   std::atomic<std::uint64_t> write_errors{0};
   msg::LatencyHistogram frame_write;  // one frame record's writev
 };

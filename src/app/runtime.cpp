@@ -5,6 +5,7 @@
 #include <sys/mman.h>
 #include <systemd/sd-daemon.h>
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <chrono>
@@ -130,10 +131,53 @@ control::Cia402MasterConfig master_config(const RelazyConfig& c) {
   return m;
 }
 
-// Where this run records its inputs: --record, else a new file in runtime.log_dir, else nowhere.
+}  // namespace
+
+// Deletes the oldest relazy-*.rlog files of `dir` until the others and `reserve_bytes` fit in
+// `max_bytes`. Returns how many it deleted.
+int prune_input_logs(const std::string& dir, std::uint64_t max_bytes, std::uint64_t reserve_bytes) {
+  namespace fs = std::filesystem;
+  struct Log {
+    fs::path path;
+    fs::file_time_type time;
+    std::uint64_t bytes;
+  };
+  std::vector<Log> logs;
+  std::uint64_t total = 0;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (!e.is_regular_file(ec) || name.rfind("relazy-", 0) != 0 || e.path().extension() != ".rlog")
+      continue;
+    logs.push_back({e.path(), e.last_write_time(ec), static_cast<std::uint64_t>(e.file_size(ec))});
+    total += logs.back().bytes;
+  }
+  std::sort(logs.begin(), logs.end(), [](const Log& a, const Log& b) { return a.time < b.time; });
+  int deleted = 0;
+  for (const Log& l : logs) {
+    if (total + reserve_bytes <= max_bytes) break;
+    if (fs::remove(l.path, ec)) {
+      total -= l.bytes;
+      ++deleted;
+    }
+  }
+  return deleted;
+}
+
+namespace {
+
+// Where this run records its inputs: --record, else a new file in runtime.log_dir (after making
+// room under runtime.log_dir_max_mb), else nowhere.
 std::string record_path(const RelazyConfig& c, const RuntimeOptions& o) {
   if (!o.record_path.empty() || c.runtime.log_dir.empty()) return o.record_path;
   std::filesystem::create_directories(c.runtime.log_dir);
+  const int pruned = prune_input_logs(c.runtime.log_dir,
+                                      static_cast<std::uint64_t>(c.runtime.log_dir_max_mb * 1e6),
+                                      static_cast<std::uint64_t>(c.runtime.log_max_mb * 1e6));
+  if (pruned > 0)
+    std::fprintf(stderr,
+                 "relazy: deleted the %d oldest input logs in %s (runtime.log_dir_max_mb)\n",
+                 pruned, c.runtime.log_dir.c_str());
   const std::time_t now = std::time(nullptr);
   std::tm utc{};
   gmtime_r(&now, &utc);
@@ -240,6 +284,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
       rc.path = log;
       rc.frame_width = cal.width;
       rc.frame_height = cal.height;
+      rc.max_bytes = static_cast<std::uint64_t>(cfg.runtime.log_max_mb * 1e6);
       recorder = std::make_unique<InputRecorder>(rc, log_header(cfg, opt, cal, map_path));
       recorder->start();
       pipeline->set_recorder(recorder.get());

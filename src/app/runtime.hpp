@@ -36,16 +36,20 @@ namespace relazy::app {
 
 struct RuntimeOptions {
   RunMode mode = RunMode::repeat;
-  std::string map_path;        // empty: config.map.path
-  std::uint32_t teach_run = 0; // repeat: which teach run to follow
-  bool drive = true;           // start the motor thread (needs can.bus and can.drives)
-  bool auto_resume = false;    // release the power-up safety latch once the drives are enabled
-  double duration_s = 0.0;     // stop after this long (0: until a signal or end of stream)
-  std::string record_path;     // input log to create; empty: a new file in config.runtime.log_dir
-                               // when that is set, else no recording
-  std::string config_text;     // the configuration as loaded (recorded); empty: re-read the file
-  std::string version;         // relazy's version (recorded)
+  std::string map_path;         // empty: config.map.path
+  std::uint32_t teach_run = 0;  // repeat: which teach run to follow
+  bool drive = true;            // start the motor thread (needs can.bus and can.drives)
+  bool auto_resume = false;     // release the power-up safety latch once the drives are enabled
+  double duration_s = 0.0;      // stop after this long (0: until a signal or end of stream)
+  std::string record_path;      // input log to create; empty: a new file in config.runtime.log_dir
+                                // when that is set, else no recording
+  std::string config_text;      // the configuration as loaded (recorded); empty: re-read the file
+  std::string version;          // relazy's version (recorded)
 };
+
+// Keeps runtime.log_dir within its budget: deletes the oldest relazy-*.rlog files of `dir` until
+// the rest plus `reserve_bytes` (the coming log) fit in `max_bytes`. Returns how many it deleted.
+int prune_input_logs(const std::string& dir, std::uint64_t max_bytes, std::uint64_t reserve_bytes);
 
 // Runs until stopped; returns the process exit code. Errors at start-up (config, map, devices)
 // are printed with their file/device and give exit code 2.

@@ -48,10 +48,21 @@ TEST(Config, WrongTypeAndRangeAreErrors) {
                "robot.yaml:3: can.drives[0].node_id: must be 1..127");
   expect_error("can:\n  drives:\n    - {node_id: 2, side: middle}\n",
                "robot.yaml:3: can.drives[0].side: must be one of: left, right");
-  expect_error("gnss:\n  sigma: [1, 2]\n", "robot.yaml:2: gnss.sigma: expected a list of 6 numbers");
-  expect_error("gnss:\n  min_fix: great\n",
-               "robot.yaml:2: gnss.min_fix: must be one of: single, dgps, ppp, rtk_float, rtk_fixed");
+  expect_error("gnss:\n  sigma: [1, 2]\n",
+               "robot.yaml:2: gnss.sigma: expected a list of 6 numbers");
+  expect_error(
+      "gnss:\n  min_fix: great\n",
+      "robot.yaml:2: gnss.min_fix: must be one of: single, dgps, ppp, rtk_float, rtk_fixed");
   expect_error("camera: [1, 2]\n", "robot.yaml:1: camera: expected a mapping");
+}
+
+TEST(Config, InputLogLimits) {
+  const RelazyConfig c =
+      parse_config("runtime:\n  log_max_mb: 500\n  log_dir_max_mb: 2000\n", "robot.yaml");
+  EXPECT_EQ(c.runtime.log_max_mb, 500.0);
+  EXPECT_EQ(c.runtime.log_dir_max_mb, 2000.0);
+  expect_error("runtime:\n  log_max_mb: 5000\n  log_dir_max_mb: 2000\n",
+               "robot.yaml:2: runtime.log_max_mb: must not exceed log_dir_max_mb");
 }
 
 TEST(Config, SyntaxErrorNamesLine) {

@@ -4,6 +4,7 @@
 // allocation-free and never blocking when the writer stalls.
 #include "src/app/input_log.hpp"
 #include "src/app/input_recorder.hpp"
+#include "src/app/runtime.hpp"
 
 #include <gtest/gtest.h>
 #include <zlib.h>
@@ -444,6 +445,83 @@ TEST(InputRecorder, WritesEverythingInOrderThroughItsThread) {
   EXPECT_EQ(in_gaps, dropped);
   EXPECT_FALSE(r.next(rec));
   EXPECT_EQ(r.torn_bytes(), 0u);
+}
+
+TEST(InputRecorder, StopsRecordingAtItsSizeLimit) {
+  const std::string path = temp_path("limit.rlog");
+  const cv::Mat left = noise_image(1226, 370, 3), right = noise_image(1226, 370, 4);
+  const std::uint64_t frame_bytes = 2ull * 1226 * 370;
+  InputRecorderConfig c = recorder_config(path, 4, 64);
+  c.max_bytes = 10 * frame_bytes;
+  int accepted = 0;
+  {
+    InputRecorder rec(c, sample_header());
+    rec.start();
+    for (int i = 0; i < 40; ++i) {
+      msg::StereoFrame f;
+      f.t_mono = 20'000'000'000 + i;
+      f.sequence = static_cast<std::uint32_t>(i);
+      // A free slot comes within a few writes; once the log is full none ever does.
+      bool ok = false;
+      for (int tries = 0; tries < 200 && !ok; ++tries) {
+        ok = rec.record_frame(f, left, right);
+        if (!ok) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      }
+      if (!ok) break;  // 200 ms without a free slot: the log is full
+      ++accepted;
+    }
+    EXPECT_FALSE(rec.record_gnss(sample_fix(0))) << "small records stop too";
+    rec.stop();
+    EXPECT_GT(rec.stats().dropped.load(), 0u);
+    EXPECT_EQ(rec.stats().frames.load(), static_cast<std::uint64_t>(accepted));
+  }
+  // Recording stops once the file has reached the limit; what was queued then (at most the
+  // frame pool) is still written.
+  EXPECT_GE(accepted, 10);
+  EXPECT_LE(accepted, 10 + 4 + 1);
+  const std::uint64_t size = std::filesystem::file_size(path);
+  EXPECT_GE(size, c.max_bytes);
+  EXPECT_LT(size, c.max_bytes + 5 * (frame_bytes + 4096));
+  // The log is whole: its frames (with gaps where the retries above found the pool busy), then
+  // one gap for everything refused at the limit, then the end record.
+  InputLogReader r(path);
+  LogRecord rec;
+  int frames = 0;
+  RecordType before_last = RecordType::header, last = RecordType::header;
+  while (r.next(rec)) {
+    frames += rec.type == RecordType::frame;
+    before_last = last;
+    last = rec.type;
+  }
+  EXPECT_EQ(frames, accepted);
+  EXPECT_EQ(before_last, RecordType::gap);
+  EXPECT_EQ(last, RecordType::end);
+  EXPECT_EQ(r.torn_bytes(), 0u);
+}
+
+TEST(InputLogDir, OldestLogsAreDeletedToStayWithinTheBudget) {
+  namespace fs = std::filesystem;
+  const fs::path dir = temp_path("logdir");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  auto make = [&](const std::string& name, std::size_t bytes, int age_s) {
+    std::ofstream(dir / name, std::ios::binary) << std::string(bytes, 'x');
+    fs::last_write_time(dir / name, fs::file_time_type::clock::now() - std::chrono::seconds(age_s));
+  };
+  make("relazy-repeat-1.rlog", 4000, 400);  // oldest
+  make("relazy-teach-2.rlog", 3000, 300);
+  make("relazy-repeat-3.rlog", 2000, 200);
+  make("relazy-repeat-4.rlog", 1000, 100);  // newest
+  make("notes.txt", 9000, 500);             // not a relazy log: never touched
+  // Budget 8000 with 2500 kept free for the coming log: 10000 -> delete 4000 and 3000 -> 3000.
+  EXPECT_EQ(prune_input_logs(dir.string(), 8000, 2500), 2);
+  EXPECT_FALSE(fs::exists(dir / "relazy-repeat-1.rlog"));
+  EXPECT_FALSE(fs::exists(dir / "relazy-teach-2.rlog"));
+  EXPECT_TRUE(fs::exists(dir / "relazy-repeat-3.rlog"));
+  EXPECT_TRUE(fs::exists(dir / "relazy-repeat-4.rlog"));
+  EXPECT_TRUE(fs::exists(dir / "notes.txt"));
+  EXPECT_EQ(prune_input_logs(dir.string(), 8000, 2500), 0) << "already within the budget";
+  fs::remove_all(dir);
 }
 
 TEST(InputRecorder, ProducerSideMakesNoHeapAllocation) {
