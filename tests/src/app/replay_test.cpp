@@ -77,7 +77,7 @@ TEST(Replay, RelazyReplayReproducesARecordedRunBitForBit) {
                 d + "/teach.out"),
             0)
       << slurp(d + "/teach.out");
-  EXPECT_NE(slurp(d + "/teach.out").find(" 0 dropped (pool full)"), std::string::npos)
+  EXPECT_NE(slurp(d + "/teach.out").find(" 0 dropped (pool full or size limit)"), std::string::npos)
       << slurp(d + "/teach.out");
   ASSERT_EQ(run(relazy + " replay --log " + d + "/teach.rlog --map " + d + "/teach-replayed.db",
                 d + "/teach-replay.out"),
@@ -95,7 +95,8 @@ TEST(Replay, RelazyReplayReproducesARecordedRunBitForBit) {
             0)
       << slurp(d + "/repeat.out");
   const std::string repeat_out = slurp(d + "/repeat.out");
-  EXPECT_NE(repeat_out.find("0 dropped (pool full)"), std::string::npos) << repeat_out;
+  EXPECT_NE(repeat_out.find("0 dropped (pool full or size limit)"), std::string::npos)
+      << repeat_out;
   std::printf("%s", repeat_out.c_str());
   const auto log_bytes = std::filesystem::file_size(d + "/repeat.rlog");
   std::printf("repeat log: %.1f MB, %.1f kB per frame\n", static_cast<double>(log_bytes) * 1e-6,
