@@ -15,7 +15,9 @@ gnss:
   baud: 115200
   min_fix: rtk_float
   window_width_m: 1.0
-  sigma: [0.05, 0.05, 1.0, 10.0, 10.0, 2.0]
+  # GNSS gives position; its heading, from 1 m windows under a place-dependent multipath bias, is
+  # weak: with yaw sigma 2 deg the GNSS-only night repeat weaved +-0.2 m (tools/experiment).
+  sigma: [0.05, 0.05, 1.0, 10.0, 10.0, 10.0]
 can:
   bus: udp:20000:127.0.0.1:20001   # cannelloni-style UDP to the simulator's drives
   drives:
