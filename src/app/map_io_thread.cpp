@@ -85,7 +85,7 @@ void MapIoThread::give_back(int e) {
   --n_entries_;
 }
 
-void MapIoThread::drain() {
+void MapIoThread::collect() {
   Done d;
   while (done_.pop(d)) {
     const int e = find_entry({d.run, d.index});
@@ -96,6 +96,10 @@ void MapIoThread::drain() {
     entries_[static_cast<std::size_t>(e)].slot = d.slot;
     entries_[static_cast<std::size_t>(e)].ok = d.ok;
   }
+}
+
+void MapIoThread::drain() {
+  collect();
   // What was read ahead and is no longer wanted goes back to the pool.
   for (int i = n_entries_ - 1; i >= 0; --i) {
     const Entry& en = entries_[static_cast<std::size_t>(i)];
@@ -153,16 +157,7 @@ bool MapIoThread::load(map::VertexId id, map::CachedVertex& out, std::size_t max
     const auto timeout_ns = static_cast<std::int64_t>(config_.wait_timeout_s * 1e9);
     while (true) {
       std::this_thread::sleep_for(std::chrono::microseconds(50));
-      Done d;
-      while (done_.pop(d)) {  // as drain(), without dropping anything while we wait
-        const int k = find_entry({d.run, d.index});
-        if (k < 0) {
-          free_.push(d.slot);
-          continue;
-        }
-        entries_[static_cast<std::size_t>(k)].slot = d.slot;
-        entries_[static_cast<std::size_t>(k)].ok = d.ok;
-      }
+      collect();  // not drain(): nothing is dropped while we wait
       e = find_entry(id);
       if (entries_[static_cast<std::size_t>(e)].slot >= 0) break;
       if (msg::mono_now_ns() - t0 > timeout_ns) {

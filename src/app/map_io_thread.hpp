@@ -92,7 +92,8 @@ class MapIoThread final : public map::VertexLoader {
   };
 
   void run_io();
-  // Consumer side.
+  // Consumer side: collect() takes the finished reads, drain() also drops unwanted ones.
+  void collect();
   void drain();
   int find_entry(map::VertexId id) const;
   bool request(map::VertexId id);

@@ -14,6 +14,7 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <memory>
 #include <sstream>
 #include <thread>
@@ -366,11 +367,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     constexpr int kPendingFixes = 512;
     static std::array<msg::GnssFix, kPendingFixes> pending;
     int pending_head = 0, pending_count = 0;
-    msg::WheelOdometry wheel{};
-    while (t.running.load(std::memory_order_relaxed)) {
-      t.heartbeat.store(msg::mono_now_ns(), std::memory_order_relaxed);
-      msg::WheelOdometry o;
-      while (odometry.pop(o)) wheel = o;
+    auto take_fixes = [&] {
       msg::GnssFix g;
       while (fixes.pop(g)) {
         if (pending_count == kPendingFixes) {  // oldest out: hours behind is a fault anyway
@@ -380,6 +377,24 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
         }
         pending[static_cast<std::size_t>((pending_head + pending_count++) % kPendingFixes)] = g;
       }
+    };
+    // In timestamp order, the waiting fixes up to `until`. The recorder sees each input just
+    // before the estimator does (replay feeds them back in this order).
+    auto hand_over_fixes = [&](msg::MonoNs until) {
+      while (pending_count > 0) {
+        const msg::GnssFix& fix = pending[static_cast<std::size_t>(pending_head)];
+        if (fix.t_mono > until) break;
+        pipeline->add_gnss(fix);
+        pending_head = (pending_head + 1) % kPendingFixes;
+        --pending_count;
+      }
+    };
+    msg::WheelOdometry wheel{};
+    while (t.running.load(std::memory_order_relaxed)) {
+      t.heartbeat.store(msg::mono_now_ns(), std::memory_order_relaxed);
+      msg::WheelOdometry o;
+      while (odometry.pop(o)) wheel = o;
+      take_fixes();
       if (!frames.pop(f)) {
         if (t.end_of_stream && frames.empty()) break;
         std::this_thread::sleep_for(std::chrono::milliseconds(1));
@@ -396,15 +411,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
           f = newer;
         }
       }
-      // Timestamp order: the fixes received before this frame first. The recorder sees each
-      // input just before the estimator does (replay feeds them back in this order).
-      while (pending_count > 0) {
-        const msg::GnssFix& fix = pending[static_cast<std::size_t>(pending_head)];
-        if (fix.t_mono > f.t_mono) break;
-        pipeline->add_gnss(fix);
-        pending_head = (pending_head + 1) % kPendingFixes;
-        --pending_count;
-      }
+      hand_over_fixes(f.t_mono);  // the fixes received before this frame first
       const cv::Mat& left = camera->pool().left(f.pool_slot);
       const cv::Mat& right = camera->pool().right(f.pool_slot);
       const FrameOutcome out = pipeline->process(f, left, right, wheel.valid ? &wheel : nullptr);
@@ -424,15 +431,8 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     // Teach ends: the fixes that came after the last frame belong to the route too (they are
     // appended to the last vertex, as relazy teach does).
     if (teach) {
-      msg::GnssFix g;
-      while (fixes.pop(g)) {
-        if (pending_count == kPendingFixes) break;
-        pending[static_cast<std::size_t>((pending_head + pending_count++) % kPendingFixes)] = g;
-      }
-      for (; pending_count > 0; --pending_count) {
-        pipeline->add_gnss(pending[static_cast<std::size_t>(pending_head)]);
-        pending_head = (pending_head + 1) % kPendingFixes;
-      }
+      take_fixes();
+      hand_over_fixes(std::numeric_limits<msg::MonoNs>::max());
     }
   });
 
