@@ -99,6 +99,15 @@ void set_fix(Observation& o, FixRank rank, FixType fix) {
   o.fix = fix;
 }
 
+// NMEA 4.10/4.11 navigational status (the last field of GNS and RMC): S safe, C caution,
+// U unsafe, V "the equipment does not provide a navigational status indication". Only U says
+// something about the fix (its integrity check failed); V is the absence of a statement, not an
+// invalid fix (gpsd ignores the field too). Unsafe clears the fix at the highest rank, so no
+// other sentence of the epoch can bring it back.
+void nav_status(Observation& o, string_view status) {
+  if (status == "U") set_fix(o, FixRank::quality, FixType::none);
+}
+
 // RMC/GLL: status A/V plus an optional FAA mode letter (NMEA 2.3+).
 void status_and_mode(Observation& o, string_view status, string_view mode) {
   if (status == "V") {
@@ -146,6 +155,7 @@ DecodeStatus decode_rmc(const NmeaFields& f, Observation& o) {
     }
   }
   status_and_mode(o, f[2], f[12]);
+  nav_status(o, f[13]);
   return DecodeStatus::decoded;
 }
 
@@ -177,7 +187,7 @@ DecodeStatus decode_gns(const NmeaFields& f, Observation& o) {
       if (fix_preference(fix_from_faa_mode(c)) > fix_preference(best)) best = fix_from_faa_mode(c);
     set_fix(o, FixRank::quality, best);
   }
-  if (f[13] == "V") set_fix(o, FixRank::quality, FixType::none);  // 4.10 navigational status
+  nav_status(o, f[13]);
   return DecodeStatus::decoded;
 }
 

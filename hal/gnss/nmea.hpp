@@ -6,7 +6,8 @@
 // than 82 characters. Empty fields are "no value" (NaN / -1), never 0. RMC two-digit years pivot
 // at 1980 (80..99 -> 19xx, 00..79 -> 20xx). GGA quality 0-9 is kept apart (4 RTK fixed, 5 RTK
 // float); FAA mode letters map to fix types (A single, D dgps, E dead reckoning, F RTK float,
-// M manual, N none, P ppp, R RTK fixed, S simulated).
+// M manual, N none, P ppp, R RTK fixed, S simulated). The 4.10/4.11 navigational status of GNS
+// and RMC: U (unsafe) clears the fix; S, C and V ("no status provided") leave it alone.
 // Not decoded (reported as unsupported, not as errors): GSV, TXT, proprietary ($P...) and
 // non-standard addresses ($SNRSTAT, $GYOACC).
 #include <array>

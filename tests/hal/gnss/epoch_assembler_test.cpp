@@ -75,6 +75,27 @@ TEST(EpochAssembler, MergesGgaAndRmcIntoOneDatedFixAndLearnsTheEpochEnder) {
   EXPECT_EQ(f.t_mono, 1);  // the epoch's last sentence
 }
 
+// An NMEA 4.11 receiver: GNS and RMC end with the navigational status V ("not provided").
+// Every epoch is a fix (before, the GNS 'V' cleared all of them).
+TEST(EpochAssembler, Nmea411ReceiverWithNavStatusVGivesEveryFix) {
+  GnssDecoder dec;
+  std::vector<std::string> s;
+  for (const char* t : {"132819.60", "132819.70", "132819.80"}) {
+    s.push_back(gga(t, 1));
+    s.push_back(with_checksum(std::string("$GNGNS,") + t +
+                              ",4134.49795459,N,09345.03431408,W,AAAN,10,0.9,278.161,-31.442,,,V"));
+    s.push_back(with_checksum(std::string("$GNRMC,") + t +
+                              ",A,4134.49795459,N,09345.03431408,W,0.148,124.888,180320,,,A,V"));
+  }
+  const Feed r = run(s, dec);
+  ASSERT_EQ(r.fixes.size(), 3u);
+  for (const msg::GnssFix& f : r.fixes) {
+    EXPECT_EQ(f.fix, FixType::single);
+    EXPECT_NEAR(f.lat_deg, 41 + 34.49795459 / 60, 1e-12);
+  }
+  EXPECT_EQ(dec.assembler().counters().epochs_no_fix, 0u);
+}
+
 TEST(EpochAssembler, TimeOfDayOnlyUntilTheDateIsKnownThenRollsOverAtMidnight) {
   GnssDecoder dec;
   const Feed r = run({gga("235959.00", 1), gga("235959.50", 1), rmc("235959.50", "311299"),

@@ -121,8 +121,40 @@ TEST(Nmea, GnsTakesTheBestConstellationModeAndHonoursNavStatus) {
   EXPECT_NEAR(o.lat_deg, -(43 + 32.69262 / 60), 1e-12);
   EXPECT_DOUBLE_EQ(o.alt_msl_m, 25.63);
   const Observation unsafe = decoded(
-      with_checksum("$GNGNS,014035.00,4332.69262,S,17235.48549,E,AA,13,0.9,25.63,11.24,,,V"));
+      with_checksum("$GNGNS,014035.00,4332.69262,S,17235.48549,E,AA,13,0.9,25.63,11.24,,,U"));
   EXPECT_EQ(unsafe.fix, FixType::none);
+  EXPECT_EQ(unsafe.fix_rank, FixRank::quality);
+}
+
+// NMEA 4.11 (and 4.10), GNS field 13 / RMC field 13, the navigational status: S safe, C caution,
+// U unsafe, V "equipment does not provide navigational status indication". V is not an invalid
+// fix; the fix comes from the mode letters. Sentences written from the standard's field lists,
+// checksums computed by hand (XOR of the bytes between '$' and '*').
+TEST(Nmea, Nmea411NavStatusVMeansNoStatusNotInvalid) {
+  const Observation gns =
+      decoded("$GNGNS,014035.00,4332.69262,S,17235.48549,E,RRFN,13,0.9,25.63,11.24,,,V*02");
+  EXPECT_EQ(gns.fix, FixType::rtk_fixed);
+  EXPECT_TRUE(gns.has_position());
+  EXPECT_NEAR(gns.lat_deg, -(43 + 32.69262 / 60), 1e-12);
+  const Observation rmc =
+      decoded("$GNRMC,014035.00,A,4332.69262,S,17235.48549,E,0.12,41.3,180425,,,R,V*31");
+  EXPECT_EQ(rmc.fix, FixType::rtk_fixed);
+  EXPECT_EQ(rmc.fix_rank, FixRank::mode_letter);
+  EXPECT_EQ(rmc.days, days_from_civil(2025, 4, 18));
+  // Safe and caution say nothing against the fix either.
+  for (const char* st : {"S", "C"}) {
+    const Observation o = decoded(with_checksum(
+        std::string("$GNGNS,014035.00,4332.69262,S,17235.48549,E,AA,13,0.9,25.63,11.24,,,") + st));
+    EXPECT_EQ(o.fix, FixType::single) << st;
+  }
+  // Unsafe (the receiver's integrity check failed) is no fix, on RMC as on GNS.
+  EXPECT_EQ(decoded("$GNGNS,014035.00,4332.69262,S,17235.48549,E,AA,13,0.9,25.63,11.24,,,U*09").fix,
+            FixType::none);
+  EXPECT_EQ(decoded("$GNRMC,014035.00,A,4332.69262,S,17235.48549,E,0.12,41.3,180425,,,A,U*21").fix,
+            FixType::none);
+  // Without satellites the mode letters still say no fix, whatever the status field.
+  EXPECT_EQ(decoded("$GNGNS,014035.00,4332.69262,S,17235.48549,E,NN,00,,,,,,V*2B").fix,
+            FixType::none);
 }
 
 TEST(Nmea, GsaVtgZdaAndGst) {
