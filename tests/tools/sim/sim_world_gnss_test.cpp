@@ -149,8 +149,8 @@ TEST(GnssReceiverSim, MultipathIsAPropertyOfThePlaceNotOfTheRun) {
   double max_diff = 0.0, rms = 0.0;
   int n = 0;
   for (double x = -30.0; x < 30.0; x += 0.5, ++n) {
-    const Eigen::Vector2d a = teach.multipath().bias(x, 2.0);
-    const Eigen::Vector2d b = repeat.multipath().bias(x, 2.0);
+    const Eigen::Vector2d a = teach.multipath().place_bias(x, 2.0);
+    const Eigen::Vector2d b = repeat.multipath().place_bias(x, 2.0);
     max_diff = std::max(max_diff, (a - b).norm());
     rms += a.squaredNorm();
   }
@@ -161,8 +161,60 @@ TEST(GnssReceiverSim, MultipathIsAPropertyOfThePlaceNotOfTheRun) {
   // Smooth: over 10 cm it changes by about the RTK noise at most (the wall part, 6 m waves of
   // 0.35 m next to the building, is the steepest: 2 pi 0.35 / 6 * 0.1 ~ 3.7 cm in the worst case).
   for (double x = -30.0; x < 30.0; x += 0.5) {
-    EXPECT_LT((teach.multipath().bias(x + 0.1, 2.0) - teach.multipath().bias(x, 2.0)).norm(), 0.03);
+    EXPECT_LT(
+        (teach.multipath().place_bias(x + 0.1, 2.0) - teach.multipath().place_bias(x, 2.0)).norm(),
+        0.03);
   }
+}
+
+// The satellite-geometry part: a teach at noon and a repeat in the evening see other biases at
+// the same places, by the configured amount (independent fields: sqrt(2) x rms per axis), more
+// next to the building; at the same clock time one sidereal day later it comes back.
+TEST(GnssReceiverSim, MultipathOfTheSkyDiffersBetweenNoonAndEvening) {
+  Scenario s = parse_scenario(kScenario, "test");
+  s.gnss.multipath_sky_m = 0.03;
+  s.gnss.building_multipath_sky_m = 0.06;
+  const MultipathField field(s, s.world_seed);
+  const double noon = s.start_utc_s, evening = noon + 5.5 * 3600.0;
+  auto rms_diff = [&](double x0, double x1, double y, double t_a, double t_b) {
+    double ss = 0.0;
+    int n = 0;
+    for (double x = x0; x < x1; x += 0.25, ++n)
+      ss += (field.sky_bias(x, y, t_a) - field.sky_bias(x, y, t_b)).squaredNorm();
+    return std::sqrt(ss / n);
+  };
+  // Open ground (far from the building at x 40..60): 2 x 3 cm = 6 cm in norm.
+  const double open = rms_diff(-400.0, -100.0, 0.0, noon, evening);
+  EXPECT_NEAR(open, 2.0 * 0.03, 0.015);
+  // The whole bias (place + sky) differs by exactly the sky part: the place part cancels.
+  for (double x = -50.0; x < -40.0; x += 1.0) {
+    const Eigen::Vector2d d = field.bias(x, 1.0, noon) - field.bias(x, 1.0, evening);
+    EXPECT_NEAR((d - (field.sky_bias(x, 1.0, noon) - field.sky_bias(x, 1.0, evening))).norm(), 0.0,
+                1e-12);
+  }
+  // Along the wall (1 m from it): the extra 6 cm x exp(-1/6) per axis on top.
+  const double a_wall = std::hypot(0.03, 0.06 * std::exp(-1.0 / 6.0));
+  const double wall = rms_diff(40.0, 60.0, 6.0, noon, evening);
+  EXPECT_NEAR(wall, 2.0 * a_wall, 0.35 * 2.0 * a_wall);
+  EXPECT_GT(wall, 1.5 * open);
+  // Minutes apart it barely moves; a sidereal day later (4 minutes earlier by the clock) it
+  // repeats exactly.
+  EXPECT_LT(rms_diff(-400.0, -100.0, 0.0, noon, noon + 60.0), 0.1 * open);
+  EXPECT_LT(rms_diff(-400.0, -100.0, 0.0, noon, noon + MultipathField::kSiderealDayS), 1e-9);
+  // The receiver applies it: the reported bias at the same place differs between the runs.
+  Scenario later = s;
+  later.start_utc_s = evening;
+  GnssReceiverSim rx_noon(s, 1), rx_evening(later, 1);
+  std::size_t n = 0;
+  rx_noon.epoch(0.0, {-200.0, 0.0, 0.0}, {}, n);
+  rx_evening.epoch(0.0, {-200.0, 0.0, 0.0}, {}, n);
+  const Eigen::Vector2d db = rx_noon.last_truth().bias - rx_evening.last_truth().bias;
+  const Eigen::Vector2d ax(rx_noon.last_truth().antenna_x, rx_noon.last_truth().antenna_y);
+  EXPECT_NEAR(
+      (db - (field.sky_bias(ax.x(), ax.y(), noon) - field.sky_bias(ax.x(), ax.y(), evening)))
+          .norm(),
+      0.0, 1e-12);
+  EXPECT_GT(db.norm(), 1e-3);
 }
 
 TEST(GnssReceiverSim, SameSeedSameBytesOtherSeedOtherNoise) {

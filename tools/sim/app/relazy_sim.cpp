@@ -13,9 +13,12 @@
 #include <sched.h>
 #include <atomic>
 
+#include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <exception>
 #include <string>
 
@@ -28,6 +31,23 @@ std::atomic<bool> g_stop{false};
 
 extern "C" void on_signal(int) {
   g_stop.store(true);
+}
+
+// "2026-06-19T17:30:00Z" (UTC) or seconds since 1970; false when it is neither.
+bool parse_utc(const std::string& text, double& out) {
+  std::tm tm{};
+  const char* end = strptime(text.c_str(), "%Y-%m-%dT%H:%M:%S", &tm);
+  if (end != nullptr && (std::strcmp(end, "Z") == 0 || *end == '\0')) {
+    out = static_cast<double>(timegm(&tm));
+    return true;
+  }
+  char* num_end = nullptr;
+  const double v = std::strtod(text.c_str(), &num_end);
+  if (num_end != text.c_str() && *num_end == '\0' && std::isfinite(v) && v >= 0.0) {
+    out = v;
+    return true;
+  }
+  return false;
 }
 
 }  // namespace
@@ -72,6 +92,15 @@ int main(int argc, char** argv) {
   app.add_option("--lighting-scale", opt.lighting_scale,
                  "multiplies the scenario's outdoor lighting (1 midday, 0.1 night)")
       ->capture_default_str();
+  std::string start_utc;
+  app.add_option("--start-utc", start_utc,
+                 "UTC at the start of the run (2026-06-19T17:30:00Z or seconds since 1970; "
+                 "default: the scenario's start_utc_s): the GNSS time tags and the sky part of "
+                 "the multipath follow it, so a repeat hours after the teach sees other biases")
+      ->check([](const std::string& v) {
+        double t = 0.0;
+        return parse_utc(v, t) ? std::string() : "not an ISO 8601 UTC time or seconds: " + v;
+      });
   bool quiet = false;
   app.add_flag("--quiet", quiet, "no progress lines on stderr");
   int rt_priority = 30;
@@ -87,6 +116,7 @@ int main(int argc, char** argv) {
   }
   opt.mode = mode == "repeat" ? relazy::sim::SimMode::repeat : relazy::sim::SimMode::teach;
   opt.verbose = !quiet;
+  if (!start_utc.empty()) parse_utc(start_utc, opt.start_utc_s);
 
   relazy::sim::Scenario scenario;
   try {

@@ -57,9 +57,24 @@ MultipathField::MultipathField(const Scenario& s, std::uint64_t world_seed) : sc
   };
   fill(open_, g.multipath_wavelength_m, a_open);
   fill(walls_, g.multipath_wavelength_m / 4.0, a_walls);
+  // The sky part: its own stream, so adding it left the place part of every world unchanged.
+  Rng sky(hash_combine(world_seed, 0x534B59ull));  // "SKY"
+  auto fill_sky = [&](std::array<Wave, 2 * kSkyWaves>& waves, double wavelength, double amp) {
+    for (auto& w : waves) {
+      const double dir = sky.uniform(0.0, 2.0 * M_PI);
+      const double k = 2.0 * M_PI / (wavelength * sky.uniform(0.5, 1.5));
+      const double period_s = 3600.0 * sky.uniform(1.0, 4.0);
+      const double sign = sky.uniform() < 0.5 ? -1.0 : 1.0;
+      w = {k * std::cos(dir), k * std::sin(dir), sky.uniform(0.0, 2.0 * M_PI), amp,
+           sign * 2.0 * M_PI / period_s};
+    }
+  };
+  const double a_sky = std::sqrt(2.0 / kSkyWaves);  // unit rms per axis, scaled in sky_bias()
+  fill_sky(sky_open_, g.multipath_wavelength_m / 2.0, a_sky);
+  fill_sky(sky_walls_, g.multipath_wavelength_m / 4.0, a_sky);
 }
 
-Eigen::Vector2d MultipathField::bias(double x, double y) const {
+Eigen::Vector2d MultipathField::place_bias(double x, double y) const {
   Eigen::Vector2d b = Eigen::Vector2d::Zero();
   for (int axis = 0; axis < 2; ++axis) {
     for (int i = 0; i < kWaves; ++i) {
@@ -69,13 +84,36 @@ Eigen::Vector2d MultipathField::bias(double x, double y) const {
   }
   const GnssSimConfig& g = scenario_.gnss;
   const double d = scenario_.distance_to_indoor(x, y);
-  if (g.building_multipath_m > 0.0 && std::isfinite(d)) {
+  if (g.building_multipath_m > 0.0 && g.building_range_m > 0.0 && std::isfinite(d)) {
     const double gain = g.building_multipath_m * std::exp(-d / g.building_range_m);
     for (int axis = 0; axis < 2; ++axis) {
       for (int i = 0; i < kWaves; ++i) {
         const Wave& w = walls_[static_cast<std::size_t>(axis * kWaves + i)];
         b[axis] += gain * w.amp * std::sin(w.kx * x + w.ky * y + w.phase);
       }
+    }
+  }
+  return b;
+}
+
+Eigen::Vector2d MultipathField::sky_bias(double x, double y, double utc_s) const {
+  const GnssSimConfig& g = scenario_.gnss;
+  const double d = scenario_.distance_to_indoor(x, y);
+  const double walls = std::isfinite(d) && g.building_range_m > 0.0
+                           ? g.building_multipath_sky_m * std::exp(-d / g.building_range_m)
+                           : 0.0;
+  if (g.multipath_sky_m <= 0.0 && walls <= 0.0) return Eigen::Vector2d::Zero();
+  const double tau = std::fmod(utc_s, kSiderealDayS);
+  Eigen::Vector2d b = Eigen::Vector2d::Zero();
+  for (int axis = 0; axis < 2; ++axis) {
+    for (int i = 0; i < kSkyWaves; ++i) {
+      const auto at = static_cast<std::size_t>(axis * kSkyWaves + i);
+      const Wave& o = sky_open_[at];
+      const Wave& w = sky_walls_[at];
+      b[axis] +=
+          g.multipath_sky_m * o.amp * std::sin(o.kx * x + o.ky * y + o.omega * tau + o.phase);
+      if (walls > 0.0)
+        b[axis] += walls * w.amp * std::sin(w.kx * x + w.ky * y + w.omega * tau + w.phase);
     }
   }
   return b;
@@ -136,6 +174,7 @@ const char* GnssReceiverSim::epoch(double t_s, const Pose2& pose, const BodyVelo
 
   truth_ = {};
   truth_.t_s = t_s;
+  truth_.utc_s = scenario_.start_utc_s + t_s;
   truth_.antenna_x = ax;
   truth_.antenna_y = ay;
   const bool sky = !scenario_.indoors(ax, ay);
@@ -152,7 +191,7 @@ const char* GnssReceiverSim::epoch(double t_s, const Pose2& pose, const BodyVelo
   had_fix_ = sky;
   truth_.quality = quality;
 
-  const UtcParts u = utc_parts(scenario_.start_utc_s + t_s);
+  const UtcParts u = utc_parts(truth_.utc_s);
   char tbuf[16];
   std::snprintf(tbuf, sizeof tbuf, "%02d%02d%02d.%02d", u.hh, u.mm, u.ss, u.cs);
   const char* tk = cfg_.talker.c_str();
@@ -170,7 +209,8 @@ const char* GnssReceiverSim::epoch(double t_s, const Pose2& pose, const BodyVelo
 
   const double sigma =
       quality == SimFixQuality::rtk_fixed ? cfg_.sigma_fixed_m : cfg_.sigma_float_m;
-  truth_.bias = field_.bias(ax, ay);
+  truth_.sky_bias = field_.sky_bias(ax, ay, truth_.utc_s);
+  truth_.bias = field_.place_bias(ax, ay) + truth_.sky_bias;
   Eigen::Vector2d err = truth_.bias + drift_ + sigma * Eigen::Vector2d(n_e, n_n);
   if (u_outlier < cfg_.outlier_prob) {
     const double mag = cfg_.outlier_m * (0.5 + u_mag);

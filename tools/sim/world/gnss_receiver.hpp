@@ -11,6 +11,10 @@
 //   true antenna position (lever arm applied)
 //   + multipath bias b(x, y): a smooth field of place, from the world seed — identical in teach
 //     and repeat, so the lazy path-tracking error cancels it
+//   + multipath of the satellite geometry s(x, y, utc): a field that also moves with the
+//     constellation over the (sidereal) day, so a teach at noon and a repeat in the evening see
+//     different biases at the same place (rms multipath_sky_m per axis in the open, more near
+//     walls); it repeats one sidereal day later, a few minutes earlier in clock time
 //   + a slow run-specific drift (first-order Gauss-Markov, drift_sigma_m, drift_tau_s)
 //   + white noise of the current mode (RTK fixed sigma_fixed_m, float sigma_float_m)
 //   + rare outliers (outlier_prob per epoch, reported as fixed: the receiver does not know).
@@ -36,21 +40,35 @@
 
 namespace relazy::sim {
 
-// The place-specific multipath bias b(x, y) (metres east, north): a sum of plane waves with
-// seeded directions, wavelengths and phases, rms `multipath_m` in the open, plus a
-// shorter-wavelength part that grows near indoor regions (reflections off walls).
+// The multipath bias (metres east, north) at a place and a UTC time, from the world seed:
+//   place_bias(x, y): a sum of plane waves with seeded directions, wavelengths and phases, rms
+//     `multipath_m` in the open, plus a shorter-wavelength part that grows near indoor regions
+//     (reflections off walls) — the same in every run;
+//   sky_bias(x, y, utc): plane waves whose phases also advance with the sidereal time (the GPS
+//     constellation repeats every sidereal day, 86164 s; each wave has a period of 1-4 h, as the
+//     reflection geometry of one satellite changes), rms `multipath_sky_m` per axis in the open
+//     plus `building_multipath_sky_m` x exp(-d / building_range_m) near indoor regions. Two times
+//     hours apart see independent sky biases: their difference has rms sqrt(2) x that per axis.
 class MultipathField {
  public:
+  static constexpr double kSiderealDayS = 86164.0905;
+
   MultipathField(const Scenario& s, std::uint64_t world_seed);
-  Eigen::Vector2d bias(double x, double y) const;
+  Eigen::Vector2d place_bias(double x, double y) const;
+  Eigen::Vector2d sky_bias(double x, double y, double utc_s) const;
+  Eigen::Vector2d bias(double x, double y, double utc_s) const {
+    return place_bias(x, y) + sky_bias(x, y, utc_s);
+  }
 
  private:
   static constexpr int kWaves = 6;
+  static constexpr int kSkyWaves = 16;
   struct Wave {
-    double kx, ky, phase, amp;
+    double kx, ky, phase, amp, omega = 0.0;  // omega: rad per second of sidereal time
   };
   const Scenario& scenario_;
   std::array<Wave, 2 * kWaves> open_{}, walls_{};  // [0, kWaves) east, [kWaves, 2 kWaves) north
+  std::array<Wave, 2 * kSkyWaves> sky_open_{}, sky_walls_{};
 };
 
 enum class SimFixQuality : std::uint8_t { none = 0, rtk_fixed = 4, rtk_float = 5 };
@@ -62,7 +80,9 @@ struct GnssEpochTruth {
   double reported_x = 0.0, reported_y = 0.0;  // world frame (what the NMEA encodes)
   double reported_alt_m = 0.0;
   double lat_deg = 0.0, lon_deg = 0.0;
-  Eigen::Vector2d bias = Eigen::Vector2d::Zero();  // multipath part
+  Eigen::Vector2d bias = Eigen::Vector2d::Zero();      // multipath, place + sky parts
+  Eigen::Vector2d sky_bias = Eigen::Vector2d::Zero();  // the part of it that moves with the sky
+  double utc_s = 0.0;                                  // the epoch's time tag
   double sigma_h_m = 0.0;
   bool outlier = false;
 };

@@ -278,6 +278,8 @@ void read_gnss(Map& top, Scenario& s) {
   m.read_positive("multipath_wavelength_m", g.multipath_wavelength_m);
   m.read_nonneg("building_multipath_m", g.building_multipath_m);
   m.read_nonneg("building_range_m", g.building_range_m);
+  m.read_nonneg("multipath_sky_m", g.multipath_sky_m);
+  m.read_nonneg("building_multipath_sky_m", g.building_multipath_sky_m);
   m.read_nonneg("drift_sigma_m", g.drift_sigma_m);
   m.read_positive("drift_tau_s", g.drift_tau_s);
   m.read("satellites", g.satellites);

@@ -107,6 +107,10 @@ struct GnssSimConfig {
   double multipath_wavelength_m = 25;  // typical spatial period
   double building_multipath_m = 0.35;  // extra amplitude next to indoor regions (walls)
   double building_range_m = 6.0;       // within this of an indoor region: float, extra bias
+  // Multipath of the satellite geometry: changes with the time of day (run's UTC), rms per axis;
+  // a teach and a repeat hours apart differ by sqrt(2) x this per axis (2 x in norm).
+  double multipath_sky_m = 0.02;           // in the open: ~4 cm teach-repeat difference
+  double building_multipath_sky_m = 0.04;  // extra next to indoor regions (exp(-d / range))
   // Slowly varying run-specific error (Gauss-Markov): does not cancel between runs.
   double drift_sigma_m = 0.01;
   double drift_tau_s = 60.0;

@@ -41,8 +41,9 @@ Pose2 start_pose(const Scenario& s, SimMode mode) {
   return mode == SimMode::repeat ? compose(s.start, s.repeat_start_offset) : s.start;
 }
 
-Scenario with_lighting_scale(Scenario s, double scale) {
-  s.lighting.scale = scale;
+Scenario with_options(Scenario s, const SimOptions& o) {
+  s.lighting.scale = o.lighting_scale;
+  if (std::isfinite(o.start_utc_s)) s.start_utc_s = o.start_utc_s;
   return s;
 }
 
@@ -56,7 +57,7 @@ AutopilotConfig autopilot_config(const Scenario& s) {
 }  // namespace
 
 Simulator::Simulator(const Scenario& scenario, const SimOptions& options)
-    : scenario_(with_lighting_scale(scenario, options.lighting_scale)),
+    : scenario_(with_options(scenario, options)),
       opt_(options),
       route_(scenario_.start, scenario_.route),
       plant_(scenario_.plant, start_pose(scenario_, options.mode)),
@@ -177,7 +178,8 @@ void Simulator::step() {
     // gets real wheel odometry in teach as on the robot.
     if (left_drive_ && right_drive_) {
       const DrivesConfig& d = scenario_.drives;
-      const double units_per_mps = d.velocity_units_per_rps * d.gear_ratio / (2.0 * M_PI * d.wheel_radius_m);
+      const double units_per_mps =
+          d.velocity_units_per_rps * d.gear_ratio / (2.0 * M_PI * d.wheel_radius_m);
       left_drive_->back_drive(units_per_mps * left * (d.left_inverted ? -1.0 : 1.0));
       right_drive_->back_drive(units_per_mps * right * (d.right_inverted ? -1.0 : 1.0));
     }

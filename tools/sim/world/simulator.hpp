@@ -19,6 +19,7 @@
 #include <condition_variable>
 #include <cstdint>
 #include <cstdio>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -59,6 +60,9 @@ struct SimOptions {
   std::string truth_csv;                              // empty: no ground-truth log
   std::string gnss_log;                               // copy of the NMEA bytes (tests)
   double lighting_scale = 1.0;
+  // UTC of t = 0 (s since 1970); NaN: the scenario's start_utc_s. The sky part of the GNSS
+  // multipath and the NMEA time tags follow it.
+  double start_utc_s = std::numeric_limits<double>::quiet_NaN();
   bool verbose = true;  // progress on stderr every 10 s of run time
 };
 
