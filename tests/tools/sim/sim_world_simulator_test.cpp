@@ -83,9 +83,45 @@ TEST(Simulator, TeachAutopilotDrivesTheWholeRouteAndTheBuildingHasNoGnss) {
   EXPECT_NEAR(r.stats.t_s, 185.7 / 0.8 + 2.0 + 2.0, 3.0);
   EXPECT_NEAR(r.stats.distance_m, 185.7, 0.5);
   EXPECT_LT(r.max_lateral, 0.06);
-  // 30 m indoors at 0.8 m/s: ~37 s without a fix (the antenna is 0 m ahead of the axle).
-  EXPECT_NEAR(static_cast<double>(r.stats.gnss_no_fix) / 10.0, 30.0 / 0.8, 1.5);
+  // 30 m indoors at 0.8 m/s: ~37 s without a fix, besides the short outages outdoors.
+  EXPECT_NEAR(static_cast<double>(r.stats.gnss_no_fix - r.stats.gnss_outage) / 10.0, 30.0 / 0.8,
+              1.5);
   EXPECT_GT(r.stats.gnss_fixed, r.stats.gnss_epochs / 2);
+}
+
+// In the simulator an epoch's bytes appear on the line only after its latency, as a burst at
+// the scenario's baud rate: relazy reads the position of time t at t + 30..150 ms + the burst.
+TEST(Simulator, GnssEpochsReachTheLineAfterTheirLatency) {
+  Scenario s = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
+  // Latencies up to 90 ms: one epoch's burst (~25 ms) is over before the next can start, so
+  // each epoch's first byte can be told apart.
+  s.gnss.latency_max_s = 0.09;
+  SimOptions o;
+  o.realtime_factor = 0.0;
+  o.can_uri = o.gnss_link = o.camera_shm = "none";
+  o.verbose = false;
+  Simulator sim(s, o);
+  const double dt = 1.0 / s.plant.rate_hz, bt = 10.0 / s.gnss.baud;
+  for (int epoch = 0; epoch < 50; ++epoch) {
+    const double tag = 0.1 * epoch;
+    // Poll up to tag + 25 ms: the earlier epochs are out, this one (>= 30 ms) not yet.
+    while (sim.time() < tag + 0.025 - 1e-9) sim.step();
+    ASSERT_EQ(sim.stats().gnss_epochs, static_cast<std::uint64_t>(epoch + 1));
+    const double latency = sim.gnss().last_truth().latency_s;
+    ASSERT_GE(latency, 0.03);
+    ASSERT_LE(latency, 0.09);
+    const std::uint64_t before = sim.stats().gnss_bytes;
+    double first = -1.0;
+    while (first < 0.0 && sim.time() < tag + 0.1 - 1e-9) {
+      const double polled_at = sim.time();  // the step polls the line at its start time
+      sim.step();
+      if (sim.stats().gnss_bytes > before) first = polled_at;
+    }
+    // The first byte is complete at tag + latency + one byte time; the poll after that sees it.
+    ASSERT_GE(first, 0.0) << epoch;
+    EXPECT_GE(first + 1e-9, tag + latency + bt) << epoch;
+    EXPECT_LT(first, tag + latency + bt + dt) << epoch;
+  }
 }
 
 }  // namespace

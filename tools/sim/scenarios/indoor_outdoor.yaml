@@ -73,14 +73,31 @@ drives:   # as config/sim.yaml: node 1 left, node 2 right (mirrored)
   velocity_units_per_rps: 4096.0   # config/sim.yaml: counts/s per motor rev/s
 gnss:
   rate_hz: 10
-  lever_arm: [0.0, 0.0, 1.0]   # config/sim.yaml T_vehicle_antenna
+  baud: 115200                  # config/sim.yaml gnss.baud: an epoch's burst takes ~25 ms
+  latency_min_s: 0.03           # epoch reaches the pty 30-150 ms after its time tag
+  latency_scale_s: 0.03
+  latency_max_s: 0.15
   sigma_fixed_m: 0.015
-  sigma_float_m: 0.15
+  sigma_float_m: 0.03           # white noise in float, on top of the wandering float bias
+  float_bias_sigma_m: 0.12      # RTK float: decimetre bias, redrawn at each fixed -> float
+  float_bias_tau_s: 30
   float_rate_per_s: 0.01
+  float_duration_s: 4
+  refix_time_s: 35              # float after leaving the building: ~28 m at 0.8 m/s
+  wrong_fix_prob: 0.03          # per float -> fixed: a wrong fix, reported fixed
+  wrong_fix_m: 0.25
+  wrong_fix_duration_s: 40
   outlier_prob: 0.003
-  multipath_m: 0.12
+  outage_rate_per_s: 0.005      # trees, passing vehicles: ~1 outage in 3 minutes outdoors
+  outage_duration_s: 3
+  sigma_optimism: 1.5           # true rms / GST sigma: fixed, float, extra next to walls
+  sigma_optimism_float: 2.5
+  sigma_optimism_walls: 2.0
+  multipath_m: 0.12             # of the place: the same every run
   building_multipath_m: 0.35
   building_range_m: 6.0
+  multipath_sky_m: 0.02         # of the satellite geometry: changes with the run's UTC time
+  building_multipath_sky_m: 0.04
 camera:
   width: 640
   height: 480

@@ -129,6 +129,14 @@ GnssReceiverSim::GnssReceiverSim(const Scenario& scenario, std::uint64_t run_see
                                  e0_, n0_, gamma, k);
 }
 
+double GnssReceiverSim::latency_for(double u) const {
+  const double range = cfg_.latency_max_s - cfg_.latency_min_s;
+  if (range <= 0.0) return cfg_.latency_min_s;
+  const double m = cfg_.latency_scale_s;
+  const double x = -m * std::log1p(-u * -std::expm1(-range / m));
+  return cfg_.latency_min_s + std::min(x, range);
+}
+
 void GnssReceiverSim::world_to_latlon(double x, double y, double& lat_deg, double& lon_deg) const {
   GeographicLib::UTMUPS::Reverse(zone_, north_, e0_ + x, n0_ + y, lat_deg, lon_deg);
 }
@@ -159,8 +167,13 @@ const char* GnssReceiverSim::epoch(double t_s, const Pose2& pose, const BodyVelo
   // shift the noise of later epochs.
   const double n_e = rng_.normal(), n_n = rng_.normal(), n_u = rng_.normal();
   const double w_e = rng_.normal(), w_n = rng_.normal();
+  const double f_e = rng_.normal(), f_n = rng_.normal();    // float bias: wander
+  const double fr_e = rng_.normal(), fr_n = rng_.normal();  // float bias: fresh draw
   const double u_float = rng_.uniform(), u_float_len = rng_.uniform();
   const double u_outlier = rng_.uniform(), u_dir = rng_.uniform(), u_mag = rng_.uniform();
+  const double u_wrong = rng_.uniform(), u_wrong_dir = rng_.uniform(), u_wrong_mag = rng_.uniform();
+  const double u_outage = rng_.uniform(), u_outage_len = rng_.uniform();
+  const double u_latency = rng_.uniform();
 
   // Antenna: lever arm rotated by the yaw (flat ground).
   const double c = std::cos(pose.yaw), s = std::sin(pose.yaw);
@@ -171,24 +184,55 @@ const char* GnssReceiverSim::epoch(double t_s, const Pose2& pose, const BodyVelo
   const double phi = std::exp(-dt / cfg_.drift_tau_s);
   const double q = cfg_.drift_sigma_m * std::sqrt(std::max(0.0, 1.0 - phi * phi));
   drift_ = phi * drift_ + q * Eigen::Vector2d(w_e, w_n);
+  const double phi_f = std::exp(-dt / cfg_.float_bias_tau_s);
+  const double q_f = cfg_.float_bias_sigma_m * std::sqrt(std::max(0.0, 1.0 - phi_f * phi_f));
+  float_bias_ = phi_f * float_bias_ + q_f * Eigen::Vector2d(f_e, f_n);
 
   truth_ = {};
   truth_.t_s = t_s;
   truth_.utc_s = scenario_.start_utc_s + t_s;
   truth_.antenna_x = ax;
   truth_.antenna_y = ay;
-  const bool sky = !scenario_.indoors(ax, ay);
+  truth_.latency_s = latency_for(u_latency);
+  const bool indoors = scenario_.indoors(ax, ay);
+  if (!indoors && t_s >= outage_until_ && u_outage < cfg_.outage_rate_per_s * dt)
+    outage_until_ = t_s + cfg_.outage_duration_s * (0.5 + u_outage_len);
+  truth_.outage = !indoors && t_s < outage_until_;
+  const bool sky = !indoors && !truth_.outage;
+  const double wall_d = scenario_.distance_to_indoor(ax, ay);
   SimFixQuality quality = SimFixQuality::none;
   if (sky) {
-    if (!had_fix_) float_until_ = std::max(float_until_, t_s + cfg_.float_duration_s);
+    if (!had_fix_) {
+      float_until_ =
+          std::max(float_until_, t_s + (lost_indoors_ ? cfg_.refix_time_s : cfg_.float_duration_s));
+    }
     if (u_float < cfg_.float_rate_per_s * dt) {
       float_until_ = std::max(float_until_, t_s + cfg_.float_duration_s * (0.5 + u_float_len));
     }
-    const bool near_walls = scenario_.distance_to_indoor(ax, ay) < cfg_.building_range_m;
-    quality =
-        (near_walls || t_s < float_until_) ? SimFixQuality::rtk_float : SimFixQuality::rtk_fixed;
+    bool in_float = wall_d < cfg_.building_range_m || t_s < float_until_;
+    if (wrong_fix_ && (in_float || t_s >= wrong_until_)) {
+      // The receiver's checks catch the wrong fix (or it lost the fix anyway): float again.
+      wrong_fix_ = false;
+      float_until_ = std::max(float_until_, t_s + cfg_.float_duration_s);
+      in_float = true;
+    }
+    quality = in_float ? SimFixQuality::rtk_float : SimFixQuality::rtk_fixed;
+    if (quality == SimFixQuality::rtk_fixed && prev_quality_ == SimFixQuality::rtk_float &&
+        u_wrong < cfg_.wrong_fix_prob) {
+      wrong_fix_ = true;
+      wrong_until_ = t_s + cfg_.wrong_fix_duration_s;
+      const double mag = cfg_.wrong_fix_m * (0.5 + u_wrong_mag);
+      wrong_offset_ = mag * Eigen::Vector2d(std::cos(2.0 * M_PI * u_wrong_dir),
+                                            std::sin(2.0 * M_PI * u_wrong_dir));
+    }
+    if (quality == SimFixQuality::rtk_float && prev_quality_ != SimFixQuality::rtk_float)
+      float_bias_ = cfg_.float_bias_sigma_m * Eigen::Vector2d(fr_e, fr_n);
+  } else {
+    lost_indoors_ = indoors || (lost_indoors_ && !had_fix_);
+    wrong_fix_ = false;
   }
   had_fix_ = sky;
+  prev_quality_ = quality;
   truth_.quality = quality;
 
   const UtcParts u = utc_parts(truth_.utc_s);
@@ -207,11 +251,19 @@ const char* GnssReceiverSim::epoch(double t_s, const Pose2& pose, const BodyVelo
     return out_.data();
   }
 
-  const double sigma =
-      quality == SimFixQuality::rtk_fixed ? cfg_.sigma_fixed_m : cfg_.sigma_float_m;
+  const bool fixed = quality == SimFixQuality::rtk_fixed;
+  const double sigma = fixed ? cfg_.sigma_fixed_m : cfg_.sigma_float_m;
   truth_.sky_bias = field_.sky_bias(ax, ay, truth_.utc_s);
   truth_.bias = field_.place_bias(ax, ay) + truth_.sky_bias;
   Eigen::Vector2d err = truth_.bias + drift_ + sigma * Eigen::Vector2d(n_e, n_n);
+  if (fixed && wrong_fix_) {
+    err += wrong_offset_;
+    truth_.wrong_fix = true;
+  }
+  if (!fixed) {
+    err += float_bias_;
+    truth_.float_bias = float_bias_;
+  }
   if (u_outlier < cfg_.outlier_prob) {
     const double mag = cfg_.outlier_m * (0.5 + u_mag);
     err += mag * Eigen::Vector2d(std::cos(2.0 * M_PI * u_dir), std::sin(2.0 * M_PI * u_dir));
@@ -219,8 +271,16 @@ const char* GnssReceiverSim::epoch(double t_s, const Pose2& pose, const BodyVelo
   }
   truth_.reported_x = ax + err.x();
   truth_.reported_y = ay + err.y();
-  truth_.reported_alt_m = scenario_.origin_alt_m + l.z() + sigma * cfg_.sigma_vertical_factor * n_u;
-  truth_.sigma_h_m = sigma;
+  truth_.sigma_true_m = fixed ? std::hypot(cfg_.sigma_fixed_m, cfg_.drift_sigma_m)
+                              : std::hypot(cfg_.sigma_float_m, cfg_.float_bias_sigma_m);
+  truth_.reported_alt_m =
+      scenario_.origin_alt_m + l.z() + truth_.sigma_true_m * cfg_.sigma_vertical_factor * n_u;
+  const double walls = std::isfinite(wall_d) && cfg_.building_range_m > 0.0
+                           ? std::exp(-wall_d / cfg_.building_range_m)
+                           : 0.0;
+  const double optimism = (fixed ? cfg_.sigma_optimism : cfg_.sigma_optimism_float) *
+                          (1.0 + (cfg_.sigma_optimism_walls - 1.0) * walls);
+  truth_.sigma_h_m = truth_.sigma_true_m / optimism;
   world_to_latlon(truth_.reported_x, truth_.reported_y, truth_.lat_deg, truth_.lon_deg);
 
   char lat[24], lon[24];
@@ -255,9 +315,9 @@ const char* GnssReceiverSim::epoch(double t_s, const Pose2& pose, const BodyVelo
                 tbuf, lat, ns, lon, ew, speed * kKnotsPerMps, cog, u.day, u.month, u.yy, mode);
   at = append_sentence(at, body_.data());
 
-  const double sv = sigma * cfg_.sigma_vertical_factor;
+  const double sr = truth_.sigma_h_m, sv = sr * cfg_.sigma_vertical_factor;
   std::snprintf(body_.data(), body_.size(), "%sGST,%s,%.3f,%.3f,%.3f,0.0,%.3f,%.3f,%.3f", tk, tbuf,
-                sigma, sigma, sigma, sigma, sigma, sv);
+                sr, sr, sr, sr, sr, sv);
   at = append_sentence(at, body_.data());
   size = at;
   return out_.data();

@@ -16,12 +16,22 @@
 //     different biases at the same place (rms multipath_sky_m per axis in the open, more near
 //     walls); it repeats one sidereal day later, a few minutes earlier in clock time
 //   + a slow run-specific drift (first-order Gauss-Markov, drift_sigma_m, drift_tau_s)
-//   + white noise of the current mode (RTK fixed sigma_fixed_m, float sigma_float_m)
+//   + in RTK fixed: white noise sigma_fixed_m, and during a wrong fix (wrong_fix_prob at each
+//     float -> fixed change) an offset of ~wrong_fix_m for wrong_fix_duration_s, still reported
+//     as fixed;
+//   + in RTK float: a wandering decimetre bias (Gauss-Markov, float_bias_sigma_m,
+//     float_bias_tau_s) drawn afresh on entering float, so the position jumps at every
+//     fixed <-> float change, plus white noise sigma_float_m
 //   + rare outliers (outlier_prob per epoch, reported as fixed: the receiver does not know).
 // Indoors (antenna inside an indoor region) there is no fix: GGA quality 0 with empty position
-// fields, RMC status V. Within building_range_m of an indoor region the receiver is in float and
-// its multipath bias grows; after losing the sky it needs float_duration_s in float to fix again;
-// float episodes also start at random outdoors (float_rate_per_s).
+// fields, RMC status V; outdoors short outages (outage_rate_per_s, outage_duration_s) do the
+// same. Within building_range_m of an indoor region the receiver is in float and its multipath
+// bias grows; after a building it needs refix_time_s in float to fix again, after a short outage
+// float_duration_s; float episodes also start at random outdoors (float_rate_per_s).
+// Time: the sentences carry the time tag start_utc + t; the epoch reaches the serial line
+// latency_s later (GnssEpochTruth::latency_s, drawn per epoch; see SerialLine for the burst).
+// The GST sigmas are the mode's true noise rms divided by sigma_optimism (fixed) or
+// sigma_optimism_float (float), and further by up to sigma_optimism_walls next to walls.
 //
 // Worked example (tests/tools/sim/sim_world_gnss_test.cpp checks it against hal/gnss):
 //   $GNGGA,120000.00,4347.0400000,N,07927.9540000,W,4,18,0.7,181.000,M,-35.0,M,1.0,0000*hh
@@ -83,8 +93,13 @@ struct GnssEpochTruth {
   Eigen::Vector2d bias = Eigen::Vector2d::Zero();      // multipath, place + sky parts
   Eigen::Vector2d sky_bias = Eigen::Vector2d::Zero();  // the part of it that moves with the sky
   double utc_s = 0.0;                                  // the epoch's time tag
-  double sigma_h_m = 0.0;
+  double latency_s = 0.0;     // from the time tag to the first byte on the serial line
+  double sigma_h_m = 0.0;     // reported (GST), per axis
+  double sigma_true_m = 0.0;  // rms per axis of the mode's noise and wandering bias
   bool outlier = false;
+  bool wrong_fix = false;  // reported fixed, offset by a wrong integer ambiguity
+  bool outage = false;     // no fix outdoors (a short outage)
+  Eigen::Vector2d float_bias = Eigen::Vector2d::Zero();  // in float
 };
 
 class GnssReceiverSim {
@@ -97,6 +112,10 @@ class GnssReceiverSim {
   const char* epoch(double t_s, const Pose2& pose, const BodyVelocity& vel, std::size_t& size);
   const GnssEpochTruth& last_truth() const { return truth_; }
   const MultipathField& multipath() const { return field_; }
+
+  // The latency of an epoch for a uniform draw u in [0, 1): latency_min_s plus an exponential
+  // of scale latency_scale_s truncated at latency_max_s (inverse CDF).
+  double latency_for(double u) const;
 
   // UTM of a world point (zone of the origin), and back: for tests and tools.
   void world_to_latlon(double x, double y, double& lat_deg, double& lon_deg) const;
@@ -119,7 +138,14 @@ class GnssReceiverSim {
   double last_t_ = -1.0;
   Eigen::Vector2d drift_ = Eigen::Vector2d::Zero();
   double float_until_ = -1.0;
-  bool had_fix_ = true;  // the receiver has been on: a run starting outdoors starts fixed
+  bool had_fix_ = true;        // the receiver has been on: a run starting outdoors starts fixed
+  bool lost_indoors_ = false;  // the last epoch without a fix was indoors (not a short outage)
+  SimFixQuality prev_quality_ = SimFixQuality::rtk_fixed;
+  Eigen::Vector2d float_bias_ = Eigen::Vector2d::Zero();
+  bool wrong_fix_ = false;
+  double wrong_until_ = -1.0;
+  Eigen::Vector2d wrong_offset_ = Eigen::Vector2d::Zero();
+  double outage_until_ = -1.0;
   GnssEpochTruth truth_;
   std::array<char, 1024> out_{};
   std::array<char, 256> body_{};

@@ -93,15 +93,43 @@ struct DrivesConfig {
 
 struct GnssSimConfig {
   double rate_hz = 10.0;
+  double baud = 115200.0;  // the epoch's sentences leave as one burst at this rate (8N1)
+  // Latency: an epoch reaches the pty latency_min_s + an exponential tail of scale
+  // latency_scale_s after its time tag, at most latency_max_s (30-150 ms: a receiver's
+  // computation and output scheduling).
+  double latency_min_s = 0.03;
+  double latency_scale_s = 0.03;
+  double latency_max_s = 0.15;
   std::string talker = "GN";
   Eigen::Vector3d lever_arm = Eigen::Vector3d(0.0, 0.0, 1.0);  // antenna in the vehicle frame
   double sigma_fixed_m = 0.015;                                // horizontal, per axis, RTK fixed
-  double sigma_float_m = 0.15;                                 // RTK float
+  double sigma_float_m = 0.03;  // RTK float: white noise per axis, on top of the float bias
   double sigma_vertical_factor = 2.0;
-  double float_rate_per_s = 0.01;  // chance per second of a float episode starting
-  double float_duration_s = 4.0;   // mean episode length
-  double outlier_prob = 0.003;     // per epoch, reported as fixed
-  double outlier_m = 1.5;          // outlier magnitude (uniform 0.5..1.5 x this)
+  // RTK float as receivers behave: a decimetre bias per axis that wanders (Gauss-Markov), drawn
+  // afresh at every fixed -> float change (a jump) and dropped at float -> fixed (a jump back).
+  double float_bias_sigma_m = 0.12;
+  double float_bias_tau_s = 30.0;
+  double float_rate_per_s = 0.01;  // chance per second of a float episode starting outdoors
+  double float_duration_s = 4.0;   // mean episode length; also the float after a short outage
+  double refix_time_s = 35.0;      // float after coming out of a building (~28 m at 0.8 m/s)
+  // A wrong ambiguity fix: at a float -> fixed change, with this chance the receiver fixes to a
+  // wrong integer set and reports it as fixed, offset by wrong_fix_m (0.5..1.5 x) for
+  // wrong_fix_duration_s until its checks catch it and it drops to float.
+  double wrong_fix_prob = 0.03;
+  double wrong_fix_m = 0.25;
+  double wrong_fix_duration_s = 40.0;
+  double outlier_prob = 0.003;  // per epoch, reported as fixed
+  double outlier_m = 1.5;       // outlier magnitude (uniform 0.5..1.5 x this)
+  // Short outages outdoors (trees, a passing vehicle): no fix for outage_duration_s
+  // (0.5..1.5 x), then float_duration_s of float.
+  double outage_rate_per_s = 0.005;
+  double outage_duration_s = 3.0;
+  // The GST sigmas are optimistic: the true rms of the noise and wandering bias of the mode is
+  // this factor times the reported one (RTK fixed, float), and further sigma_optimism_walls x
+  // next to walls (falling off as exp(-d / building_range_m)).
+  double sigma_optimism = 1.5;
+  double sigma_optimism_float = 2.5;
+  double sigma_optimism_walls = 2.0;
   // Place-specific multipath bias: a smooth field of position, the same every run.
   double multipath_m = 0.12;           // rms of the open-sky field
   double multipath_wavelength_m = 25;  // typical spatial period

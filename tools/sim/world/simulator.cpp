@@ -62,7 +62,8 @@ Simulator::Simulator(const Scenario& scenario, const SimOptions& options)
       route_(scenario_.start, scenario_.route),
       plant_(scenario_.plant, start_pose(scenario_, options.mode)),
       autopilot_(route_, autopilot_config(scenario_)),
-      gnss_(scenario_, options.seed) {
+      gnss_(scenario_, options.seed),
+      gnss_line_(scenario_.gnss.baud) {
   dt_ = 1.0 / scenario_.plant.rate_hz;
   if (opt_.can_uri != "none") {
     std::string err;
@@ -157,6 +158,11 @@ void Simulator::step() {
     gnss_epoch();
     ++next_gnss_;
   }
+  gnss_line_.poll(t_, [this](const char* bytes, std::size_t n) {
+    if (pty_) pty_->write(bytes, n);
+    if (gnss_log_) std::fwrite(bytes, 1, n, gnss_log_);
+    stats_.gnss_bytes += n;
+  });
   if (renderer_) {
     const double cam_period = 1.0 / scenario_.camera.rate_hz;
     if (t_ + 1e-9 >= static_cast<double>(next_frame_) * cam_period) {
@@ -204,9 +210,10 @@ void Simulator::step() {
 void Simulator::gnss_epoch() {
   std::size_t n = 0;
   const char* bytes = gnss_.epoch(t_, plant_.pose(), plant_.velocity(), n);
-  if (pty_) pty_->write(bytes, n);
-  if (gnss_log_) std::fwrite(bytes, 1, n, gnss_log_);
+  gnss_line_.send(bytes, n, t_ + gnss_.last_truth().latency_s);
   ++stats_.gnss_epochs;
+  stats_.gnss_outage += gnss_.last_truth().outage;
+  stats_.gnss_wrong_fix += gnss_.last_truth().wrong_fix;
   switch (gnss_.last_truth().quality) {
     case SimFixQuality::none:
       ++stats_.gnss_no_fix;
@@ -316,14 +323,17 @@ void Simulator::print_summary(std::FILE* out) const {
   std::fprintf(
       out,
       "relazy-sim: %.2f s simulated, %llu steps, %.2f m driven, CAN frames in %llu, "
-      "GNSS epochs %llu (fixed %llu, float %llu, none %llu), frames %llu, dropped %llu "
-      "(render mean %.1f ms, max %.1f ms), worst lag %.3f s\n",
+      "GNSS epochs %llu (fixed %llu of them wrong %llu, float %llu, none %llu of them outdoor "
+      "outages %llu), frames %llu, dropped %llu (render mean %.1f ms, max %.1f ms), worst lag "
+      "%.3f s\n",
       st.t_s, static_cast<unsigned long long>(st.steps), st.distance_m,
       static_cast<unsigned long long>(st.can_frames_rx),
       static_cast<unsigned long long>(st.gnss_epochs),
       static_cast<unsigned long long>(st.gnss_fixed),
+      static_cast<unsigned long long>(st.gnss_wrong_fix),
       static_cast<unsigned long long>(st.gnss_float),
       static_cast<unsigned long long>(st.gnss_no_fix),
+      static_cast<unsigned long long>(st.gnss_outage),
       static_cast<unsigned long long>(st.frames_rendered),
       static_cast<unsigned long long>(st.frames_dropped),
       st.frames_rendered ? st.render_ms_total / static_cast<double>(st.frames_rendered) : 0.0,

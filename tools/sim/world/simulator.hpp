@@ -7,7 +7,9 @@
 //   2. takes the wheel speeds: in repeat from the drives' actual motor velocity (the only way
 //      the vehicle moves), in teach from the autopilot driving the taught route;
 //   3. integrates the skid-steer plant and logs the ground truth (t, x, y, yaw) to CSV;
-//   4. at the GNSS rate writes an NMEA epoch into the pseudo-terminal;
+//   4. at the GNSS rate computes an NMEA epoch for the state at its time tag, and writes into the
+//      pseudo-terminal the bytes of earlier epochs whose time on the serial line has come
+//      (latency 30-150 ms, then a burst at the baud rate);
 //   5. at the camera rate renders the stereo pair and publishes it to the shared-memory ring.
 //
 // Time: run time t advances by the plant step; with realtime_factor F > 0 the loop sleeps so
@@ -31,6 +33,7 @@
 #include "tools/sim/world/plant.hpp"
 #include "tools/sim/world/route.hpp"
 #include "tools/sim/world/scenario.hpp"
+#include "tools/sim/world/serial_line.hpp"
 
 namespace relazy::hal::can {
 class CanBus;
@@ -71,6 +74,8 @@ struct SimStats {
   std::uint64_t steps = 0;
   std::uint64_t can_frames_rx = 0;
   std::uint64_t gnss_epochs = 0, gnss_no_fix = 0, gnss_float = 0, gnss_fixed = 0;
+  std::uint64_t gnss_bytes = 0;                       // NMEA bytes out of the serial line so far
+  std::uint64_t gnss_outage = 0, gnss_wrong_fix = 0;  // no fix outdoors; wrong fixes reported fixed
   std::uint64_t frames_rendered = 0;
   std::uint64_t frames_dropped = 0;  // real time: a capture replaced while the renderer was busy
   double render_ms_total = 0.0, render_ms_max = 0.0;
@@ -92,6 +97,7 @@ class Simulator {
 
   const SkidSteerPlant& plant() const { return plant_; }
   const Route& route() const { return route_; }
+  const GnssReceiverSim& gnss() const { return gnss_; }
   SimStats stats() const;  // a consistent copy (the camera thread updates its part)
   double time() const { return t_; }
   // CLOCK_MONOTONIC-based time of the current step (what the drives and the camera are given).
@@ -120,6 +126,7 @@ class Simulator {
   SkidSteerPlant plant_;
   TeachAutopilot autopilot_;
   GnssReceiverSim gnss_;
+  SerialLine gnss_line_;  // the epochs leave with the receiver's latency, at the baud rate
   std::unique_ptr<hal::can::CanBus> bus_;
   std::unique_ptr<DriveEmulator> left_drive_, right_drive_;
   std::unique_ptr<DriveNetwork> network_;
