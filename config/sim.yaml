@@ -5,7 +5,7 @@ robot:
   # Left camera of the stereo pair: optical frame (z forward, x right, y down) in the vehicle frame
   # (x forward, y left, z up), 0.4 m ahead of the axle centre and 0.8 m up.
   T_vehicle_camera: {xyz: [0.4, 0.06, 0.8], rpy_deg: [-90, 0, -90]}
-  T_vehicle_antenna: {xyz: [0.0, 0.0, 1.0], rpy_deg: [0, 0, 0]}
+  T_vehicle_antenna: {xyz: [0.35, -0.15, 1.0], rpy_deg: [0, 0, 0]}   # = relazy-sim's lever_arm
 camera:
   source: shm:relazy-sim
   pool_frames: 8

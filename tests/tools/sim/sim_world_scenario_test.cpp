@@ -1,6 +1,8 @@
 // Scenario files: the shipped examples load; mistakes are reported with file and line.
 #include <gtest/gtest.h>
 
+#include <yaml-cpp/yaml.h>
+
 #include <cmath>
 
 #include "tools/sim/world/route.hpp"
@@ -30,6 +32,24 @@ TEST(Scenario, IndoorOutdoorExampleLoads) {
   EXPECT_NEAR(s.camera.T_vehicle_camera(2, 1), -1.0, 1e-12);
   EXPECT_DOUBLE_EQ(s.drives.gear_ratio, 20.0);
   EXPECT_TRUE(s.drives.right_inverted);
+}
+
+// The simulated antenna sits ahead of the axle and to the right, and config/sim.yaml tells relazy
+// exactly that: a heading error then moves the reported position, as on the paper's robot.
+TEST(Scenario, AntennaLeverArmIsHorizontalAndMatchesConfigSim) {
+  const Scenario s = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
+  EXPECT_GT(s.gnss.lever_arm.x(), 0.2);
+  EXPECT_GT(std::abs(s.gnss.lever_arm.y()), 0.1);
+  const YAML::Node cfg = YAML::LoadFile(RELAZY_SOURCE_DIR "/config/sim.yaml");
+  const YAML::Node xyz = cfg["robot"]["T_vehicle_antenna"]["xyz"];
+  ASSERT_TRUE(xyz && xyz.IsSequence() && xyz.size() == 3);
+  for (std::size_t i = 0; i < 3; ++i)
+    EXPECT_DOUBLE_EQ(xyz[i].as<double>(), s.gnss.lever_arm[static_cast<Eigen::Index>(i)]) << i;
+  const YAML::Node rpy = cfg["robot"]["T_vehicle_antenna"]["rpy_deg"];
+  for (std::size_t i = 0; rpy && i < rpy.size(); ++i) EXPECT_EQ(rpy[i].as<double>(), 0.0);
+  // The default of a scenario without the key is a horizontal lever arm too.
+  const Scenario d = parse_scenario("route: {segments: [{line: 5}]}\n", "d");
+  EXPECT_GT(d.gnss.lever_arm.head<2>().norm(), 0.2);
 }
 
 TEST(Scenario, UnknownKeyIsAnErrorWithItsLine) {

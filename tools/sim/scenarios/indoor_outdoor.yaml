@@ -73,6 +73,9 @@ drives:   # as config/sim.yaml: node 1 left, node 2 right (mirrored)
   velocity_units_per_rps: 4096.0   # config/sim.yaml: counts/s per motor rev/s
 gnss:
   rate_hz: 10
+  # The antenna ahead of the axle and to the right, as on the paper's robot (receiver at the
+  # front): a heading error moves the reported position. config/sim.yaml T_vehicle_antenna.
+  lever_arm: [0.35, -0.15, 1.0]
   baud: 115200                  # config/sim.yaml gnss.baud: an epoch's burst takes ~25 ms
   latency_min_s: 0.03           # epoch reaches the pty 30-150 ms after its time tag
   latency_scale_s: 0.03

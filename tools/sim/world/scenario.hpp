@@ -101,7 +101,9 @@ struct GnssSimConfig {
   double latency_scale_s = 0.03;
   double latency_max_s = 0.15;
   std::string talker = "GN";
-  Eigen::Vector3d lever_arm = Eigen::Vector3d(0.0, 0.0, 1.0);  // antenna in the vehicle frame
+  // The antenna in the vehicle frame: ahead of the axle and to one side, so heading errors
+  // couple into the reported position as on a real robot.
+  Eigen::Vector3d lever_arm = Eigen::Vector3d(0.35, -0.15, 1.0);
   double sigma_fixed_m = 0.015;                                // horizontal, per axis, RTK fixed
   double sigma_float_m = 0.03;  // RTK float: white noise per axis, on top of the float bias
   double sigma_vertical_factor = 2.0;
