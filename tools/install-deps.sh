@@ -16,7 +16,6 @@ PACKAGES=(
   libyaml-cpp-dev        # yaml-cpp: configuration
   libcli11-dev           # CLI11: command line
   libspdlog-dev libfmt-dev  # spdlog/fmt: logging (outside real-time loops)
-  libatomic-queue-dev    # atomic_queue: lock-free SPSC queues
   libsystemd-dev         # sd_notify / watchdog for the systemd service
   libgtest-dev libgmock-dev googletest  # GoogleTest
   libbenchmark-dev       # Google Benchmark (tools/bench)

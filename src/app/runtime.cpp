@@ -345,7 +345,8 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     while (t.running.load(std::memory_order_relaxed) && !stop_requested()) {
       const auto st = camera->read(f);
       if (st == hal::camera::ReadStatus::ok) {
-        frames.push(f);
+        // A full queue refuses the frame (counted by the queue): its pool slot goes back.
+        if (!frames.push(f)) camera->pool().release(f.pool_slot);
       } else if (st == hal::camera::ReadStatus::no_free_slot) {
         t.pool_waits.fetch_add(1, std::memory_order_relaxed);
         std::this_thread::sleep_for(std::chrono::milliseconds(2));

@@ -1,52 +1,77 @@
 #pragma once
-// SpscQueue<T, N>: the fixed-capacity lock-free queue between two threads (DESIGN.md section 3).
+// SpscQueue<T, N>: the fixed-capacity, wait-free queue between two threads (DESIGN.md section 3).
 //
-// One producer thread calls push(); one consumer thread calls pop(). Capacity N is fixed at compile
-// time and storage is inline: nothing allocates after construction. A full queue never blocks the
-// producer: push() drops the *oldest* element (the consumer wants fresh data) and counts the drop.
-// Built on Debian's atomic_queue (AtomicQueue2, which is safe for a second popper, so the producer
-// may evict the oldest element while the consumer pops).
+// In:  push(value) from exactly one producer thread.
+// Out: pop(out) on exactly one consumer thread, in arrival order.
+// Capacity N is fixed at compile time and the storage is inline: nothing allocates. Neither
+// side ever waits for the other, so a high-priority thread on either end cannot be held up by
+// a preempted low-priority one (no priority inversion):
+//  - a full queue refuses the new element: push() returns false and counts the drop. The
+//    producer keeps the element (a camera frame's pool slot, say) and can release it. Dropping
+//    the oldest instead would need the producer to pop, i.e. a second consumer racing the first.
+//  - pop() on an empty queue returns false at once; a slot becomes visible to the consumer only
+//    after it is completely written, so there is never a half-written element to wait for.
+//
+// Memory orders (Lamport's ring, with cached indices): the producer writes slot[tail] and then
+// publishes tail+1 with a release store; the consumer acquire-loads tail before reading the slot
+// and publishes head+1 with a release store once it has copied it out; the producer
+// acquire-loads head before reusing a slot. Each slot is therefore written and read by one
+// thread at a time, ordered by those pairs: no data race. Each side caches the other's index
+// and reloads it only when the cache says full / empty.
 #include <atomic>
 #include <cstdint>
-
-#include <atomic_queue/atomic_queue.h>
+#include <type_traits>
 
 namespace relazy::app {
 
 template <class T, unsigned N>
 class SpscQueue {
+  static_assert(N >= 1, "SpscQueue needs a capacity");
+  static_assert(std::is_copy_assignable_v<T>, "SpscQueue<T> copies its elements");
+
  public:
-  // Producer side. Returns false when an element had to be dropped to make room.
+  // Producer side. false (and counted) when the queue is full: the element was not queued.
   bool push(const T& value) {
-    if (q_.try_push(value)) {
-      pushed_.fetch_add(1, std::memory_order_relaxed);
-      return true;
+    const std::uint64_t t = tail_.load(std::memory_order_relaxed);
+    if (t - head_cache_ == N) {
+      head_cache_ = head_.load(std::memory_order_acquire);
+      if (t - head_cache_ == N) {
+        dropped_.fetch_add(1, std::memory_order_relaxed);
+        return false;
+      }
     }
-    T evicted;
-    if (q_.try_pop(evicted)) dropped_.fetch_add(1, std::memory_order_relaxed);
-    if (!q_.try_push(value)) {  // the consumer cannot refill it; only a racing evict can fail
-      dropped_.fetch_add(1, std::memory_order_relaxed);
-      return false;
-    }
-    pushed_.fetch_add(1, std::memory_order_relaxed);
-    return false;
+    slots_[t % N] = value;
+    tail_.store(t + 1, std::memory_order_release);
+    return true;
   }
 
-  // Consumer side. Returns false when empty.
-  bool pop(T& out) { return q_.try_pop(out); }
+  // Consumer side. false when empty.
+  bool pop(T& out) {
+    const std::uint64_t h = head_.load(std::memory_order_relaxed);
+    if (h == tail_cache_) {
+      tail_cache_ = tail_.load(std::memory_order_acquire);
+      if (h == tail_cache_) return false;
+    }
+    out = slots_[h % N];
+    head_.store(h + 1, std::memory_order_release);
+    return true;
+  }
 
-  bool empty() const { return q_.was_empty(); }
+  // From either side (a snapshot).
+  bool empty() const {
+    return head_.load(std::memory_order_acquire) == tail_.load(std::memory_order_acquire);
+  }
   static constexpr unsigned capacity() { return N; }
-  std::uint64_t pushed() const { return pushed_.load(std::memory_order_relaxed); }
+  std::uint64_t pushed() const { return tail_.load(std::memory_order_relaxed); }
   std::uint64_t dropped() const { return dropped_.load(std::memory_order_relaxed); }
 
  private:
-  // SPSC hint off: the producer's eviction is a second pop.
-  atomic_queue::AtomicQueue2<T, N, /*MINIMIZE_CONTENTION=*/true, /*MAXIMIZE_THROUGHPUT=*/true,
-                             /*TOTAL_ORDER=*/false, /*SPSC=*/false>
-      q_;
-  std::atomic<std::uint64_t> pushed_{0};
+  alignas(64) std::atomic<std::uint64_t> tail_{0};  // written by the producer
+  std::uint64_t head_cache_ = 0;                    // producer's copy of head_
   std::atomic<std::uint64_t> dropped_{0};
+  alignas(64) std::atomic<std::uint64_t> head_{0};  // written by the consumer
+  std::uint64_t tail_cache_ = 0;                    // consumer's copy of tail_
+  alignas(64) T slots_[N]{};
 };
 
 }  // namespace relazy::app
