@@ -3,7 +3,7 @@
 //
 // In:  the receiver's serial port (hal/serial), bytes as they arrive.
 // Out: one msg::GnssFix per receiver epoch, pushed into a fixed-capacity SPSC queue to the
-//      localization thread (a full queue drops the oldest fix and counts it); counters and a
+//      localization thread (a full queue refuses the new fix and counts it); counters and a
 //      latency histogram (last byte of an epoch received -> fix pushed), readable from any thread.
 //
 // The loop: poll-read the port (timeout read_timeout_ms), feed the bytes with their
@@ -40,7 +40,7 @@ GnssThreadConfig gnss_thread_config(const GnssConfig& c);
 struct GnssThreadStats {
   std::atomic<std::uint64_t> bytes{0};
   std::atomic<std::uint64_t> fixes{0};
-  std::atomic<std::uint64_t> fixes_dropped{0};  // oldest fixes evicted from a full queue
+  std::atomic<std::uint64_t> fixes_dropped{0};  // fixes refused by a full queue
   std::atomic<std::uint64_t> disconnects{0};
   std::atomic<std::uint64_t> opens{0};
   std::atomic<std::uint64_t> open_failures{0};

@@ -183,7 +183,7 @@ TEST(GnssThread, SurvivesAnUnplugAndReplugWithoutLosingEpochs) {
   fs::remove_all(dir);
 }
 
-TEST(GnssThread, FullQueueDropsTheOldestFixesAndCountsThem) {
+TEST(GnssThread, FullQueueRefusesTheNewFixesAndCountsThem) {
   RELAZY_REQUIRE_DATA("gnss/gpsd/nmea-rtk.log");
   const Bytes bytes = receiver_bytes("gnss/gpsd/nmea-rtk.log");
   const auto ref = reference_decode(bytes);
@@ -203,8 +203,10 @@ TEST(GnssThread, FullQueueDropsTheOldestFixesAndCountsThem) {
   msg::GnssFix f;
   while (queue.pop(f)) kept.push_back(f);
   ASSERT_EQ(kept.size(), kGnssQueueCapacity);
-  EXPECT_DOUBLE_EQ(kept.front().t_utc, ref[ref.size() - kGnssQueueCapacity].t_utc);  // newest kept
-  EXPECT_DOUBLE_EQ(kept.back().t_utc, ref.back().t_utc);
+  // The queue never makes its producer evict (that would be a second consumer): the fixes that
+  // found it full are the ones dropped, and the kept ones are the first, in order.
+  EXPECT_DOUBLE_EQ(kept.front().t_utc, ref.front().t_utc);
+  EXPECT_DOUBLE_EQ(kept.back().t_utc, ref[kGnssQueueCapacity - 1].t_utc);
 }
 
 TEST(GnssThread, TakesDeviceAndBaudFromTheConfiguration) {
