@@ -3,10 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <opencv2/features2d.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include <Eigen/Geometry>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <vector>
 
 #include "tests/support/alloc_counter.hpp"
@@ -146,7 +148,9 @@ TEST(StereoRenderer, NightIsDarkAndNoisy) {
   r.render_stereo(T, 1.0, 5, Ld.data, Rd.data);
   r.render_stereo(T, 0.1, 5, Ln.data, Rn.data);
   r.render_stereo(T, 0.1, 6, Ln2.data, Rn2.data);
-  EXPECT_LT(cv::mean(Ln)[0], 0.2 * cv::mean(Ld)[0]);
+  // Dark where the headlights do not reach (above the ground they light).
+  const cv::Rect above(0, 0, W, 200);
+  EXPECT_LT(cv::mean(Ln(above))[0], 0.2 * cv::mean(Ld(above))[0]);
   // Two night frames of the same view differ by the sensor noise: sigma 1 + 6 * 0.9 = 6.4
   // grey levels each, so their difference has sd ~ 9 (clipping at 0 lowers it a little).
   cv::Mat diff;
@@ -155,6 +159,116 @@ TEST(StereoRenderer, NightIsDarkAndNoisy) {
   cv::meanStdDev(diff, mean, sd);
   EXPECT_GT(sd[0], 5.0);
   EXPECT_LT(sd[0], 10.0);
+}
+
+// The headlights: the light they add at a surface point is intensity x beam x cos(incidence) /
+// d^2 from the lamp, measured per pixel as (lit / unlit - 1) x ambient against the geometry of
+// the depth map, on the ground ahead and on a wall 4.6 m ahead.
+TEST(StereoRenderer, HeadlightsFallOffWithTheSquareOfTheDistance) {
+  Scenario s = parse_scenario(kWall, "wall");
+  s.camera.relief = 0.0;  // flat paint: the ratio is then the light alone
+  Scenario dark = s;
+  dark.camera.headlight_intensity = 0.0;
+  StereoRenderer lit(s, s.world_seed), unlit(dark, dark.world_seed);
+  const int W = lit.width(), H = lit.height();
+  std::vector<std::uint8_t> L1(static_cast<std::size_t>(W * H)), R1(L1.size()), L0(L1.size()),
+      R0(L1.size());
+  const double ambient = 0.5;
+  const Eigen::Matrix4d T = camera_pose(s, 0.0, 0.0, 0.0);
+  lit.render_stereo(T, ambient, 0, L1.data(), R1.data());
+  unlit.render_stereo(T, ambient, 0, L0.data(), R0.data());
+  const CameraSimConfig& c = s.camera;
+  const Eigen::Vector3d lamp = c.headlight_xyz;  // the vehicle at the origin, yaw 0
+  const double pitch = c.headlight_pitch_deg * M_PI / 180.0;
+  const Eigen::Vector3d axis(std::cos(pitch), 0.0, -std::sin(pitch));
+  const double tb = std::tan(c.headlight_beam_deg * M_PI / 180.0);
+  int n_ground = 0, n_wall = 0;
+  double near_ground = 0.0, far_ground = 0.0;
+  for (int v = 250; v < H; v += 6) {
+    for (int u = 200; u <= 440; u += 40) {
+      const auto i = static_cast<std::size_t>(v * W + u);
+      const double z = lit.depth()[i];
+      ASSERT_TRUE(std::isfinite(z));
+      const Eigen::Vector3d Xc(z * (u - c.cx) / c.fx, z * (v - c.cy) / c.fy, z);
+      const Eigen::Vector3d X = (T * Xc.homogeneous()).head<3>();
+      const bool wall = X.x() > 4.99;
+      const Eigen::Vector3d n = wall ? Eigen::Vector3d(-1, 0, 0) : Eigen::Vector3d(0, 0, 1);
+      const Eigen::Vector3d d = X - lamp;
+      const double dist = d.norm(), off = std::acos(d.dot(axis) / dist);
+      const double beam = 1.0 / (1.0 + std::pow(std::tan(off) / tb, 2));
+      const double e = c.headlight_intensity * beam * (-n.dot(d) / dist) / (dist * dist);
+      // The wall's face turns away from the sun: shade 0.55 of the ambient; the ground 1.
+      const double shade = wall ? 0.55 : 1.0;
+      if (L0[i] < 25 || L1[i] > 250) continue;  // 8-bit resolution, clipping
+      const double measured = (static_cast<double>(L1[i]) / L0[i] - 1.0) * ambient * shade;
+      EXPECT_NEAR(measured, e, 0.03 * e + 2.0 / L0[i] * ambient * shade * (1.0 + e))
+          << "u " << u << " v " << v << " dist " << dist;
+      if (wall) {
+        ++n_wall;
+      } else {
+        ++n_ground;
+        if (std::abs(X.x() - 2.0) < 0.1) near_ground = e;
+        if (std::abs(X.x() - 4.0) < 0.3) far_ground = e;
+      }
+    }
+  }
+  EXPECT_GT(n_ground, 60);
+  EXPECT_GT(n_wall, 5);
+  // On the ground the light falls faster than 1 / d^2 (grazing incidence too): 2 m vs 4 m.
+  EXPECT_GT(near_ground, 4.0 * far_ground);
+}
+
+// Night as the paper had it: in the dark the headlights light the ground just ahead, so VO
+// still finds corners there; but the relief under the lamps (from behind, grazing) is not the
+// relief under the sun, so the same ground does not look the same as in the daylight map.
+TEST(StereoRenderer, AtNightTheHeadlitGroundIsTrackableButLooksUnlikeTheDay) {
+  const Scenario s = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
+  StereoRenderer r(s, s.world_seed);
+  const int W = r.width(), H = r.height();
+  cv::Mat Ld(H, W, CV_8UC1), Rd(H, W, CV_8UC1), Ln(H, W, CV_8UC1), Rn(H, W, CV_8UC1),
+      Ln2(H, W, CV_8UC1), Rn2(H, W, CV_8UC1);
+  const Eigen::Matrix4d T = camera_pose(s, 2.0, 0.0, 0.0);
+  const double night = 0.1 * 0.9;  // the darkest repeat
+  r.render_stereo(T, 1.0, 5, Ld.data, Rd.data);
+  r.render_stereo(T, night, 5, Ln.data, Rn.data);
+  r.render_stereo(T, night, 6, Ln2.data, Rn2.data);
+  // Same-sized regions: the headlit ground 1.4-2.3 m ahead, and the scene above the horizon.
+  const cv::Rect ground(160, 380, 320, 90), above(160, 100, 320, 90);
+  // Corners VO can track: FAST corners (relazy's threshold 12) found again within a pixel in a
+  // second frame with other sensor noise; noise makes corners too, but not the same ones.
+  auto persistent = [&](const cv::Rect& roi) {
+    std::vector<cv::KeyPoint> a, b;
+    cv::FAST(Ln(roi), a, 12, true);
+    cv::FAST(Ln2(roi), b, 12, true);
+    int n = 0;
+    for (const auto& p : a) {
+      for (const auto& q : b) {
+        if (std::abs(p.pt.x - q.pt.x) <= 1.0f && std::abs(p.pt.y - q.pt.y) <= 1.0f) {
+          ++n;
+          break;
+        }
+      }
+    }
+    return n;
+  };
+  const int lit_corners = persistent(ground), dark_corners = persistent(above);
+  auto ncc = [&](const cv::Mat& a, const cv::Mat& b, const cv::Rect& roi) {
+    cv::Mat r;
+    cv::matchTemplate(a(roi), b(roi), r, cv::TM_CCOEFF_NORMED);
+    return static_cast<double>(r.at<float>(0, 0));
+  };
+  const double night_night = ncc(Ln, Ln2, ground), day_night = ncc(Ld, Ln, ground);
+  const double dark_night_night = ncc(Ln, Ln2, above);
+  std::printf(
+      "night: persistent corners lit ground %d, above %d; NCC lit ground night-night %.2f, "
+      "day-night %.2f; above night-night %.2f\n",
+      lit_corners, dark_corners, night_night, day_night, dark_night_night);
+  EXPECT_GT(lit_corners, 60);
+  EXPECT_GT(lit_corners, 3 * dark_corners);
+  // Frame to frame under the lamps the ground looks the same; against the day it does not.
+  EXPECT_GT(night_night, 0.8);
+  EXPECT_LT(dark_night_night, 0.5);
+  EXPECT_LT(day_night, night_night - 0.3);
 }
 
 TEST(StereoRenderer, SameInputsSameBytesAndNoAllocationPerFrame) {

@@ -108,3 +108,10 @@ camera:
   baseline_m: 0.24
   rate_hz: 10
   T_vehicle_camera: {xyz: [0.4, 0.06, 0.8], rpy_deg: [-90, 0, -90]}   # config/sim.yaml
+  # LED headlights below the camera, on in every run (as the paper's): at night they light the
+  # ground a few metres ahead and nearby objects, falling off with distance.
+  headlight_xyz: [0.45, 0.0, 0.5]
+  headlight_pitch_deg: 10
+  headlight_intensity: 4.0
+  headlight_beam_deg: 30
+  relief: 0.8   # the grain the light picks out: sun and headlights light it differently

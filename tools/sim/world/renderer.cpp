@@ -172,6 +172,9 @@ StereoRenderer::StereoRenderer(const Scenario& scenario, std::uint64_t world_see
   textures_.emplace_back(NoiseTexture::Kind::patchy, 9, hash_combine(tex_seed, 2));
   textures_.emplace_back(NoiseTexture::Kind::wall, 9, hash_combine(tex_seed, 3));
   sun_ = Eigen::Vector3d(0.5, -0.3, 0.81).normalized();
+  T_camera_vehicle_ = cam_.T_vehicle_camera.inverse();
+  const double tb = std::tan(cam_.headlight_beam_deg * M_PI / 180.0);
+  beam_k_ = static_cast<float>(1.0 / (tb * tb));
 
   Face ground;
   ground.o.setZero();
@@ -186,10 +189,18 @@ StereoRenderer::StereoRenderer(const Scenario& scenario, std::uint64_t world_see
   ground.scale_b = 27.0f;
   ground.weight_a = 0.5f;
   faces_.push_back(ground);
+  auto sun_relief = [&](Face& f) {
+    if (f.indoor) return;  // diffuse light from the ceiling: no direction to pick out relief
+    const double k = cam_.relief_step_m * f.scale_a;
+    f.sun_du = static_cast<float>(k * sun_.dot(f.au));
+    f.sun_dv = static_cast<float>(k * sun_.dot(f.av));
+  };
+  sun_relief(faces_[0]);
 
   Rng rng(hash_combine(world_seed, 0x424F58ull));  // "BOX"
   int index = 0;
   for (const Box& b : scenario.boxes) add_box(b, rng.next(), index++);
+  for (std::size_t i = 1; i < faces_.size(); ++i) sun_relief(faces_[i]);
   for (const IndoorRegion& r : scenario.indoor) {
     Face f;
     f.o = Eigen::Vector3d(r.area.x_min, r.area.y_max, r.ceiling_m);
@@ -324,6 +335,18 @@ void StereoRenderer::draw_face(const Face& f, const Eigen::Matrix3d& R_wc, const
   const float base_out = static_cast<float>(light_out) * f.albedo * f.shade;
   const float base_in = static_cast<float>(light_in) * f.albedo * f.shade;
   constexpr float kc = 0.8253356f, ks = 0.5646425f;  // rotation of texture b (0.6 rad)
+  // Relief: the directional difference of texture a, in units of its standard deviation.
+  const float relief = static_cast<float>(cam_.relief);
+  constexpr float kInvSd = 1.0f / 0.22f;
+  const bool sun_relief = relief > 0.0f && (f.sun_du != 0.0f || f.sun_dv != 0.0f);
+  // Headlight: the hit point relative to the lamp is o_l + s au + t av (floats: per pixel).
+  const float head_i = static_cast<float>(cam_.headlight_intensity);
+  const bool head = head_i > 0.0f && f.n.dot(lamp_ - f.o) > 0.0;  // the lamp sees the front
+  const Eigen::Vector3f o_l = (f.o - lamp_).cast<float>(), au = f.au.cast<float>(),
+                        av = f.av.cast<float>(), nf = f.n.cast<float>(),
+                        axis = lamp_axis_.cast<float>();
+  const float head_step = static_cast<float>(cam_.relief_step_m) * f.scale_a;
+  const float head_albedo = head_i * f.albedo;
 
   for (int y = y0; y <= y1; ++y) {
     const double dy = D.b * y + D.k, uy = U.b * y + U.k, vy = V.b * y + V.k;
@@ -348,13 +371,46 @@ void StereoRenderer::draw_face(const Face& f, const Eigen::Matrix3d& R_wc, const
       // The ground's (s, t) are world (x, y): its origin is the world origin.
       if (f.unbounded && !scenario_.indoor.empty()) indoor = ground_indoor(s, t);
       depth_row[x] = static_cast<float>(lam);
-      rad_row[x] = (indoor ? base_in : base_out) * (0.35f + 1.3f * tex);
+      const float ua = su * f.scale_a, va = sv * f.scale_a, fa = foot * f.scale_a;
+      float light = indoor ? base_in : base_out;
+      if (sun_relief && !indoor) {
+        const float g = (ta.sample(ua + f.sun_du, va + f.sun_dv, fa) - a) * kInvSd;
+        light *= std::max(0.0f, 1.0f + relief * g);
+      }
+      if (head) {
+        const float st = static_cast<float>(s), tt = static_cast<float>(t);
+        const Eigen::Vector3f d = o_l + st * au + tt * av;  // lamp -> hit point
+        const float d2 = d.squaredNorm();
+        const float along = d.dot(axis), incid = -nf.dot(d);
+        if (along > 0.0f && incid > 0.0f) {
+          const float tan2 = std::max(0.0f, d2 / (along * along) - 1.0f);
+          const float inv_d = 1.0f / std::sqrt(d2);
+          float e = head_albedo * incid * inv_d / (d2 * (1.0f + beam_k_ * tan2));
+          if (relief > 0.0f && e > 1e-3f) {
+            const float k = -head_step * inv_d;  // towards the lamp, in texture-a texels
+            const float g = (ta.sample(ua + k * d.dot(au), va + k * d.dot(av), fa) - a) * kInvSd;
+            e *= std::max(0.0f, 1.0f + relief * g);
+          }
+          light += e;
+        }
+      }
+      rad_row[x] = light * (0.35f + 1.3f * tex);
     }
   }
 }
 
 void StereoRenderer::render_view(const Eigen::Matrix4d& T_world_camera, double outdoor_light,
                                  std::uint64_t noise_seed, std::uint8_t* out) {
+  render_view(T_world_camera, T_world_camera * T_camera_vehicle_, outdoor_light, noise_seed, out);
+}
+
+void StereoRenderer::render_view(const Eigen::Matrix4d& T_world_camera,
+                                 const Eigen::Matrix4d& T_world_vehicle, double outdoor_light,
+                                 std::uint64_t noise_seed, std::uint8_t* out) {
+  const Eigen::Matrix3d R_wv = T_world_vehicle.block<3, 3>(0, 0);
+  lamp_ = T_world_vehicle.block<3, 1>(0, 3) + R_wv * cam_.headlight_xyz;
+  const double pitch = cam_.headlight_pitch_deg * M_PI / 180.0;
+  lamp_axis_ = R_wv * Eigen::Vector3d(std::cos(pitch), 0.0, -std::sin(pitch));
   const Eigen::Matrix3d R_wc = T_world_camera.block<3, 3>(0, 0);
   const Eigen::Vector3d c = T_world_camera.block<3, 1>(0, 3);
   const double light_in = scenario_.lighting.indoor;
@@ -407,9 +463,11 @@ void StereoRenderer::render_stereo(const Eigen::Matrix4d& T_world_left, double o
                                    std::uint8_t* right) {
   Eigen::Matrix4d T_left_right = Eigen::Matrix4d::Identity();
   T_left_right(0, 3) = cam_.baseline_m;
-  render_view(T_world_left * T_left_right, outdoor_light,
+  const Eigen::Matrix4d T_world_vehicle = T_world_left * T_camera_vehicle_;
+  render_view(T_world_left * T_left_right, T_world_vehicle, outdoor_light,
               noise_seed ? hash_combine(noise_seed, 2) : 0, right);
-  render_view(T_world_left, outdoor_light, noise_seed ? hash_combine(noise_seed, 1) : 0, left);
+  render_view(T_world_left, T_world_vehicle, outdoor_light,
+              noise_seed ? hash_combine(noise_seed, 1) : 0, left);
 }
 
 }  // namespace relazy::sim

@@ -11,10 +11,16 @@
 // natural-looking, non-repeating at the scale of a frame, trackable by FAST/ORB). Distant
 // surfaces fade into the horizon haze before they alias.
 //
-// Light: surface radiance is albedo x texture x a face-orientation shade x the light level of
-// the hit point (the outdoor lighting factor, or the indoor level inside an indoor region); the
-// camera has a fixed exposure, so dusk and night are dark, and sensor noise (seeded per frame)
-// grows as the light falls.
+// Light: surface radiance is albedo x texture x (ambient + headlights), where
+//   ambient = a face-orientation shade x the light level of the hit point (the outdoor lighting
+//     factor, or the indoor level inside an indoor region), outdoors modulated by the relief
+//     the sun picks out of the fine texture (its directional difference towards the sun over
+//     relief_step_m: grain facing the light is brighter);
+//   headlights = the vehicle's lamp: intensity x beam(off-axis angle) x cos(incidence) / d^2,
+//     with the relief seen from the lamp's direction (grazing, from behind the camera).
+// The camera has a fixed exposure, so dusk and night are dark except where the headlights
+// reach (the ground a few metres ahead, objects ahead, falling off with distance), and sensor
+// noise (seeded per frame) grows as the ambient light falls.
 //
 // The rectified pair: the right camera sits at +baseline along the left camera's x axis, so a
 // point at depth Z has disparity fx * baseline / Z exactly (up to texture sampling).
@@ -57,6 +63,10 @@ class StereoRenderer {
   // noise seeded by noise_seed (0: no noise). out: width*height bytes, rows packed.
   void render_view(const Eigen::Matrix4d& T_world_camera, double outdoor_light,
                    std::uint64_t noise_seed, std::uint8_t* out);
+  // The same for a camera of a vehicle whose headlights are at T_world_vehicle (render_view
+  // takes T_world_camera as the left camera of the scenario's mount).
+  void render_view(const Eigen::Matrix4d& T_world_camera, const Eigen::Matrix4d& T_world_vehicle,
+                   double outdoor_light, std::uint64_t noise_seed, std::uint8_t* out);
   // Left and right images of the rectified pair for the left camera at T_world_left.
   void render_stereo(const Eigen::Matrix4d& T_world_left, double outdoor_light,
                      std::uint64_t noise_seed, std::uint8_t* left, std::uint8_t* right);
@@ -76,6 +86,7 @@ class StereoRenderer {
     int tex_a = 0, tex_b = 1;
     float scale_a = 100.0f, scale_b = 30.0f;  // texels per metre
     float weight_a = 0.6f;
+    float sun_du = 0.0f, sun_dv = 0.0f;  // relief: texture-a texels towards the sun
   };
 
   void add_box(const Box& b, std::uint64_t seed, int index);
@@ -91,6 +102,10 @@ class StereoRenderer {
   std::vector<float> radiance_;
   std::vector<std::pair<double, std::uint32_t>> order_;  // faces near to far, per view
   Eigen::Vector3d sun_;
+  // The headlight of the view being rendered (world frame): position, unit axis.
+  Eigen::Vector3d lamp_ = Eigen::Vector3d::Zero(), lamp_axis_ = Eigen::Vector3d::UnitX();
+  Eigen::Matrix4d T_camera_vehicle_ = Eigen::Matrix4d::Identity();
+  float beam_k_ = 0.0f;  // 1 / tan^2(headlight_beam_deg)
 };
 
 }  // namespace relazy::sim

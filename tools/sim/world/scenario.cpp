@@ -331,6 +331,15 @@ void read_camera(Map& top, Scenario& s) {
   m.read_nonneg("noise_sigma", c.noise_sigma);
   m.read_nonneg("night_noise_sigma", c.night_noise_sigma);
   m.read_positive("max_range_m", c.max_range_m);
+  m.read_vec3("headlight_xyz", c.headlight_xyz);
+  m.read("headlight_pitch_deg", c.headlight_pitch_deg);
+  if (std::abs(c.headlight_pitch_deg) > 80.0)
+    m.fail(n, "camera.headlight_pitch_deg: |pitch| <= 80");
+  m.read_nonneg("headlight_intensity", c.headlight_intensity);
+  m.read_positive("headlight_beam_deg", c.headlight_beam_deg);
+  if (c.headlight_beam_deg >= 85.0) m.fail(n, "camera.headlight_beam_deg must be < 85");
+  m.read_nonneg("relief", c.relief);
+  m.read_positive("relief_step_m", c.relief_step_m);
   m.read("slots", c.slots);
   if (c.slots < 2 || c.slots > 64) m.fail(n, "camera.slots must be 2..64");
   m.finish();

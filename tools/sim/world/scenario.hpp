@@ -104,8 +104,8 @@ struct GnssSimConfig {
   // The antenna in the vehicle frame: ahead of the axle and to one side, so heading errors
   // couple into the reported position as on a real robot.
   Eigen::Vector3d lever_arm = Eigen::Vector3d(0.35, -0.15, 1.0);
-  double sigma_fixed_m = 0.015;                                // horizontal, per axis, RTK fixed
-  double sigma_float_m = 0.03;  // RTK float: white noise per axis, on top of the float bias
+  double sigma_fixed_m = 0.015;  // horizontal, per axis, RTK fixed
+  double sigma_float_m = 0.03;   // RTK float: white noise per axis, on top of the float bias
   double sigma_vertical_factor = 2.0;
   // RTK float as receivers behave: a decimetre bias per axis that wanders (Gauss-Markov), drawn
   // afresh at every fixed -> float change (a jump) and dropped at float -> fixed (a jump back).
@@ -159,7 +159,22 @@ struct CameraSimConfig {
   double noise_sigma = 1.0;        // grey levels at full light
   double night_noise_sigma = 6.0;  // grey levels added as the light goes to zero
   double max_range_m = 80.0;       // objects farther away are not drawn
-  int slots = 8;                   // shared-memory ring slots
+  // LED headlights below the camera, on in every run as in the paper: a lamp at headlight_xyz
+  // (vehicle frame) aimed forward, pitched down headlight_pitch_deg. A surface at distance d
+  // from it, at incidence angle i, gets headlight_intensity x beam x cos(i) / d^2 of light
+  // (1 = the midday light at the camera's fixed exposure); beam = 1 / (1 + tan^2(off-axis) /
+  // tan^2(headlight_beam_deg)), half intensity headlight_beam_deg off the axis. 0: no lamp.
+  Eigen::Vector3d headlight_xyz = Eigen::Vector3d(0.45, 0.0, 0.5);
+  double headlight_pitch_deg = 10.0;
+  double headlight_intensity = 4.0;
+  double headlight_beam_deg = 30.0;
+  // Surfaces are not flat paint: the fine texture doubles as a height field, so a light
+  // brightens the grain facing it by up to ~relief x. The sun from above and the headlights
+  // from just behind the camera at a grazing angle light the same ground differently: a night
+  // image does not match the daylight map, while frame-to-frame VO under the lamps still works.
+  double relief = 0.8;
+  double relief_step_m = 0.02;  // scale of the bumps the relief is taken over
+  int slots = 8;                // shared-memory ring slots
 };
 
 struct Scenario {
