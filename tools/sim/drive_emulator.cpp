@@ -452,7 +452,7 @@ void DriveEmulator::on_rpdo(const CanFrame& f, MonoNs now, hal::can::CanBus& bus
 
 void DriveEmulator::send_tpdo(hal::can::CanBus& bus) {
   const std::uint32_t cob = get(od::kTpdo1Comm, 1);
-  if (cob & od::kPdoDisabled) return;
+  if ((cob & od::kPdoDisabled) || tpdo_muted_) return;
   CanFrame f;
   f.can_id = cob & 0x7FF;
   const auto n = get(od::kTpdo1Map, 0);

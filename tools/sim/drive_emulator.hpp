@@ -54,6 +54,10 @@ class DriveEmulator {
     back_drive_units_ = units;
   }
   void release_back_drive() { back_driven_ = false; }
+  // Fault injection: the drive stops sending TPDO1 (statusword, velocity actual) while muted;
+  // heartbeat, SDO and the motor go on (a TPDO mapping lost, a transceiver dropping frames).
+  void set_tpdo_muted(bool muted) { tpdo_muted_ = muted; }
+  bool powered() const { return powered_; }
 
   std::uint8_t node_id() const { return cfg_.node_id; }
   State state() const { return state_; }
@@ -110,6 +114,7 @@ class DriveEmulator {
   std::array<Object, kMaxObjects> od_{};
   std::size_t n_od_ = 0;
   bool powered_ = false;
+  bool tpdo_muted_ = false;
   Nmt nmt_ = Nmt::boot_up;
   State state_ = State::not_ready_to_switch_on;
   std::uint16_t last_cw_ = 0;

@@ -92,6 +92,22 @@ TEST_F(Fixture, SdoServerAnswersAndAborts) {
   EXPECT_EQ(drive.sdo_aborts(), 8u);
 }
 
+TEST_F(Fixture, MutedTpdoStopsOnlyTheTpdo) {
+  drive.handle_frame(frame(0x000, {0x01, 0x03}), t, bus);  // start node 3
+  sdo({0x2F, 0x00, 0x18, 0x02, 0x01, 0, 0, 0});            // TPDO1 on every SYNC
+  drive.set_tpdo_muted(true);
+  bus.sent.clear();
+  drive.handle_frame(frame(0x080, {}), t, bus);
+  EXPECT_TRUE(bus.sent.empty());  // no TPDO while muted
+  // SDO still answers (the drive is alive, only its feedback is gone).
+  EXPECT_EQ(sdo({0x40, 0x41, 0x60, 0x00, 0, 0, 0, 0}).data[0], 0x4B);
+  drive.set_tpdo_muted(false);
+  bus.sent.clear();
+  drive.handle_frame(frame(0x080, {}), t, bus);
+  ASSERT_EQ(bus.sent.size(), 1u);
+  EXPECT_EQ(bus.sent[0].can_id, 0x183u);
+}
+
 TEST_F(Fixture, NmtGatesPdosAndSdos) {
   bus.sent.clear();
   drive.handle_frame(frame(0x080, {}), t, bus);  // SYNC in pre-operational: no TPDO

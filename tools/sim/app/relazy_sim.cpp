@@ -21,6 +21,7 @@
 #include <ctime>
 #include <exception>
 #include <string>
+#include <vector>
 
 #include "tools/sim/world/scenario.hpp"
 #include "tools/sim/world/simulator.hpp"
@@ -101,6 +102,12 @@ int main(int argc, char** argv) {
         double t = 0.0;
         return parse_utc(v, t) ? std::string() : "not an ISO 8601 UTC time or seconds: " + v;
       });
+  std::vector<std::string> faults;
+  app.add_option("--fault", faults,
+                 "inject a fault, KIND@START[+DURATION][:ARG] in run seconds (repeatable): "
+                 "drive-boot-late@T:N, drive-fault@T:N, tpdo-loss@T+D:N (N: 0 left, 1 right "
+                 "drive), can-flood@T+D[:FRAMES_PER_STEP], gnss-unplug@T+D, camera-freeze@T+D, "
+                 "camera-future@T[:SECONDS]");
   bool quiet = false;
   app.add_flag("--quiet", quiet, "no progress lines on stderr");
   int rt_priority = 30;
@@ -117,6 +124,13 @@ int main(int argc, char** argv) {
   opt.mode = mode == "repeat" ? relazy::sim::SimMode::repeat : relazy::sim::SimMode::teach;
   opt.verbose = !quiet;
   if (!start_utc.empty()) parse_utc(start_utc, opt.start_utc_s);
+  for (const std::string& f : faults) {
+    std::string err;
+    if (!opt.faults.add(f, &err)) {
+      std::fprintf(stderr, "relazy-sim: %s\n", err.c_str());
+      return 2;
+    }
+  }
 
   relazy::sim::Scenario scenario;
   try {

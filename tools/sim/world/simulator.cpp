@@ -114,7 +114,11 @@ Simulator::Simulator(const Scenario& scenario, const SimOptions& options)
     if (!gnss_log_) throw std::runtime_error("--gnss-log " + opt_.gnss_log + ": cannot open");
   }
   t0_mono_ = mono_now_ns();
-  if (network_) network_->power_on(t0_mono_);
+  // Drives boot with the simulator unless a drive-boot-late fault holds one back.
+  if (network_) {
+    if (opt_.faults.boot_time(0) <= 0.0) left_drive_->power_on(t0_mono_, *bus_);
+    if (opt_.faults.boot_time(1) <= 0.0) right_drive_->power_on(t0_mono_, *bus_);
+  }
   if (renderer_ && opt_.realtime_factor > 0.0)
     render_thread_ = std::thread([this] { render_loop(); });
 }
@@ -158,7 +162,9 @@ void Simulator::step() {
     gnss_epoch();
     ++next_gnss_;
   }
-  gnss_line_.poll(t_, [this](const char* bytes, std::size_t n) {
+  const bool unplugged = opt_.faults.active(FaultKind::gnss_unplug, t_);
+  gnss_line_.poll(t_, [this, unplugged](const char* bytes, std::size_t n) {
+    if (unplugged) return;  // the receiver is silent: nothing reaches the pty
     if (pty_) pty_->write(bytes, n);
     if (gnss_log_) std::fwrite(bytes, 1, n, gnss_log_);
     stats_.gnss_bytes += n;
@@ -171,6 +177,7 @@ void Simulator::step() {
     }
   }
   const std::int64_t now = mono_at(t_);
+  if (!opt_.faults.empty()) apply_faults(now);
   if (network_) {
     stats_.can_frames_rx += network_->poll(now, 0);
     network_->step(now);
@@ -207,6 +214,41 @@ void Simulator::step() {
   }
 }
 
+void Simulator::apply_faults(std::int64_t now) {
+  for (Fault& f : opt_.faults.faults()) {
+    if (f.fired || t_ < f.start_s) continue;
+    DriveEmulator* d = f.arg == 0.0 ? left_drive_.get() : right_drive_.get();
+    switch (f.kind) {
+      case FaultKind::drive_boot_late:
+        if (d && !d->powered()) d->power_on(now, *bus_);
+        break;
+      case FaultKind::drive_fault:
+        if (d) d->inject_fault(0x2310, now, *bus_);  // CiA 402: continuous over-current
+        break;
+      default:
+        continue;  // windows and camera events are applied where they act
+    }
+    f.fired = true;
+    ++stats_.faults_applied;
+    if (opt_.verbose)
+      std::fprintf(stderr, "relazy-sim: fault %s (drive %d) at t=%.2f s\n", to_string(f.kind),
+                   static_cast<int>(f.arg), t_);
+  }
+  if (left_drive_) left_drive_->set_tpdo_muted(opt_.faults.active(FaultKind::tpdo_loss, t_, 0));
+  if (right_drive_) right_drive_->set_tpdo_muted(opt_.faults.active(FaultKind::tpdo_loss, t_, 1));
+  if (bus_) {
+    // A foreign node (0x21) chattering TPDO1s: the bus is the robot's, relazy must not be
+    // swamped by it.
+    msg::CanFrame junk;
+    junk.can_id = 0x1A1;
+    junk.len = 8;
+    for (int k = opt_.faults.flood_frames(t_); k > 0; --k) {
+      junk.data[0] = static_cast<std::uint8_t>(k);
+      if (bus_->send(junk, 0) == hal::can::CanStatus::ok) ++stats_.flood_frames_sent;
+    }
+  }
+}
+
 void Simulator::gnss_epoch() {
   std::size_t n = 0;
   const char* bytes = gnss_.epoch(t_, plant_.pose(), plant_.velocity(), n);
@@ -239,6 +281,13 @@ void Simulator::camera_frame() {
   job.noise_seed = hash_combine(opt_.seed, 0x43414D00ull + next_frame_);
   job.t_mono = mono_at(t_);
   job.t_sensor = t_;
+  job.frozen = opt_.faults.active(FaultKind::camera_freeze, t_);
+  for (Fault& f : opt_.faults.faults()) {
+    if (f.kind != FaultKind::camera_future || f.fired || t_ < f.start_s) continue;
+    job.t_mono += static_cast<std::int64_t>(std::llround(f.arg * 1e9));  // a clock gone wrong
+    f.fired = true;
+    ++stats_.faults_applied;
+  }
   if (!render_thread_.joinable()) {
     render_and_publish(job);
     return;
@@ -254,8 +303,9 @@ void Simulator::camera_frame() {
 
 void Simulator::render_and_publish(const RenderJob& job) {
   const auto w0 = std::chrono::steady_clock::now();
-  renderer_->render_stereo(job.T_world_left, job.light, job.noise_seed, left_img_.data(),
-                           right_img_.data());
+  if (!job.frozen)
+    renderer_->render_stereo(job.T_world_left, job.light, job.noise_seed, left_img_.data(),
+                             right_img_.data());
   const double ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0).count();
   ring_->publish(left_img_.data(), right_img_.data(),
@@ -338,6 +388,11 @@ void Simulator::print_summary(std::FILE* out) const {
       static_cast<unsigned long long>(st.frames_dropped),
       st.frames_rendered ? st.render_ms_total / static_cast<double>(st.frames_rendered) : 0.0,
       st.render_ms_max, st.late_s_max);
+  if (!opt_.faults.empty()) {
+    std::fprintf(out, "relazy-sim: faults: %zu scheduled, %llu events fired, %llu flood frames\n",
+                 opt_.faults.faults().size(), static_cast<unsigned long long>(st.faults_applied),
+                 static_cast<unsigned long long>(st.flood_frames_sent));
+  }
   if (pty_) {
     std::fprintf(out, "relazy-sim: gnss pty %s -> %s: %llu bytes written, %llu dropped unread\n",
                  pty_->link_path().c_str(), pty_->slave_path().c_str(),

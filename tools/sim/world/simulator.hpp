@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "tools/sim/world/autopilot.hpp"
+#include "tools/sim/world/faults.hpp"
 #include "tools/sim/world/gnss_receiver.hpp"
 #include "tools/sim/world/plant.hpp"
 #include "tools/sim/world/route.hpp"
@@ -67,6 +68,7 @@ struct SimOptions {
   // multipath and the NMEA time tags follow it.
   double start_utc_s = std::numeric_limits<double>::quiet_NaN();
   bool verbose = true;  // progress on stderr every 10 s of run time
+  FaultSchedule faults;  // --fault: what the hardware does to relazy (faults.hpp)
 };
 
 struct SimStats {
@@ -76,6 +78,8 @@ struct SimStats {
   std::uint64_t gnss_epochs = 0, gnss_no_fix = 0, gnss_float = 0, gnss_fixed = 0;
   std::uint64_t gnss_bytes = 0;                       // NMEA bytes out of the serial line so far
   std::uint64_t gnss_outage = 0, gnss_wrong_fix = 0;  // no fix outdoors; wrong fixes reported fixed
+  std::uint64_t faults_applied = 0;     // fault events fired (boot, drive fault, future frame)
+  std::uint64_t flood_frames_sent = 0;  // can-flood frames put on the bus
   std::uint64_t frames_rendered = 0;
   std::uint64_t frames_dropped = 0;  // real time: a capture replaced while the renderer was busy
   double render_ms_total = 0.0, render_ms_max = 0.0;
@@ -108,6 +112,7 @@ class Simulator {
   std::int64_t mono_at(double t) const;
   void wheel_speeds_from_drives(double& left, double& right) const;
   void gnss_epoch();
+  void apply_faults(std::int64_t now);
   void camera_frame();
   // One capture for the renderer: the pose and light at the capture time.
   struct RenderJob {
@@ -116,6 +121,7 @@ class Simulator {
     std::uint64_t noise_seed = 0;
     std::int64_t t_mono = 0;
     double t_sensor = 0.0;
+    bool frozen = false;  // camera-freeze: the last image again, with this job's stamps
   };
   void render_and_publish(const RenderJob& job);
   void render_loop();

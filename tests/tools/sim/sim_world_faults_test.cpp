@@ -1,0 +1,103 @@
+// relazy-sim's fault injection (tools/sim/world/faults.hpp): the --fault grammar, its windows,
+// and the faults as the simulator applies them to what relazy would see.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <string>
+
+#include "tools/sim/world/faults.hpp"
+#include "tools/sim/world/simulator.hpp"
+
+namespace relazy::sim {
+namespace {
+
+TEST(FaultSchedule, ParsesEveryKindWithItsArgument) {
+  FaultSchedule s;
+  std::string err;
+  ASSERT_TRUE(s.add("drive-boot-late@4:1", &err)) << err;
+  ASSERT_TRUE(s.add("drive-fault@12.5:0", &err)) << err;
+  ASSERT_TRUE(s.add("tpdo-loss@20+1.5:1", &err)) << err;
+  ASSERT_TRUE(s.add("can-flood@30+2", &err)) << err;
+  ASSERT_TRUE(s.add("can-flood@40+1:50", &err)) << err;
+  ASSERT_TRUE(s.add("gnss-unplug@50+10", &err)) << err;
+  ASSERT_TRUE(s.add("camera-freeze@60+3", &err)) << err;
+  ASSERT_TRUE(s.add("camera-future@70", &err)) << err;
+  ASSERT_EQ(s.faults().size(), 8u);
+  EXPECT_EQ(s.faults()[0].kind, FaultKind::drive_boot_late);
+  EXPECT_DOUBLE_EQ(s.boot_time(1), 4.0);
+  EXPECT_DOUBLE_EQ(s.boot_time(0), 0.0);
+  EXPECT_DOUBLE_EQ(s.faults()[1].start_s, 12.5);
+  EXPECT_DOUBLE_EQ(s.faults()[1].arg, 0.0);
+  EXPECT_DOUBLE_EQ(s.faults()[2].duration_s, 1.5);
+  EXPECT_DOUBLE_EQ(s.faults()[3].arg, 400.0);  // default frames per step
+  EXPECT_DOUBLE_EQ(s.faults()[4].arg, 50.0);
+  EXPECT_DOUBLE_EQ(s.faults()[7].arg, 30.0);  // default seconds into the future
+  EXPECT_STREQ(to_string(s.faults()[5].kind), "gnss-unplug");
+}
+
+TEST(FaultSchedule, RefusesWhatItCannotMean) {
+  FaultSchedule s;
+  std::string err;
+  EXPECT_FALSE(s.add("drive-fault", &err));
+  EXPECT_NE(err.find("KIND@START"), std::string::npos) << err;
+  EXPECT_FALSE(s.add("brake-fault@3", &err));
+  EXPECT_NE(err.find("unknown fault kind 'brake-fault'"), std::string::npos) << err;
+  EXPECT_FALSE(s.add("tpdo-loss@3:0", &err));  // a window needs its duration
+  EXPECT_NE(err.find("+DURATION"), std::string::npos) << err;
+  EXPECT_FALSE(s.add("drive-fault@3+2:0", &err));  // an event takes none
+  EXPECT_FALSE(s.add("drive-fault@3:2", &err));    // drives are 0 and 1
+  EXPECT_FALSE(s.add("drive-fault@3", &err));
+  EXPECT_FALSE(s.add("can-flood@-1+2", &err));
+  EXPECT_FALSE(s.add("can-flood@1+2:0", &err));
+  EXPECT_FALSE(s.add("gnss-unplug@x+2", &err));
+  EXPECT_TRUE(s.faults().empty());
+}
+
+TEST(FaultSchedule, WindowsAreHalfOpenAndPerDrive) {
+  FaultSchedule s;
+  ASSERT_TRUE(s.add("tpdo-loss@10+2:1", nullptr));
+  ASSERT_TRUE(s.add("can-flood@5+1:7", nullptr));
+  ASSERT_TRUE(s.add("can-flood@5.5+1:3", nullptr));
+  EXPECT_FALSE(s.active(FaultKind::tpdo_loss, 9.999, 1));
+  EXPECT_TRUE(s.active(FaultKind::tpdo_loss, 10.0, 1));
+  EXPECT_TRUE(s.active(FaultKind::tpdo_loss, 11.999, 1));
+  EXPECT_FALSE(s.active(FaultKind::tpdo_loss, 12.0, 1));
+  EXPECT_FALSE(s.active(FaultKind::tpdo_loss, 11.0, 0));  // the other drive is fine
+  EXPECT_EQ(s.flood_frames(4.9), 0);
+  EXPECT_EQ(s.flood_frames(5.2), 7);
+  EXPECT_EQ(s.flood_frames(5.7), 10);  // overlapping floods add up
+  EXPECT_EQ(s.flood_frames(6.2), 3);
+}
+
+// The simulator as fast as it runs: an unplugged receiver puts no byte on the line for its
+// window, and the line carries epochs again afterwards.
+TEST(SimulatorFaults, UnpluggedReceiverIsSilentForItsWindow) {
+  const Scenario sc = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
+  SimOptions o;
+  o.mode = SimMode::teach;
+  o.realtime_factor = 0.0;
+  o.duration_s = 9.0;
+  o.can_uri = "none";
+  o.gnss_link = "none";
+  o.camera_shm = "none";
+  o.verbose = false;
+  ASSERT_TRUE(o.faults.add("gnss-unplug@3+4", nullptr));
+  Simulator sim(sc, o);
+  std::uint64_t at_3_5 = 0, at_6_9 = 0;
+  while (!sim.done()) {
+    sim.step();
+    if (at_3_5 == 0 && sim.time() >= 3.5) at_3_5 = sim.stats().gnss_bytes;
+    if (at_6_9 == 0 && sim.time() >= 6.9) at_6_9 = sim.stats().gnss_bytes;
+  }
+  const std::uint64_t at_end = sim.stats().gnss_bytes;
+  EXPECT_GT(at_3_5, 0u);
+  // Epochs tagged before t = 3 may still leave the line up to 150 ms later (latency); none
+  // after that until the window ends.
+  EXPECT_EQ(at_6_9, at_3_5);
+  EXPECT_GT(at_end, at_6_9 + 500) << "the receiver did not come back after its window";
+  EXPECT_GT(sim.stats().gnss_epochs, 80u);  // it kept computing epochs: only the line was cut
+}
+
+}  // namespace
+}  // namespace relazy::sim
