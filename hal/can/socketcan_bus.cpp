@@ -91,7 +91,9 @@ bool SocketCanBus::set_filters(std::span<const CanFilter> filters) {
 
 CanStatus SocketCanBus::send(const CanFrame& frame, MonoNs deadline) {
   if (!is_valid_frame(frame) || (frame.can_id & CanFrame::kErrFlag)) return CanStatus::invalid;
-  if (state_ == BusState::bus_off) return CanStatus::bus_off;
+  // Bus-off reported by the controller lasts until its CAN_ERR_RESTARTED; a link that went
+  // down has no such message, so the send itself finds out whether it is up again.
+  if (state_ == BusState::bus_off && !link_down_) return CanStatus::bus_off;
   can_frame k{};
   k.can_id = frame.can_id;
   k.can_dlc = frame.len;
@@ -99,26 +101,52 @@ CanStatus SocketCanBus::send(const CanFrame& frame, MonoNs deadline) {
   for (;;) {
     const ssize_t w = ::send(fd_, &k, sizeof k, MSG_DONTWAIT);
     if (w == static_cast<ssize_t>(sizeof k)) {
+      if (link_down_) link_up_again();
       ++stats_.tx_frames;
       return CanStatus::ok;
     }
-    if (w < 0 && errno == EINTR) continue;
-    if (w < 0 && (errno == EAGAIN || errno == ENOBUFS)) {
-      // The qdisc is full (ENOBUFS does not wake poll()): retry in short steps until the deadline.
+    const int e = w < 0 ? errno : EIO;
+    if (e == EINTR) continue;
+    if (e == EAGAIN || e == ENOBUFS) {
       const MonoNs now = msg::mono_now_ns();
       if (now >= deadline) {
         ++stats_.tx_errors;
         return CanStatus::timeout;
       }
-      pollfd p{fd_, POLLOUT, 0};
-      timespec ts{0, std::min<long>(200'000, static_cast<long>(deadline - now))};
-      ::ppoll(&p, 1, &ts, nullptr);
+      const std::int64_t left = deadline - now;
+      if (e == EAGAIN) {
+        // The socket's send buffer is full: POLLOUT says when it drains.
+        timespec ts{0, static_cast<long>(std::min<std::int64_t>(200'000, left))};
+        pollfd p{fd_, POLLOUT, 0};
+        ::ppoll(&p, 1, &ts, nullptr);
+      } else {
+        // The interface queue (qdisc) is full: nothing wakes poll() for that (the socket
+        // stays writable), so sleep and retry rather than spin; 0.5 ms is four frames at
+        // 500 kbit/s.
+        timespec ts{0, static_cast<long>(std::min<std::int64_t>(500'000, left))};
+        ::clock_nanosleep(CLOCK_MONOTONIC, 0, &ts, nullptr);
+      }
       continue;
     }
-    last_errno_ = errno;
+    last_errno_ = e;
     ++stats_.tx_errors;
+    if (e == ENETDOWN) {
+      link_went_down();
+      return CanStatus::bus_off;
+    }
     return CanStatus::error;
   }
+}
+
+void SocketCanBus::link_went_down() {
+  last_errno_ = ENETDOWN;
+  link_down_ = true;
+  state_ = BusState::bus_off;
+}
+
+void SocketCanBus::link_up_again() {
+  link_down_ = false;
+  state_ = BusState::error_active;
 }
 
 CanStatus SocketCanBus::receive(CanFrame& out, std::int64_t timeout_ns) {
@@ -131,7 +159,11 @@ CanStatus SocketCanBus::receive(CanFrame& out, std::int64_t timeout_ns) {
       out.len = k.can_dlc > 8 ? 8 : k.can_dlc;
       std::memcpy(out.data.data(), k.data, 8);
       out.t_mono = msg::mono_now_ns();
-      if (out.can_id & CanFrame::kErrFlag) note_error_frame(out);
+      if (out.can_id & CanFrame::kErrFlag) {
+        note_error_frame(out);
+      } else if (link_down_) {
+        link_up_again();  // frames flow: the interface is up again
+      }
       ++stats_.rx_frames;
       return CanStatus::ok;
     }
@@ -140,6 +172,10 @@ CanStatus SocketCanBus::receive(CanFrame& out, std::int64_t timeout_ns) {
       continue;
     }
     if (errno == EINTR) continue;
+    if (errno == ENETDOWN) {  // `ip link set IFACE down`: the kernel reports it once
+      link_went_down();
+      return CanStatus::bus_off;
+    }
     if (errno != EAGAIN && errno != EWOULDBLOCK) {
       last_errno_ = errno;
       return CanStatus::error;

@@ -3,6 +3,11 @@
 // hardware-in-the-loop tests). Filters go to the kernel (CAN_RAW_FILTER); error frames are
 // enabled (CAN_RAW_ERR_FILTER) so bus-off and error-passive reach state().
 //
+// An interface taken down (`ip link set vcan0 down`, a controller stopped by its driver) is
+// bus-off too: receive() and send() return CanStatus::bus_off (last_errno() ENETDOWN) and
+// state() is bus_off until a frame goes out or comes in again, which ends it. While the queue
+// of the interface is full (ENOBUFS), send() retries in 0.5 ms sleeps until its deadline.
+//
 // On kernels without CAN (socket(PF_CAN) fails with EAFNOSUPPORT) open() fails and says so;
 // kernel_has_can() lets tests skip with that reason.
 #include <memory>
@@ -25,7 +30,10 @@ class SocketCanBus final : public CanBus {
 
  private:
   SocketCanBus() = default;
+  void link_went_down();
+  void link_up_again();
   int fd_ = -1;
+  bool link_down_ = false;  // bus_off came from ENETDOWN, not from an error frame
 };
 
 // errno of socket(PF_CAN, SOCK_RAW, CAN_RAW): 0 when the kernel supports CAN, EAFNOSUPPORT
