@@ -1,11 +1,12 @@
 # relazy: two commands on a fresh Debian 12 machine (both install missing packages first):
 #   make demo   build and run relazy on its embedded default
 #   make test   build and run every test
+#   make vcan-test  the SocketCAN tests in a qemu VM with Debian's kernel (tools/vm/vcan-test.sh)
 BUILD ?= build
 JOBS ?= 2
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build test demo bench fuzz clean format
+.PHONY: all deps configure build test vcan-test demo bench fuzz clean format
 
 all: build
 
@@ -20,6 +21,11 @@ build: configure
 
 test: build
 	@cd $(BUILD) && ctest --output-on-failure -j$(JOBS) --timeout 600
+
+# Builds only what the VM runs (the SocketCAN suites, relazy, the motor bench), then boots it.
+vcan-test: configure
+	@cmake --build $(BUILD) -j$(JOBS) --target test_hal_can test_vcan relazy motor_bench
+	@bash tools/vm/vcan-test.sh $(BUILD)
 
 demo: build
 	@bash tools/demo.sh $(BUILD)

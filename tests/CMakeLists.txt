@@ -12,3 +12,10 @@ target_link_libraries(relazy_test_support PUBLIC relazy_app relazy_hal relazy_es
   relazy_control GTest::gtest)
 
 relazy_add_test_dirs()
+
+# The SocketCAN suites on a real kernel CAN stack: tools/vm/vcan-test.sh boots Debian's kernel
+# under qemu (TCG) with vcan0/vcan1 and runs them against this build. Skipped, saying so, where
+# qemu is not installed (exit 77); a VM that does not boot or a failing test fails it.
+add_test(NAME vcan_vm COMMAND bash ${CMAKE_SOURCE_DIR}/tools/vm/vcan-test.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(vcan_vm PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS vm
+  RUN_SERIAL TRUE ENVIRONMENT RELAZY_VM_BENCH=0)

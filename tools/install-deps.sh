@@ -21,6 +21,13 @@ PACKAGES=(
   libbenchmark-dev       # Google Benchmark (tools/bench)
   libceres-dev           # Ceres: only the solver benchmark's baseline
   python3-numpy python3-matplotlib  # plotting scripts (Debian's python3)
+  # make vcan-test (tools/vm): the SocketCAN tests on Debian's kernel in a qemu VM. The kernel
+  # package itself is downloaded and extracted by tools/vm/fetch-kernel.sh, never installed.
+  qemu-system-x86        # qemu-system-x86_64, software emulation (no /dev/kvm needed)
+  busybox-static         # the VM's init and shell before the host's /usr is mounted
+  can-utils              # cansend/candump: interoperability with relazy can send/dump
+  iproute2               # ip link add vcan0 type vcan, tc (a full tx queue) in the VM
+  cpio                   # packs the VM's initramfs
 )
 
 missing=()

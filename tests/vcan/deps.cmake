@@ -1,0 +1,1 @@
+target_link_libraries(${RELAZY_TEST} PRIVATE relazy_sim_drive)
