@@ -6,6 +6,9 @@
 //   - estimate -> CAN: from an estimate written into the mailbox to the RPDO reflecting it
 //     handed to the bus (half a period on average by design: estimates are asynchronous);
 //   - UDP loopback transit of one frame (send -> receive in another thread), to add to it.
+// With RELAZY_MOTOR_BENCH_BUS=IFACE (e.g. vcan0; `make vcan-test` does this in its VM) the motor
+// loop runs on SocketCAN instead of UDP, and BM_SocketCanTransit measures one frame from the
+// master's socket to the emulated drives' socket on IFACE.
 // Run: build/motor_bench [--benchmark_filter=...]; seconds per run: RELAZY_MOTOR_BENCH_S (5).
 #include <benchmark/benchmark.h>
 #include <time.h>
@@ -15,6 +18,7 @@
 #include <cstdlib>
 #include <thread>
 
+#include "hal/can/socketcan_bus.hpp"
 #include "hal/can/udp_can_bus.hpp"
 #include "src/app/motor_thread.hpp"
 #include "tools/sim/drive_emulator.hpp"
@@ -35,6 +39,30 @@ void report(benchmark::State& st, const char* prefix, const msg::LatencyHistogra
   st.counters[p + "_p99_us"] = h.quantile_ns(0.99) * 1e-3;
   st.counters[p + "_max_us"] = static_cast<double>(h.max_ns()) * 1e-3;
   st.counters[p + "_n"] = static_cast<double>(h.count());
+}
+
+// The master's and the drives' ends of one bus: SocketCAN on RELAZY_MOTOR_BENCH_BUS, else UDP
+// on loopback.
+struct BusPair {
+  std::unique_ptr<hal::can::CanBus> master, device;
+};
+const char* socketcan_iface() {
+  const char* s = std::getenv("RELAZY_MOTOR_BENCH_BUS");
+  return s && *s ? s : nullptr;
+}
+BusPair open_buses(std::string* err) {
+  BusPair p;
+  if (const char* iface = socketcan_iface()) {
+    p.master = hal::can::SocketCanBus::open(iface, err);
+    p.device = hal::can::SocketCanBus::open(iface, err);
+    return p;
+  }
+  auto m = hal::can::UdpCanBus::open(0, "127.0.0.1", 9, err);
+  auto d = hal::can::UdpCanBus::open(0, "127.0.0.1", m->local_port(), err);
+  m->set_peer("127.0.0.1", d->local_port(), err);
+  p.master = std::move(m);
+  p.device = std::move(d);
+  return p;
 }
 
 msg::LatencyHistogram g_bare;  // baseline, kept for the ratio
@@ -61,9 +89,14 @@ void BM_BareLoop50Hz(benchmark::State& st) {
 void BM_MotorLoop50Hz(benchmark::State& st) {
   for (auto _ : st) {
     std::string err;
-    auto master_bus = hal::can::UdpCanBus::open(0, "127.0.0.1", 9, &err);
-    auto device_bus = hal::can::UdpCanBus::open(0, "127.0.0.1", master_bus->local_port(), &err);
-    master_bus->set_peer("127.0.0.1", device_bus->local_port(), &err);
+    BusPair buses = open_buses(&err);
+    if (!buses.master || !buses.device) {
+      st.SkipWithError(err.c_str());
+      return;
+    }
+    auto& master_bus = buses.master;
+    auto& device_bus = buses.device;
+    st.SetLabel(master_bus->uri());
 
     app::MotorThreadConfig cfg;
     cfg.master.n_drives = 2;
@@ -166,9 +199,50 @@ void BM_UdpLoopbackTransit(benchmark::State& st) {
   report(st, "transit", h);
 }
 
+void BM_SocketCanTransit(benchmark::State& st) {
+  const char* iface = socketcan_iface();
+  if (!iface) {
+    st.SkipWithError("set RELAZY_MOTOR_BENCH_BUS=IFACE (a vcan; make vcan-test does)");
+    return;
+  }
+  std::string err;
+  auto master = hal::can::SocketCanBus::open(iface, &err);
+  auto drive = hal::can::SocketCanBus::open(iface, &err);
+  if (!master || !drive) {
+    st.SkipWithError(err.c_str());
+    return;
+  }
+  st.SetLabel(master->uri());
+  msg::LatencyHistogram h;
+  std::atomic<msg::MonoNs> sent{0};
+  std::atomic<bool> run{true};
+  std::thread rx([&] {
+    msg::CanFrame f;
+    while (run) {
+      if (drive->receive(f, 10'000'000) == hal::can::CanStatus::ok)
+        h.record_ns(f.t_mono - sent.load());
+    }
+  });
+  msg::CanFrame f;
+  f.can_id = 0x201;  // an RPDO1: controlword + target velocity
+  f.len = 6;
+  for (auto _ : st) {
+    for (int k = 0; k < 500; ++k) {
+      sent = msg::mono_now_ns();
+      master->send(f, sent + 1'000'000'000);
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    st.SetIterationTime(1.0);
+  }
+  run = false;
+  rx.join();
+  report(st, "transit", h);
+}
+
 BENCHMARK(BM_BareLoop50Hz)->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_MotorLoop50Hz)->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_UdpLoopbackTransit)->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SocketCanTransit)->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
