@@ -82,11 +82,22 @@ std::vector<std::uint8_t> camera_blob(const RunCamera& c) {
     for (int col = 0; col < 4; ++col) put(b, c.T_vehicle_camera(r, col));
   return b;
 }
+// An image dimension stored as a double: an integer 0..65535 (msg::StereoFrame's range), else
+// -1. Converting any other double to int would be undefined behaviour.
+int camera_dimension(double v) {
+  return v >= 0.0 && v <= 65535.0 && v == std::floor(v) ? static_cast<int>(v) : -1;
+}
+// A camera blob relazy can use: every number finite, width and height image dimensions.
+bool camera_blob_ok(const std::uint8_t* p) {
+  for (std::size_t i = 0; i < kCameraBytes / 8; ++i)
+    if (!std::isfinite(get_f64(p + 8 * i))) return false;
+  return camera_dimension(get_f64(p + 40)) >= 0 && camera_dimension(get_f64(p + 48)) >= 0;
+}
 RunCamera camera_from(const std::uint8_t* p) {
   RunCamera c;
   c.fx = get_f64(p), c.fy = get_f64(p + 8), c.cx = get_f64(p + 16), c.cy = get_f64(p + 24);
   c.baseline_m = get_f64(p + 32);
-  c.width = static_cast<int>(get_f64(p + 40)), c.height = static_cast<int>(get_f64(p + 48));
+  c.width = camera_dimension(get_f64(p + 40)), c.height = camera_dimension(get_f64(p + 48));
   for (int r = 0; r < 4; ++r)
     for (int col = 0; col < 4; ++col)
       c.T_vehicle_camera(r, col) = get_f64(p + 56 + 8 * (4 * r + col));
@@ -341,6 +352,10 @@ void MapStore::verify() {
       if (id != static_cast<std::int64_t>(vertex_counts_.size()) || n != kCameraBytes ||
           (kind != 0 && kind != 1))
         throw damaged("run " + std::to_string(id) + " is malformed");
+      if (!camera_blob_ok(static_cast<const std::uint8_t*>(cam)))
+        throw damaged("run " + std::to_string(id) +
+                      " has an unusable camera (a non-finite number, or a width or height that "
+                      "is not an integer 0..65535)");
       vertex_counts_.push_back(0);
     }
   }
