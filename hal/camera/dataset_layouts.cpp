@@ -205,6 +205,9 @@ std::vector<double> yaml_numbers(const YAML::Node& n, const std::string& where,
   }
   if (v.size() < min_n || v.size() > max_n)
     throw CameraError(where + ": key '" + key + "' has " + std::to_string(v.size()) + " numbers");
+  for (double x : v)
+    if (!std::isfinite(x))
+      throw CameraError(where + ": key '" + key + "' holds a non-finite number");
   return v;
 }
 
@@ -223,12 +226,19 @@ EurocCamera read_euroc_sensor(const fs::path& path) {
   } catch (const YAML::Exception& e) {
     throw CameraError(where + ": line " + std::to_string(e.mark.line + 2) + ": " + e.msg);
   }
+  if (!root.IsMap()) throw CameraError(where + ": not a YAML mapping of camera keys");
   EurocCamera c;
-  if (root["camera_model"] && root["camera_model"].as<std::string>() != "pinhole")
-    throw CameraError(where + ": camera_model '" + root["camera_model"].as<std::string>() +
-                      "' is not supported (pinhole)");
-  const std::string model =
-      root["distortion_model"] ? root["distortion_model"].as<std::string>() : "";
+  std::string camera_model, model;
+  try {  // a key of the wrong kind (a list or mapping for a string) is a bad file
+    camera_model = root["camera_model"] ? root["camera_model"].as<std::string>() : "pinhole";
+    model = root["distortion_model"] ? root["distortion_model"].as<std::string>() : "";
+    if (root["T_BS"] && !root["T_BS"].IsMap())
+      throw CameraError(where + ": key 'T_BS' is not a mapping with 'data'");
+  } catch (const YAML::Exception& e) {
+    throw CameraError(where + ": line " + std::to_string(e.mark.line + 2) + ": " + e.msg);
+  }
+  if (camera_model != "pinhole")
+    throw CameraError(where + ": camera_model '" + camera_model + "' is not supported (pinhole)");
   if (model != "radial-tangential" && model != "radtan")
     throw CameraError(where + ": distortion_model '" + model +
                       "' is not supported (radial-tangential)");
@@ -239,7 +249,9 @@ EurocCamera read_euroc_sensor(const fs::path& path) {
   auto d = yaml_numbers(root["distortion_coefficients"], where, "distortion_coefficients", 4, 5);
   for (std::size_t i = 0; i < d.size(); ++i) c.cam.distortion[i] = d[i];
   auto res = yaml_numbers(root["resolution"], where, "resolution", 2, 2);
-  c.width = static_cast<int>(res[0]), c.height = static_cast<int>(res[1]);
+  c.width = image_dimension(res[0]), c.height = image_dimension(res[1]);
+  if (c.width <= 0 || c.height <= 0)
+    throw CameraError(where + ": resolution must be integers 1..65535");
   if (!root["T_BS"]) throw CameraError(where + ": missing key 'T_BS'");
   auto t = yaml_numbers(root["T_BS"]["data"], where, "T_BS.data", 16, 16);
   for (int r = 0; r < 4; ++r)
@@ -248,6 +260,8 @@ EurocCamera read_euroc_sensor(const fs::path& path) {
   Eigen::Matrix3d C = c.T_body_sensor.topLeftCorner<3, 3>();
   if ((C * C.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-4)
     throw CameraError(where + ": T_BS rotation is not orthonormal");
+  if ((c.T_body_sensor.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm() > 1e-9)
+    throw CameraError(where + ": T_BS is not a rigid transform (last row not 0 0 0 1)");
   return c;
 }
 

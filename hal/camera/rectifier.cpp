@@ -101,11 +101,16 @@ StereoRectifier::StereoRectifier(const StereoRig& rig, const std::string& what)
       for (int c = 0; c < 3; ++c) R(r, c) = rig.T_right_left(r, c);
       T[r] = rig.T_right_left(r, 3);
     }
+    if (!rig.T_right_left.allFinite()) throw CameraError(what + ": non-finite T_right_left");
     if (cv::norm(T) < 1e-6) throw CameraError(what + ": zero stereo baseline");
     const cv::Size size(rig.width, rig.height);
     cv::Mat R1, R2, P1, P2, Q;
-    cv::stereoRectify(K_of(rig.left), D_of(rig.left), K_of(rig.right), D_of(rig.right), size, R, T,
-                      R1, R2, P1, P2, Q, cv::CALIB_ZERO_DISPARITY, 0.0, size);
+    try {  // OpenCV asserts on rigs it cannot rectify: a calibration error, reported as one
+      cv::stereoRectify(K_of(rig.left), D_of(rig.left), K_of(rig.right), D_of(rig.right), size, R,
+                        T, R1, R2, P1, P2, Q, cv::CALIB_ZERO_DISPARITY, 0.0, size);
+    } catch (const cv::Exception& e) {
+      throw CameraError(what + ": cannot rectify the rig: " + e.what());
+    }
     R1_ = cv::Matx33d(R1);
     R2_ = cv::Matx33d(R2);
     calib_.fx = P1.at<double>(0, 0);

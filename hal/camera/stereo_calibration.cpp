@@ -73,6 +73,10 @@ PinholeRadtan camera(const YAML::Node& n, const std::string& path, const std::st
 
 }  // namespace
 
+int image_dimension(double v) {
+  return v >= 1.0 && v <= 65535.0 && v == std::floor(v) ? static_cast<int>(v) : -1;
+}
+
 StereoRig load_stereo_rig_yaml(const std::string& path) {
   YAML::Node root;
   try {
@@ -88,12 +92,16 @@ StereoRig load_stereo_rig_yaml(const std::string& path) {
     fail(path, "unsupported relazy_stereo_calibration version (this build reads 1)");
   StereoRig rig;
   auto size = numbers(root["image_size"], path, "image_size", 2, 2);
-  rig.width = static_cast<int>(size[0]);
-  rig.height = static_cast<int>(size[1]);
-  if (rig.width <= 0 || rig.height <= 0) fail(path, "image_size must be positive");
-  rig.rectified = root["rectified"] ? root["rectified"].as<bool>() : false;
-  rig.left = camera(root["left"], path, "left");
-  rig.right = camera(root["right"], path, "right");
+  rig.width = image_dimension(size[0]);
+  rig.height = image_dimension(size[1]);
+  if (rig.width <= 0 || rig.height <= 0) fail(path, "image_size must be integers 1..65535");
+  try {  // a key of the wrong kind (a list for a string, a mapping for a bool) is a bad file
+    rig.rectified = root["rectified"] ? root["rectified"].as<bool>() : false;
+    rig.left = camera(root["left"], path, "left");
+    rig.right = camera(root["right"], path, "right");
+  } catch (const YAML::Exception& e) {
+    fail(path, "line " + std::to_string(e.mark.line + 1) + ": " + e.msg);
+  }
   rig.T_right_left = matrix4(root["T_right_left"], path, "T_right_left");
   if (root["T_body_left"]) rig.T_body_left = matrix4(root["T_body_left"], path, "T_body_left");
   if (rig.T_right_left.topRightCorner<3, 1>().norm() < 1e-6)

@@ -57,6 +57,10 @@ StereoRig load_stereo_rig_yaml(const std::string& path);
 // Writes it (round-trips through load_stereo_rig_yaml).
 void save_stereo_rig_yaml(const std::string& path, const StereoRig& rig);
 
+// An image width or height read from a calibration file: an integer 1..65535 (the range of
+// msg::StereoFrame's width and height), else -1.
+int image_dimension(double v);
+
 // Checks a rectified calibration: positive focal lengths and baseline, principal point inside the
 // image. Returns an empty string when valid, else what is wrong.
 std::string validate(const StereoCalibration& c);
