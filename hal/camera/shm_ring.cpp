@@ -152,7 +152,8 @@ std::string map_ring(const std::string& name, RingMapping& m) {
     bad = "/dev/shm" + name +
           " is not a relazy frame ring (bad magic, or the writer is still starting)";
   } else if (h->version != kRingVersion || h->header_bytes != sizeof(RingHeader) ||
-             h->slot_count < 2 || h->width == 0 || h->height == 0 ||
+             h->slot_count < 2 || h->width == 0 || h->height == 0 || h->width > 65535 ||
+             h->height > 65535 ||  // msg::StereoFrame's 16-bit size
              h->slot_stride != ring_slot_stride(h->width, h->height) ||
              ring_bytes(h->slot_count, h->width, h->height) > m.bytes) {
     bad = "/dev/shm" + name + ": ring header inconsistent (version " + std::to_string(h->version) +
