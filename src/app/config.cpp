@@ -25,7 +25,9 @@ class Section {
   ~Section() noexcept(false) {
     if (std::uncaught_exceptions() > 0 || !node_ || node_.IsNull()) return;
     for (const auto& kv : node_) {
-      const auto key = kv.first.as<std::string>();
+      // `? [a, b]: 1` or `{[x]: 1}`: a list or mapping as a key is no key relazy knows
+      if (!kv.first.IsScalar()) fail(kv.first, "<list or mapping>", "unknown key");
+      const std::string& key = kv.first.Scalar();
       if (!seen_.count(key)) fail(kv.first, key, "unknown key");
     }
   }
