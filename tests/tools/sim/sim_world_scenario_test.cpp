@@ -34,6 +34,42 @@ TEST(Scenario, IndoorOutdoorExampleLoads) {
   EXPECT_TRUE(s.drives.right_inverted);
 }
 
+// The second scenario is another kind of route: the southern hemisphere, right turns, a radius
+// tighter than indoor_outdoor's 8 m, a U-turn and a short underpass.
+TEST(Scenario, UnderpassSouthIsAnotherKindOfRoute) {
+  const Scenario s = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/underpass_south.yaml");
+  EXPECT_LT(s.origin_lat_deg, 0.0);
+  double right = 0.0, min_radius = 1e9, u_turn = 0.0;
+  for (const RouteSegment& seg : s.route) {
+    if (seg.kind != RouteSegment::Kind::arc) continue;
+    if (seg.angle_rad < 0.0) right += -seg.angle_rad;
+    min_radius = std::min(min_radius, seg.radius_m);
+    u_turn = std::max(u_turn, std::abs(seg.angle_rad));
+  }
+  EXPECT_GT(right, M_PI);
+  EXPECT_LE(min_radius, 3.0);
+  EXPECT_NEAR(u_turn, M_PI, 1e-9);
+  const Route r(s.start, s.route);
+  double under = 0.0;
+  for (double d = 0.0; d < r.length(); d += 0.1) {
+    const Pose2 p = r.at(d);
+    if (s.indoors(p.x, p.y)) under += 0.1;
+  }
+  EXPECT_NEAR(under, 8.0, 0.2);
+  EXPECT_NEAR(r.length(), 25 + 20 + 15 + 8 + 14 + M_PI * (6 / 2.0 + 4 / 2.0 + 3 + 5 / 2.0), 1e-6);
+  // The route stays clear of every box by more than the half width of the robot.
+  for (double d = 0.0; d < r.length(); d += 0.25) {
+    const Pose2 p = r.at(d);
+    for (const Box& b : s.boxes) {
+      const double c = std::cos(b.yaw), sn = std::sin(b.yaw);
+      const double lx = c * (p.x - b.x) + sn * (p.y - b.y),
+                   ly = -sn * (p.x - b.x) + c * (p.y - b.y);
+      const Rect footprint{-b.size_x / 2, -b.size_y / 2, b.size_x / 2, b.size_y / 2};
+      EXPECT_GT(footprint.distance(lx, ly), 0.8) << "s = " << d << " box at " << b.x << ", " << b.y;
+    }
+  }
+}
+
 // The simulated antenna sits ahead of the axle and to the right, and config/sim.yaml tells relazy
 // exactly that: a heading error then moves the reported position, as on the paper's robot.
 TEST(Scenario, AntennaLeverArmIsHorizontalAndMatchesConfigSim) {

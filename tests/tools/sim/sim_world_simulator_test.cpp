@@ -28,8 +28,9 @@ struct RunOutput {
   double max_lateral = 0.0;
 };
 
-RunOutput run_teach(std::uint64_t seed, double duration_s, const std::string& tag) {
-  const Scenario s = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
+RunOutput run_teach(std::uint64_t seed, double duration_s, const std::string& tag,
+                    const std::string& scenario = "indoor_outdoor.yaml") {
+  const Scenario s = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/" + scenario);
   SimOptions o;
   o.mode = SimMode::teach;
   o.seed = seed;
@@ -87,6 +88,17 @@ TEST(Simulator, TeachAutopilotDrivesTheWholeRouteAndTheBuildingHasNoGnss) {
   EXPECT_NEAR(static_cast<double>(r.stats.gnss_no_fix - r.stats.gnss_outage) / 10.0, 30.0 / 0.8,
               1.5);
   EXPECT_GT(r.stats.gnss_fixed, r.stats.gnss_epochs / 2);
+}
+
+// The second scenario's route (right turns, a 3 m U-turn, the underpass) is drivable too.
+TEST(Simulator, TeachAutopilotDrivesTheUnderpassRouteThroughItsUTurn) {
+  const RunOutput r = run_teach(1, 0.0, "south", "underpass_south.yaml");
+  const double length = 25 + 20 + 15 + 8 + 14 + M_PI * (6 / 2.0 + 4 / 2.0 + 3 + 5 / 2.0);
+  EXPECT_NEAR(r.stats.distance_m, length, 0.5);
+  EXPECT_LT(r.max_lateral, 0.08);
+  // 8 m under the deck at 0.8 m/s: ~10 s without a fix, besides outdoor outages.
+  EXPECT_NEAR(static_cast<double>(r.stats.gnss_no_fix - r.stats.gnss_outage) / 10.0, 8.0 / 0.8,
+              1.0);
 }
 
 // In the simulator an epoch's bytes appear on the line only after its latency, as a burst at
