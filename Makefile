@@ -6,7 +6,7 @@ BUILD ?= build
 JOBS ?= 2
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build test vcan-test demo bench fuzz clean format
+.PHONY: all deps configure build test vcan-test demo experiment bench fuzz clean format
 
 all: build
 
@@ -29,6 +29,11 @@ vcan-test: configure
 
 demo: build
 	@bash tools/demo.sh $(BUILD)
+
+# The paper's experiment on the simulated robot, in real time (~50 min; EXP_SCENARIO, EXP_FULL,
+# ... as tools/experiment/run.sh says).
+experiment: build
+	@bash tools/experiment/run.sh $(BUILD)
 
 bench: build
 	@bash tools/bench/run-all.sh $(BUILD)

@@ -1,41 +1,64 @@
 #!/usr/bin/env bash
-# The paper's experiment (Congram and Barfoot, section V) on the simulated robot: teach the
-# indoor-outdoor route once at midday, then repeat it several times as the light fails (the
-# simulator's --lighting-scale), with vision and lazy GNSS; then once more in the dark without
-# GNSS, the paper's argument that the later repeats would have failed with vision alone.
+# The paper's experiment (Congram and Barfoot, section V) on the simulated robot: teach the route
+# once at midday, then repeat it ten times as the light fails (the simulator's --lighting-scale),
+# with vision and lazy GNSS, days later from the afternoon into the night (--start-utc: the GNSS
+# multipath that follows the satellite geometry is not the teach's); then once more in the dark
+# without GNSS, the paper's argument that the later repeats would have failed with vision alone.
 # Every repeat is recorded (relazy run --record) and replayed to get its estimates; the report is
 # tools/experiment/report.py (Table I at the jigs, sensor use, longest dead-reckoning stretch).
 #
-#   tools/experiment/run.sh [BUILD_DIR]
-#   EXP_LIGHTING="1.0 0.6 0.35 0.2 0.1"  lighting of each repeat (1 = the teach daylight)
-#   EXP_TEACH_S=240                       seconds of teach driving (240: the whole 186 m route)
+#   tools/experiment/run.sh [BUILD_DIR]          (make experiment)
+#   EXP_SCENARIO=FILE                     scenario (default tools/sim/scenarios/indoor_outdoor.yaml;
+#                                         tools/sim/scenarios/underpass_south.yaml is the other)
+#   EXP_LIGHTING="1.0 0.9 ... 0.1"        lighting of each repeat (1 = the teach daylight); ten
+#   EXP_FULL=1                            two seeds per lighting level (twenty repeats)
+#   EXP_TEACH_S=S                         seconds of teach driving (default: the whole route)
 #   EXP_BASELINE=1                        add the vision-only repeat at the darkest lighting
 #   EXP_OUT=DIR                           output directory (default: a new /tmp/relazy-exp.*)
 #   EXP_KEEP_LOGS=1                       keep the input logs (~6 MB/s of driving) after replay
-# Runs in real time: about (1 + repeats) x 4.5 minutes for the whole route.
+# Runs in real time: about (1 + repeats) x 4.5 minutes for the whole indoor_outdoor route.
 set -euo pipefail
 BUILD=${1:-build}
-LIGHTING=${EXP_LIGHTING:-"1.0 0.6 0.35 0.2 0.1"}
-TEACH_S=${EXP_TEACH_S:-240}
+SCENARIO=${EXP_SCENARIO:-tools/sim/scenarios/indoor_outdoor.yaml}
+LIGHTING=${EXP_LIGHTING:-"1.0 0.9 0.8 0.7 0.6 0.5 0.4 0.3 0.2 0.1"}
+FULL=${EXP_FULL:-0}
 BASELINE=${EXP_BASELINE:-1}
 KEEP_LOGS=${EXP_KEEP_LOGS:-0}
 OUT=${EXP_OUT:-$(mktemp -d /tmp/relazy-exp.XXXXXX)}
 mkdir -p "$OUT"
-SCENARIO=tools/sim/scenarios/indoor_outdoor.yaml
 CONFIG=config/sim.yaml
 MAP=$OUT/map.db
+# Per scenario: the whole route's teach time and the jigs (report.py --jig NAME:X,Y).
+case "$(basename "$SCENARIO" .yaml)" in
+  indoor_outdoor)
+    ROUTE_S=240
+    JIGS=() ;;  # report.py's defaults: the building's doors and middle, the last leg
+  underpass_south)
+    ROUTE_S=155
+    JIGS=(--jig "start:12,0" --jig "underpass:31,-14" --jig "after U-turn:16,-24"
+          --jig "beside:25,-12") ;;
+  *)
+    ROUTE_S=${EXP_TEACH_S:?"EXP_TEACH_S is needed for a scenario run.sh does not know"}
+    JIGS=() ;;
+esac
+TEACH_S=${EXP_TEACH_S:-$ROUTE_S}
 REPEAT_S=$((TEACH_S + 40))
+# The teach at the scenario's start_utc_s (midday); the repeats three days later from 5:19 in the
+# afternoon (5 h 19 min after the teach's clock time), one every 12 minutes, as the paper's.
+T0=$(sed -n 's/^start_utc_s: *\([0-9]*\).*/\1/p' "$SCENARIO")
+T0=${T0:-1781870400}
 trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 
 # Vision only: the same configuration with the GNSS receiver switched off.
 sed 's/^gnss:$/gnss:\n  enabled: false/' "$CONFIG" > "$OUT/vision-only.yaml"
 "$BUILD/relazy" config check "$OUT/vision-only.yaml" > /dev/null
 
-echo "== experiment: output in $OUT"
+START_WALL=$(date +%s)
+echo "== experiment: $SCENARIO, output in $OUT"
 echo "== teach: ${TEACH_S} s of the route at midday"
 rm -f "$MAP" "$MAP-wal" "$MAP-shm"
 "$BUILD/relazy-sim" --scenario "$SCENARIO" --mode teach --duration $((TEACH_S + 5)) --quiet \
-  --truth "$OUT/teach-truth.csv" > "$OUT/sim-teach.log" 2>&1 &
+  --start-utc "$T0" --truth "$OUT/teach-truth.csv" > "$OUT/sim-teach.log" 2>&1 &
 sleep 2
 "$BUILD/relazy" run --config "$CONFIG" --mode teach --no-drive --duration "$TEACH_S" --map "$MAP" \
   > "$OUT/relazy-teach.log" 2>&1
@@ -43,12 +66,13 @@ wait || true
 "$BUILD/relazy-map" info "$MAP" | tee "$OUT/map-info.txt"
 "$BUILD/relazy-map" export "$MAP" --format csv --output "$OUT/map.csv"
 
-echo "N,label,lighting,gnss" > "$OUT/repeats.csv"
-repeat() {  # N LABEL LIGHTING CONFIG GNSS
-  local n=$1 label=$2 light=$3 config=$4 gnss=$5
-  echo "== repeat $n: $label (lighting $light, GNSS $gnss)"
+echo "N,label,lighting,gnss,seed,start_utc" > "$OUT/repeats.csv"
+repeat() {  # N LABEL LIGHTING CONFIG GNSS SEED START_UTC
+  local n=$1 label=$2 light=$3 config=$4 gnss=$5 seed=$6 utc=$7
+  echo "== repeat $n: $label (lighting $light, GNSS $gnss, seed $seed," \
+    "UTC $(date -u -d @"$utc" +%FT%TZ))"
   "$BUILD/relazy-sim" --scenario "$SCENARIO" --mode repeat --duration $((REPEAT_S + 10)) --quiet \
-    --seed $((100 + n)) --lighting-scale "$light" --truth "$OUT/repeat-$n-truth.csv" \
+    --seed "$seed" --start-utc "$utc" --lighting-scale "$light" --truth "$OUT/repeat-$n-truth.csv" \
     > "$OUT/sim-repeat-$n.log" 2>&1 &
   sleep 2
   "$BUILD/relazy" run --config "$config" --mode repeat --auto-resume --duration "$REPEAT_S" \
@@ -60,20 +84,33 @@ repeat() {  # N LABEL LIGHTING CONFIG GNSS
   sed -n 's/^  \(.* differ\)$/   replay: \1/p' "$OUT/replay-$n.log"
   [ "$KEEP_LOGS" = 1 ] || rm -f "$OUT/repeat-$n.log"
   grep -E "^relazy repeat|stop=" "$OUT/relazy-repeat-$n.log" | sed 's/^/   /' || true
-  echo "$n,$label,$light,$gnss" >> "$OUT/repeats.csv"
+  echo "$n,$label,$light,$gnss,$seed,$utc" >> "$OUT/repeats.csv"
 }
 
+SEEDS=1
+[ "$FULL" = 1 ] && SEEDS=2
 n=0
+level=0
 darkest=1.0
+last_utc=$T0
 for light in $LIGHTING; do
-  n=$((n + 1))
-  repeat "$n" "vision+gnss" "$light" "$CONFIG" on
+  utc=$((T0 + 3 * 86400 + 5 * 3600 + 19 * 60 + level * 12 * 60))
+  level=$((level + 1))
+  for k in $(seq 1 "$SEEDS"); do
+    n=$((n + 1))
+    repeat "$n" "vision+gnss" "$light" "$CONFIG" on $((100 + n)) "$utc"
+  done
   darkest=$light
+  last_utc=$utc
 done
 if [ "$BASELINE" = 1 ]; then
   n=$((n + 1))
-  repeat "$n" "vision only" "$darkest" "$OUT/vision-only.yaml" off
+  repeat "$n" "vision only" "$darkest" "$OUT/vision-only.yaml" off $((100 + n)) "$last_utc"
 fi
 
 echo "== results"
-/usr/bin/python3 tools/experiment/report.py "$OUT" --plot "$OUT/lateral-error.png" | tee "$OUT/report.txt"
+/usr/bin/python3 tools/experiment/report.py "$OUT" ${JIGS[@]+"${JIGS[@]}"} \
+  --plot "$OUT/lateral-error.png" | tee "$OUT/report.txt"
+echo "== $(basename "$SCENARIO"): $n repeats in $((($(date +%s) - START_WALL) / 60)) min" \
+  "(commit $(git rev-parse --short HEAD 2>/dev/null || echo unknown), $(date -u +%F))" |
+  tee -a "$OUT/report.txt"
