@@ -29,6 +29,7 @@ route:
   segments: [{line: 100}]
 world:
   seed: 11
+  terrain: {tilt_deg: 0}   # flat: the lever arm is rotated by the yaw alone
   indoor:
     - {area: {min: [40, -5], max: [60, 5]}}
 gnss:

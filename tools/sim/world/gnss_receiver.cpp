@@ -123,6 +123,7 @@ GnssReceiverSim::GnssReceiverSim(const Scenario& scenario, std::uint64_t run_see
     : scenario_(scenario),
       cfg_(scenario.gnss),
       field_(scenario, scenario.world_seed),
+      terrain_(scenario.terrain, scenario.world_seed),
       rng_(hash_combine(run_seed, 0x474E5353ull)) {  // "GNSS"
   double gamma = 0.0, k = 0.0;
   GeographicLib::UTMUPS::Forward(scenario.origin_lat_deg, scenario.origin_lon_deg, zone_, north_,
@@ -175,11 +176,13 @@ const char* GnssReceiverSim::epoch(double t_s, const Pose2& pose, const BodyVelo
   const double u_outage = rng_.uniform(), u_outage_len = rng_.uniform();
   const double u_latency = rng_.uniform();
 
-  // Antenna: lever arm rotated by the yaw (flat ground).
+  // Antenna: the lever arm rotated by the vehicle's attitude (yaw, and roll and pitch on the
+  // terrain: an antenna 1 m up moves ~1.7 cm sideways per degree of tilt).
   const double c = std::cos(pose.yaw), s = std::sin(pose.yaw);
   const Eigen::Vector3d& l = cfg_.lever_arm;
-  const double ax = pose.x + c * l.x() - s * l.y();
-  const double ay = pose.y + s * l.x() + c * l.y();
+  const Eigen::Vector3d la = terrain_.R_world_vehicle(pose) * l;
+  const double ax = pose.x + la.x();
+  const double ay = pose.y + la.y();
 
   const double phi = std::exp(-dt / cfg_.drift_tau_s);
   const double q = cfg_.drift_sigma_m * std::sqrt(std::max(0.0, 1.0 - phi * phi));

@@ -8,7 +8,7 @@
 // Out: the bytes of one epoch (lines ending CR LF) and what went into them (GnssEpochTruth).
 //
 // Error model of a reported position (UTM east/north of the antenna):
-//   true antenna position (lever arm applied)
+//   true antenna position (lever arm rotated by the vehicle's attitude on the terrain)
 //   + multipath bias b(x, y): a smooth field of place, from the world seed — identical in teach
 //     and repeat, so the lazy path-tracking error cancels it
 //   + multipath of the satellite geometry s(x, y, utc): a field that also moves with the
@@ -47,6 +47,7 @@
 #include "tools/sim/world/plant.hpp"
 #include "tools/sim/world/scenario.hpp"
 #include "tools/sim/world/sim_random.hpp"
+#include "tools/sim/world/terrain.hpp"
 
 namespace relazy::sim {
 
@@ -131,6 +132,7 @@ class GnssReceiverSim {
   const Scenario& scenario_;
   const GnssSimConfig& cfg_;
   MultipathField field_;
+  TerrainField terrain_;  // the vehicle's roll and pitch move the antenna
   Rng rng_;
   int zone_ = 0;
   bool north_ = true;

@@ -157,6 +157,13 @@ void read_world(Map& top, Scenario& s) {
   w.read("seed", seed);
   s.world_seed = static_cast<std::uint64_t>(seed);
   w.read("ground_albedo", s.ground_albedo);
+  if (YAML::Node t = w.get("terrain")) {
+    Map m(t, top.file(), "'world.terrain'");
+    m.read_nonneg("tilt_deg", s.terrain.tilt_deg);
+    if (s.terrain.tilt_deg > 15.0) m.fail(t, "world.terrain.tilt_deg must be <= 15");
+    m.read_positive("wavelength_m", s.terrain.wavelength_m);
+    m.finish();
+  }
   if (YAML::Node in = w.get("indoor")) {
     if (!in.IsSequence()) w.fail(in, "'world.indoor' must be a list");
     for (const YAML::Node& e : in) {

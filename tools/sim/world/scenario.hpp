@@ -177,6 +177,13 @@ struct CameraSimConfig {
   int slots = 8;                // shared-memory ring slots
 };
 
+// Ground that is not flat (tools/sim/world/terrain.hpp): the vehicle rolls and pitches with rms
+// tilt_deg per direction over slopes and bumps of about wavelength_m; 0: flat.
+struct TerrainConfig {
+  double tilt_deg = 2.0;
+  double wavelength_m = 15.0;
+};
+
 struct Scenario {
   std::string path;  // file it came from
   std::string name;
@@ -194,6 +201,7 @@ struct Scenario {
   std::vector<Box> boxes;
   LightingProfile lighting;
   double ground_albedo = 0.5;
+  TerrainConfig terrain;
 
   PlantConfig plant;
   DrivesConfig drives;

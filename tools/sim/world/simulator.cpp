@@ -63,6 +63,7 @@ Simulator::Simulator(const Scenario& scenario, const SimOptions& options)
       plant_(scenario_.plant, start_pose(scenario_, options.mode)),
       autopilot_(route_, autopilot_config(scenario_)),
       gnss_(scenario_, options.seed),
+      terrain_(scenario_.terrain, scenario_.world_seed),
       gnss_line_(scenario_.gnss.baud) {
   dt_ = 1.0 / scenario_.plant.rate_hz;
   if (opt_.can_uri != "none") {
@@ -272,7 +273,7 @@ void Simulator::gnss_epoch() {
 void Simulator::camera_frame() {
   const Pose2& p = plant_.pose();
   Eigen::Matrix4d T_wv = Eigen::Matrix4d::Identity();
-  T_wv.block<3, 3>(0, 0) = Eigen::AngleAxisd(p.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T_wv.block<3, 3>(0, 0) = terrain_.R_world_vehicle(p);
   T_wv(0, 3) = p.x;
   T_wv(1, 3) = p.y;
   RenderJob job;

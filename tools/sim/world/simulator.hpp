@@ -132,6 +132,7 @@ class Simulator {
   SkidSteerPlant plant_;
   TeachAutopilot autopilot_;
   GnssReceiverSim gnss_;
+  TerrainField terrain_;  // tilts the camera as the vehicle rolls and pitches
   SerialLine gnss_line_;  // the epochs leave with the receiver's latency, at the baud rate
   std::unique_ptr<hal::can::CanBus> bus_;
   std::unique_ptr<DriveEmulator> left_drive_, right_drive_;
