@@ -85,9 +85,9 @@ SOURCES = {"0": "none", "1": "dead_reckoning", "2": "vision", "3": "gnss", "4": 
 def sensor_stats(est, teach_s_of_vertex):
     """Shares of live keyframes by what corrected them, the longest teach-path stretch (m) with
     no vision or GNSS correction (dead reckoning), and the estimated 1-sigma position error."""
-    counts = {}
+    counts, metres = {}, {}
     longest, start = 0.0, None
-    last_s = 0.0
+    last_s = None
     sigmas = []
     for r in est:
         sigmas.append(float(r["sigma_xy"]))
@@ -97,6 +97,10 @@ def sensor_stats(est, teach_s_of_vertex):
         counts[src] = counts.get(src, 0) + 1
         v = int(r["vertex"])
         s = teach_s_of_vertex(v)
+        # Per metre: the route between the previous keyframe and this one counts for this
+        # keyframe's sensor set (standing still adds keyframes but no metres).
+        if last_s is not None and s > last_s:
+            metres[src] = metres.get(src, 0.0) + (s - last_s)
         last_s = s
         corrected = src in ("vision", "gnss", "vision_gnss")
         if corrected:
@@ -105,11 +109,13 @@ def sensor_stats(est, teach_s_of_vertex):
             start = None
         elif start is None and src == "dead_reckoning":
             start = s
-    if start is not None:
+    if start is not None and last_s is not None:
         longest = max(longest, last_s - start)
     n = max(1, sum(counts.values()))
+    m = sum(metres.values())
     sigma = (sum(sigmas) / len(sigmas), max(sigmas)) if sigmas else (float("nan"),) * 2
-    return {k: 100.0 * c / n for k, c in counts.items()}, longest, sigma
+    return ({k: 100.0 * c / n for k, c in counts.items()},
+            {k: 100.0 * d / m for k, d in metres.items()} if m > 0 else {}, m, longest, sigma)
 
 
 def main():
@@ -172,9 +178,9 @@ def main():
         print(f"{label:<24}{driven:>7.1f}m  " + "".join(cells))
         est = read_estimates(os.path.join(args.dir, f"repeat-{n}-estimates.csv"))
         if est:
-            shares, longest, sigma = sensor_stats(est, s_of_vertex)
+            shares, per_metre, metres, longest, sigma = sensor_stats(est, s_of_vertex)
             stopped = sum(1 for e in est if e["safe"] != "1")
-            summary.append((label, shares, longest, sigma, stopped, len(est)))
+            summary.append((label, shares, longest, sigma, stopped, len(est), per_metre, metres))
     if abs_lat:
         print(f"\nmean absolute error over {len(abs_lat)} jig crossings: "
               f"{sum(abs_lat) / len(abs_lat):.3f} m lateral, "
@@ -186,9 +192,15 @@ def main():
         srcs = ["vision_gnss", "vision", "gnss", "dead_reckoning", "none"]
         print(f"{'repeat':<24}" + "".join(f"{s:>15}" for s in srcs) +
               f"{'longest DR':>12}{'sigma':>16}{'unsafe':>14}")
-        for label, shares, longest, sigma, unsafe, n in summary:
+        for label, shares, longest, sigma, unsafe, n, _, _ in summary:
             print(f"{label:<24}" + "".join(f"{shares.get(s, 0.0):>14.1f}%" for s in srcs) +
                   f"{longest:>11.1f}m{sigma[0]:>8.3f}/{sigma[1]:.3f}m{unsafe:>7}/{n}")
+        print("\nThe same per metre of the taught route driven (% of the metres between "
+              "consecutive keyframes, by the later keyframe's sensor set)")
+        print(f"{'repeat':<24}" + "".join(f"{s:>15}" for s in srcs) + f"{'metres':>10}")
+        for label, _, _, _, _, _, per_metre, metres in summary:
+            print(f"{label:<24}" + "".join(f"{per_metre.get(s, 0.0):>14.1f}%" for s in srcs) +
+                  f"{metres:>9.1f}m")
 
     if args.plot:
         try:
