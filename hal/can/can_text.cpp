@@ -33,7 +33,9 @@ std::optional<msg::CanFrame> parse_can_text(std::string_view s, std::size_t* err
   } else {
     // 8 digits: an extended id, or an error frame when CAN_ERR_FLAG is set.
     if (id & msg::CanFrame::kErrFlag) {
-      f.can_id = id;
+      // The error class is the 29 bits below the flag; EFF/RTR bits typed with it mean nothing
+      // (and would not print back: format_can_text writes flag | class).
+      f.can_id = id & (msg::CanFrame::kErrFlag | msg::CanFrame::kEffMask);
     } else {
       if (id > msg::CanFrame::kEffMask) return fail(0);
       f.can_id = id | msg::CanFrame::kEffFlag;
