@@ -271,6 +271,47 @@ TEST(StereoRenderer, AtNightTheHeadlitGroundIsTrackableButLooksUnlikeTheDay) {
   EXPECT_LT(day_night, night_night - 0.3);
 }
 
+// The sun stands where it does at the run's place and time: at Toronto's solar noon on June 19
+// due south at 90 - 43.78 + 23.43 deg; in Sydney at noon to the north; lower and in the west in
+// the evening, so a teach at noon and a repeat at 17:19 local see other shading.
+TEST(StereoRenderer, SunFollowsThePlaceAndTheTimeOfDay) {
+  const double day = 1781870400.0;  // 2026-06-19 12:00 UTC
+  double best_el = -1.0, best_t = 0.0, best_az = 0.0;
+  for (double t = day; t < day + 12 * 3600.0; t += 30.0) {
+    const Eigen::Vector3d s = sun_direction(43.7822, -79.4660, t);
+    const double el = std::asin(s.z()) * 180.0 / M_PI;
+    if (el > best_el) {
+      best_el = el;
+      best_t = t;
+      best_az = std::atan2(s.x(), s.y()) * 180.0 / M_PI;
+    }
+  }
+  EXPECT_NEAR(best_el, 90.0 - 43.7822 + 23.43, 0.3);
+  EXPECT_NEAR(std::abs(best_az), 180.0, 1.5);
+  EXPECT_NEAR((best_t - day) / 3600.0, 79.466 / 15.0 + 0.02, 0.1);  // 17:19 UTC, 13:19 EDT
+  // Sydney, 2026-03-20 02:00 UTC (13:00 AEDT): high, to the north.
+  const Eigen::Vector3d syd = sun_direction(-33.8888, 151.1872, 1773972000.0);
+  EXPECT_GT(syd.y(), 0.3);
+  EXPECT_GT(syd.z(), 0.7);
+  // Toronto, 21:19 UTC (17:19 EDT in June): in the west, at about 37 deg.
+  const Eigen::Vector3d eve = sun_direction(43.7822, -79.4660, day + 9.0 * 3600.0 + 19 * 60.0);
+  EXPECT_LT(eve.x(), -0.6);
+  EXPECT_NEAR(std::asin(eve.z()) * 180.0 / M_PI, 37.0, 3.0);
+  // The renderer uses it: the same view at noon and in the evening differs by more than noise.
+  Scenario s = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
+  Scenario later = s;
+  later.start_utc_s = s.start_utc_s + 5.0 * 3600.0 + 19 * 60.0;
+  StereoRenderer noon(s, s.world_seed), evening(later, later.world_seed);
+  const int W = noon.width(), H = noon.height();
+  cv::Mat a(H, W, CV_8UC1), b(H, W, CV_8UC1), ra(H, W, CV_8UC1), rb(H, W, CV_8UC1);
+  const Eigen::Matrix4d T = camera_pose(s, 20.0, 66.0, M_PI);
+  noon.render_stereo(T, 1.0, 0, a.data, ra.data);
+  evening.render_stereo(T, 1.0, 0, b.data, rb.data);
+  cv::Mat diff;
+  cv::absdiff(a, b, diff);
+  EXPECT_GT(cv::mean(diff)[0], 4.0);
+}
+
 TEST(StereoRenderer, SameInputsSameBytesAndNoAllocationPerFrame) {
   const Scenario s = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
   StereoRenderer r1(s, s.world_seed), r2(s, s.world_seed);

@@ -4,7 +4,7 @@
 # World frame: x east, y north (UTM grid of the origin's zone), metres.
 name: indoor_outdoor
 origin: {lat_deg: 43.7822, lon_deg: -79.4660, alt_m: 180.0}   # UTIAS, Toronto
-start_utc_s: 1781870400   # 2026-06-19 12:00:00 UTC: midday
+start_utc_s: 1781884800   # 2026-06-19 16:00:00 UTC: 12:00 EDT, midday (the sun follows it)
 route:
   start: {x: 0.0, y: 0.0, yaw_deg: 0.0}
   speed_mps: 0.8

@@ -165,13 +165,32 @@ float NoiseTexture::sample(float u, float v, float footprint) const {
   return a + (bilinear(l + 1, u, v) - a) * f;
 }
 
+Eigen::Vector3d sun_direction(double lat_deg, double lon_deg, double utc_s) {
+  constexpr double d2r = M_PI / 180.0;
+  const double n = utc_s / 86400.0 - 10957.5;  // days since J2000.0
+  const double L = 280.460 + 0.9856474 * n, g = (357.528 + 0.9856003 * n) * d2r;
+  const double lambda = (L + 1.915 * std::sin(g) + 0.020 * std::sin(2.0 * g)) * d2r;
+  const double eps = (23.439 - 4e-7 * n) * d2r;
+  const double ra = std::atan2(std::cos(eps) * std::sin(lambda), std::cos(lambda));
+  const double dec = std::asin(std::sin(eps) * std::sin(lambda));
+  const double gmst_deg = 280.46061837 + 360.98564736629 * n;
+  const double H = (gmst_deg + lon_deg) * d2r - ra;  // hour angle
+  const double phi = lat_deg * d2r;
+  const double alt =
+      std::asin(std::sin(phi) * std::sin(dec) + std::cos(phi) * std::cos(dec) * std::cos(H));
+  const double az =
+      std::atan2(-std::sin(H), std::tan(dec) * std::cos(phi) - std::sin(phi) * std::cos(H));
+  const double a = std::max(alt, 5.0 * d2r);
+  return {std::sin(az) * std::cos(a), std::cos(az) * std::cos(a), std::sin(a)};
+}
+
 StereoRenderer::StereoRenderer(const Scenario& scenario, std::uint64_t world_seed)
     : scenario_(scenario), cam_(scenario.camera) {
   const std::uint64_t tex_seed = hash_combine(world_seed, 0x544558ull);  // "TEX"
   textures_.emplace_back(NoiseTexture::Kind::fine, 9, hash_combine(tex_seed, 1));
   textures_.emplace_back(NoiseTexture::Kind::patchy, 9, hash_combine(tex_seed, 2));
   textures_.emplace_back(NoiseTexture::Kind::wall, 9, hash_combine(tex_seed, 3));
-  sun_ = Eigen::Vector3d(0.5, -0.3, 0.81).normalized();
+  sun_ = sun_direction(scenario.origin_lat_deg, scenario.origin_lon_deg, scenario.start_utc_s);
   T_camera_vehicle_ = cam_.T_vehicle_camera.inverse();
   const double tb = std::tan(cam_.headlight_beam_deg * M_PI / 180.0);
   beam_k_ = static_cast<float>(1.0 / (tb * tb));

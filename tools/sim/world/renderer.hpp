@@ -11,7 +11,9 @@
 // natural-looking, non-repeating at the scale of a frame, trackable by FAST/ORB). Distant
 // surfaces fade into the horizon haze before they alias.
 //
-// Light: surface radiance is albedo x texture x (ambient + headlights), where
+// Light: surface radiance is albedo x texture x (ambient + headlights), with the sun where it
+// stands at the run's UTC (scenario start_utc_s, relazy-sim --start-utc): a teach at noon and a
+// repeat in the evening see other shading of faces and other relief, where
 //   ambient = a face-orientation shade x the light level of the hit point (the outdoor lighting
 //     factor, or the indoor level inside an indoor region), outdoors modulated by the relief
 //     the sun picks out of the fine texture (its directional difference towards the sun over
@@ -51,6 +53,11 @@ class NoiseTexture {
   std::vector<std::uint8_t> texels_;  // every level, level 0 first
   std::array<std::size_t, 16> level_offset_{};
 };
+
+// The sun's direction (unit, world ENU: x east, y north, z up) at a place and UTC time, from
+// the low-precision solar coordinates of the Astronomical Almanac (~0.01 deg, 1950-2050). Below
+// 5 deg elevation it is held at 5 deg (dusk: the ambient light is low anyway).
+Eigen::Vector3d sun_direction(double lat_deg, double lon_deg, double utc_s);
 
 class StereoRenderer {
  public:
