@@ -35,13 +35,22 @@ safety:
   estimate_timeout_s: 0.5
   max_position_sigma_m: 0.5
   stop_decel_mps2: 1.0
-  deadman_device: /dev/input/js0
+  deadman_device: /dev/input/js0   # held to drive, teach and repeat (here: the joystick's own)
   deadman_button: 4
+joystick:
+  device: /dev/input/js0   # teach: the sticks drive while deadman_button is held
+  axis_forward: 1
+  axis_turn: 0
+  deadman_button: 4
+  max_speed_mps: 0.8
+  max_omega_rps: 0.8
+  deadzone: 0.05
 map:
   path: /var/lib/relazy/map.db
   cache_vertices: 64
 runtime:
   mlockall: true
+  control_socket: /run/relazy/control.sock   # relazy ctl; /run/relazy is the unit's RuntimeDirectory
   log_dir: /var/log/relazy   # every run records its inputs for relazy replay (~9 MB/s at 10 Hz 1226x370)
   log_max_mb: 8192           # one run stops recording at 8 GB
   log_dir_max_mb: 65536      # the oldest logs are deleted to keep /var/log/relazy under 64 GB

@@ -44,3 +44,7 @@ runtime:
   # CANopen heartbeat; it needs root or CAP_SYS_NICE, and without them relazy says so and runs.
   threads:
     motor: {priority: 50}
+# Teaching by hand: relazy-sim --teach-driver can moves the robot only by relazy's wheel commands,
+# and these drive it from a joystick (tests/hil/joystick_teach_test.cpp uses a FIFO):
+# joystick: {device: /dev/input/js0, deadman_button: 0}
+# and, for relazy ctl, runtime.control_socket: /tmp/relazy-sim-control.sock

@@ -105,12 +105,18 @@ double scaled(std::int16_t raw, bool invert, double deadzone) {
 }
 }  // namespace
 
+bool joystick_live(const JoystickState& s, const JoystickMapping& m, msg::MonoNs now) {
+  if (!s.connected || now - s.t_polled > m.stale_ns) return false;
+  return m.event_timeout_ns <= 0 || now - s.t_last_event <= m.event_timeout_ns;
+}
+
 msg::DriveCommand joystick_command(const JoystickState& s, const JoystickMapping& m,
                                    msg::MonoNs now) {
   msg::DriveCommand c;
   c.t_mono = now;
   c.source = msg::CommandSource::joystick;
-  if (!s.connected) return c;
+  if (!joystick_live(s, m, now)) return c;
+  if (m.deadman_button >= 0 && !deadman_pressed(s, m, now)) return c;
   if (m.axis_forward >= 0 && m.axis_forward < JoystickState::kMaxAxes) {
     c.v_mps = m.max_speed_mps * scaled(s.axes[static_cast<std::size_t>(m.axis_forward)],
                                        m.invert_forward, m.deadzone);
@@ -122,8 +128,9 @@ msg::DriveCommand joystick_command(const JoystickState& s, const JoystickMapping
   return c;
 }
 
-bool deadman_pressed(const JoystickState& s, const JoystickMapping& m) {
-  if (!s.connected || m.deadman_button < 0 || m.deadman_button >= JoystickState::kMaxButtons)
+bool deadman_pressed(const JoystickState& s, const JoystickMapping& m, msg::MonoNs now) {
+  if (m.deadman_button < 0 || m.deadman_button >= JoystickState::kMaxButtons ||
+      !joystick_live(s, m, now))
     return false;
   return s.buttons[static_cast<std::size_t>(m.deadman_button)];
 }

@@ -6,8 +6,15 @@
 // descriptor (a device, or a pipe/FIFO in tests); type 0x01 button, 0x02 axis, 0x80 flags the
 // synthetic initial-state events the kernel sends on open.
 // Produces: JoystickState (axes, buttons, last event time, connected) and, through
-// JoystickMapping, a DriveCommand and the dead-man state. A disconnected stick (ENODEV, or end
-// of stream) reads as all-released, so the dead-man drops.
+// JoystickMapping, a DriveCommand and the dead-man state. A stick that is not live reads as
+// all-released, so the dead-man drops and the command is zero: disconnected (ENODEV, or end of
+// stream), a reader that has not polled it for stale_ns (its thread stalled or died), or, when
+// event_timeout_ns is set, no event for that long (for pads and radio bridges that repeat
+// their state periodically; the kernel's own joystick API reports changes only).
+//
+// The device is read by one non-real-time thread (src/app/joystick_thread.hpp), which publishes
+// JoystickState to a mailbox; the motor thread reads the mailbox and calls the pure functions at
+// the end of this header, never the device.
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -24,6 +31,7 @@ struct JoystickState {
   std::array<std::int16_t, kMaxAxes> axes{};
   std::array<bool, kMaxButtons> buttons{};
   msg::MonoNs t_last_event = 0;
+  msg::MonoNs t_polled = 0;  // when the reader last looked at the device (its heartbeat)
   std::uint32_t events = 0;
   std::uint32_t ignored = 0;  // numbers beyond our arrays, unknown types
   bool connected = false;
@@ -39,6 +47,7 @@ class Joystick {
   // of events applied (0 on timeout); marks the stick disconnected on ENODEV or end of stream.
   int poll(std::int64_t timeout_ns);
   const JoystickState& state() const { return state_; }
+  void mark_polled(msg::MonoNs now) { state_.t_polled = now; }
   const std::string& path() const { return path_; }
   int fd() const { return fd_; }
   // Reopen after a disconnect (call with back-off from a non-real-time context).
@@ -63,15 +72,21 @@ struct JoystickMapping {
   int axis_turn = 0;
   bool invert_forward = true;
   bool invert_turn = true;  // stick left (negative) = turn left (positive omega)
-  int deadman_button = 0;
+  int deadman_button = 0;   // held while driving; -1: none (the stick alone drives)
   double max_speed_mps = 0.5;
   double max_omega_rps = 0.8;
   double deadzone = 0.05;               // fraction of full scale
-  std::int64_t stale_ns = 500'000'000;  // no event and not connected for this long: released
+  std::int64_t stale_ns = 500'000'000;  // the reader has not polled for this long: released
+  std::int64_t event_timeout_ns = 0;    // no event for this long: released (0: no such limit)
 };
 
+// Connected, polled within stale_ns of now, and (event_timeout_ns > 0) an event within that.
+bool joystick_live(const JoystickState& s, const JoystickMapping& m, msg::MonoNs now);
+// The sticks as (v, omega); zero unless the stick is live and its dead-man button (when it has
+// one) is held.
 msg::DriveCommand joystick_command(const JoystickState& s, const JoystickMapping& m,
                                    msg::MonoNs now);
-bool deadman_pressed(const JoystickState& s, const JoystickMapping& m);
+// The dead-man button held on a live stick; false without a button (deadman_button < 0).
+bool deadman_pressed(const JoystickState& s, const JoystickMapping& m, msg::MonoNs now);
 
 }  // namespace relazy::hal

@@ -214,6 +214,32 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
     s.get_positive("stop_decel_mps2", f.stop_decel_mps2);
     s.get("deadman_device", f.deadman_device);
     s.get("deadman_button", f.deadman_button);
+    if (f.deadman_button < 0 || f.deadman_button > 31)
+      s.fail(s.node()["deadman_button"], "deadman_button", "must be 0..31");
+  }
+  {
+    Section s = top.sub("joystick");
+    auto& j = c.joystick;
+    s.get("device", j.device);
+    auto axis = [&](const char* key, int& out) {
+      s.get(key, out);
+      if (out < 0 || out > 15) s.fail(s.node()[key], key, "must be 0..15");
+    };
+    axis("axis_forward", j.axis_forward);
+    axis("axis_turn", j.axis_turn);
+    s.get("invert_forward", j.invert_forward);
+    s.get("invert_turn", j.invert_turn);
+    s.get("deadman_button", j.deadman_button);
+    if (j.deadman_button < -1 || j.deadman_button > 31)
+      s.fail(s.node()["deadman_button"], "deadman_button", "must be -1 (none) or 0..31");
+    s.get_positive("max_speed_mps", j.max_speed_mps);
+    s.get_positive("max_omega_rps", j.max_omega_rps);
+    s.get("deadzone", j.deadzone);
+    if (!(j.deadzone >= 0.0 && j.deadzone <= 0.5))
+      s.fail(s.node()["deadzone"], "deadzone", "must be 0..0.5");
+    s.get("event_timeout_s", j.event_timeout_s);
+    if (!(j.event_timeout_s >= 0.0 && j.event_timeout_s <= 60.0))
+      s.fail(s.node()["event_timeout_s"], "event_timeout_s", "must be 0 (off) .. 60");
   }
   {
     Section s = top.sub("map");
@@ -235,6 +261,11 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
     s.get_positive("log_dir_max_mb", c.runtime.log_dir_max_mb);
     if (c.runtime.log_max_mb > c.runtime.log_dir_max_mb)
       s.fail(s.node(), "log_max_mb", "must not exceed log_dir_max_mb");
+    s.get("control_socket", c.runtime.control_socket);
+    // sockaddr_un::sun_path holds 108 bytes with the terminating NUL.
+    if (c.runtime.control_socket.size() > 107)
+      s.fail(s.node()["control_socket"], "control_socket", "longer than 107 bytes");
+    s.get("control_group", c.runtime.control_group);
     Section th = s.sub("threads");
     read_thread(th.sub("camera"), c.runtime.camera);
     read_thread(th.sub("gnss"), c.runtime.gnss);

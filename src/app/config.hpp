@@ -91,8 +91,26 @@ struct SafetyConfig {
   double estimate_timeout_s = 1.0;
   double max_position_sigma_m = 0.5;  // dead-reckoning uncertainty that stops the robot
   double stop_decel_mps2 = 1.0;
+  // The supervisor's dead-man: when a device is set, driving (teach and repeat) needs this
+  // button held; released, disconnected or silent stops the robot (latched). The device may be
+  // joystick.device (one reader for both) or another one.
   std::string deadman_device;  // /dev/input/jsN; empty: no dead-man
-  int deadman_button = 0;
+  int deadman_button = 0;      // 0..31
+};
+
+// The joystick a person drives with (teach; manual moves in repeat). Read by its own thread;
+// axes -32767..32767, pushing a stick forward gives negative values on Linux (hence the inverts).
+struct JoystickConfig {
+  std::string device;  // /dev/input/jsN; empty: no joystick
+  int axis_forward = 1;
+  int axis_turn = 0;
+  bool invert_forward = true;
+  bool invert_turn = true;
+  int deadman_button = 0;  // held while driving with the sticks; -1: none
+  double max_speed_mps = 0.5;
+  double max_omega_rps = 0.8;
+  double deadzone = 0.05;        // fraction of full scale, 0..0.5
+  double event_timeout_s = 0.0;  // no event for this long: released (0: off; for pads that repeat)
 };
 
 struct MapConfig {
@@ -110,6 +128,10 @@ struct RuntimeConfig {
   std::string log_dir;              // raw-input log for replay; empty: no log
   double log_max_mb = 8192.0;       // one log stops recording at this size
   double log_dir_max_mb = 32768.0;  // oldest relazy-*.rlog in log_dir deleted to stay under this
+  // `relazy ctl` (stop | resume | status): a UNIX stream socket, mode 0660; peers must run as
+  // relazy's uid, root, or a member of control_group. Empty: no control socket.
+  std::string control_socket;
+  std::string control_group;  // a group name; empty: same user and root only
 };
 
 struct RelazyConfig {
@@ -120,6 +142,7 @@ struct RelazyConfig {
   CanConfig can;
   TrackerConfig tracker;
   SafetyConfig safety;
+  JoystickConfig joystick;
   MapConfig map;
   RuntimeConfig runtime;
 };

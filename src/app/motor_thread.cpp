@@ -43,13 +43,15 @@ bool read_estimate(const EstimateMailbox& box, msg::LocalizationEstimate& out) {
 MotorThread::MotorThread(const MotorThreadConfig& config, hal::can::CanBus& bus,
                          const control::TaughtPath& path, const EstimateMailbox& estimates,
                          OdometryQueue& odometry_out, const Mailbox<msg::DriveCommand>* manual,
-                         hal::Joystick* joystick)
+                         const Mailbox<hal::JoystickState>* joystick,
+                         const Mailbox<hal::JoystickState>* deadman)
     : cfg_(with_period(config)),
       bus_(bus),
       estimates_(estimates),
       odometry_out_(odometry_out),
       manual_(manual),
       joystick_(joystick),
+      deadman_(deadman),
       master_(cfg_.master),
       tracker_(config.tracker, path),
       safety_(config.safety),
@@ -107,20 +109,39 @@ void MotorThread::cycle(msg::MonoNs now) {
     stats_.estimates.fetch_add(1, std::memory_order_relaxed);
   }
 
-  const MotorMode mode = mode_.load(std::memory_order_acquire);
-  bool deadman = false;
-  msg::DriveCommand wanted;
-  if (joystick_) {
-    joystick_->poll(0);
-    deadman = hal::deadman_pressed(joystick_->state(), cfg_.joystick);
+  MotorMode mode = mode_.load(std::memory_order_acquire);
+  // Joysticks: the latest state their reader threads published; one never written, stale or
+  // disconnected reads as released (hal::joystick_live).
+  const bool have_js = joystick_ && joystick_->read(js_);
+  const bool deadman = deadman_ && deadman_->read(deadman_state_) &&
+                       hal::deadman_pressed(deadman_state_, cfg_.deadman, now);
+  // Manual moves in repeat (e.g. back onto the path before a resume): with the robot held at a
+  // standstill, pushing a stick with the joystick's dead-man button held hands the drives to the
+  // sticks, driving as in teach (after an explicit resume). Letting go of the button latches an
+  // operator stop and gives the robot back to the tracker, which again waits for a resume. (The
+  // button alone, sticks centred, is the supervisor's dead-man when both are one button.)
+  const bool stick_held = have_js && hal::deadman_pressed(js_, cfg_.joystick, now);
+  const msg::DriveCommand stick = have_js ? hal::joystick_command(js_, cfg_.joystick, now)
+                                          : msg::DriveCommand{};
+  const bool stick_pushed = stick.v_mps != 0.0 || stick.omega_rps != 0.0;
+  if (mode == MotorMode::repeat && !manual_override_ && stick_held && stick_pushed &&
+      safety_.stopping() && safety_.standstill()) {
+    manual_override_ = true;
+    stats_.manual_overrides.fetch_add(1, std::memory_order_relaxed);
   }
+  if (manual_override_ && (mode != MotorMode::repeat || !stick_held)) {
+    manual_override_ = false;
+    safety_.stop();
+  }
+  if (manual_override_) mode = MotorMode::manual;
+  msg::DriveCommand wanted;
   if (mode == MotorMode::repeat) {
     wanted = tracker_.update(now, dt);
   } else if (manual_ && manual_->read(wanted)) {
     if (now - wanted.t_mono > 3 * cfg_.period_ns + 200'000'000)
       wanted = msg::DriveCommand{};  // stale
-  } else if (joystick_) {
-    wanted = hal::joystick_command(joystick_->state(), cfg_.joystick, now);
+  } else if (have_js) {
+    wanted = stick;
   }
 
   control::SafetyInputs in;

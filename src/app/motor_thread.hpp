@@ -2,13 +2,16 @@
 // MotorThread: the "motor" thread of DESIGN.md section 3, 50 Hz by default.
 //
 // In:  frames from the drives' CanBus; the latest LocalizationEstimate (seqlock mailbox); in
-//      manual mode the latest DriveCommand (mailbox) or a joystick; the dead-man joystick;
-//      resume/stop/mode requests from any thread (atomics).
+//      manual mode the latest DriveCommand (mailbox) or the joystick's latest JoystickState
+//      (mailbox, written by a JoystickThread: the motor thread never touches the device); the
+//      dead-man's JoystickState (mailbox; may be the joystick's own); resume/stop/mode requests
+//      from any thread (atomics).
 // Out: CAN frames (Cia402Master: NMT/SDO/RPDO/SYNC/heartbeat); WheelOdometry per cycle into
 //      an SPSC queue for the estimator; stats and latency histograms readable from any thread.
 //
 // One cycle: drain the bus into the master, push odometry (also into the tracker), take a new
-// estimate if there is one, ask the tracker (repeat) or the manual command (teach) for (v,
+// estimate if there is one, ask the tracker (repeat) or the manual command (teach; in repeat
+// also while held at a stop and a stick is pushed with its dead-man button held) for (v,
 // omega), let the SafetySupervisor ramp it down if anything is wrong, convert to wheel speeds,
 // run the master, send its frames. Nothing in a cycle allocates, locks or throws; frames that
 // cannot be sent are counted. cycle() is public so tests run it in lockstep on simulated time.
@@ -60,7 +63,8 @@ struct MotorThreadConfig {
   control::SafetyConfig safety;
   std::int64_t period_ns = 20'000'000;
   double max_wheel_mps = 1.5;
-  hal::JoystickMapping joystick;
+  hal::JoystickMapping joystick;  // manual driving (its dead-man button enables the sticks)
+  hal::JoystickMapping deadman;   // the supervisor's dead-man (safety.deadman_*): its button
   std::int64_t shutdown_timeout_ns = 3'000'000'000;
 };
 
@@ -72,18 +76,22 @@ struct MotorThreadStats {
   std::atomic<std::uint64_t> frames_tx{0};
   std::atomic<std::uint64_t> tx_failures{0};
   std::atomic<std::uint64_t> odometry_dropped{0};
-  std::atomic<std::uint32_t> stop_reasons{0};  // latched safety reasons
+  std::atomic<std::uint32_t> stop_reasons{0};      // latched safety reasons
+  std::atomic<std::uint64_t> manual_overrides{0};  // repeat: joystick took over while held
   std::atomic<bool> drives_enabled{false};
   std::atomic<bool> drive_fault{false};
 };
 
 class MotorThread {
  public:
-  // `path` and the mailboxes must outlive the thread. manual and joystick are optional.
+  // `path` and the mailboxes must outlive the thread. manual, joystick and deadman are optional
+  // (deadman may be the joystick's mailbox); without a deadman mailbox the dead-man reads as
+  // released, which stops the robot only when config.safety.deadman_required.
   MotorThread(const MotorThreadConfig& config, hal::can::CanBus& bus,
               const control::TaughtPath& path, const EstimateMailbox& estimates,
               OdometryQueue& odometry_out, const Mailbox<msg::DriveCommand>* manual = nullptr,
-              hal::Joystick* joystick = nullptr);
+              const Mailbox<hal::JoystickState>* joystick = nullptr,
+              const Mailbox<hal::JoystickState>* deadman = nullptr);
   ~MotorThread();
   MotorThread(const MotorThread&) = delete;
   MotorThread& operator=(const MotorThread&) = delete;
@@ -124,7 +132,10 @@ class MotorThread {
   const EstimateMailbox& estimates_;
   OdometryQueue& odometry_out_;
   const Mailbox<msg::DriveCommand>* manual_;
-  hal::Joystick* joystick_;
+  const Mailbox<hal::JoystickState>* joystick_;
+  const Mailbox<hal::JoystickState>* deadman_;
+  hal::JoystickState js_{}, deadman_state_{};  // copies taken each cycle (no allocation)
+  bool manual_override_ = false;  // repeat: the sticks drive while their dead-man is held
   control::Cia402Master master_;
   control::PathTracker tracker_;
   control::SafetySupervisor safety_;

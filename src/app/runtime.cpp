@@ -3,6 +3,7 @@
 #include <pthread.h>
 #include <sched.h>
 #include <sys/mman.h>
+#include <sys/stat.h>
 #include <systemd/sd-daemon.h>
 
 #include <algorithm>
@@ -25,8 +26,10 @@
 #include "hal/camera/stereo_source.hpp"
 #include "hal/can/can_bus.hpp"
 #include "src/app/camera_setup.hpp"
+#include "src/app/control_socket.hpp"
 #include "src/app/gnss_thread.hpp"
 #include "src/app/input_recorder.hpp"
+#include "src/app/joystick_thread.hpp"
 #include "src/app/localization_pipeline.hpp"
 #include "src/app/map_io_thread.hpp"
 #include "src/app/motor_thread.hpp"
@@ -223,13 +226,119 @@ struct Threads {
   std::atomic<bool> end_of_stream{false};
   std::atomic<std::uint64_t> frames{0}, pool_waits{0}, keyframes{0}, fixes_dropped{0}, skipped{0};
   std::atomic<std::uint32_t> vertex{0};
-  std::atomic<msg::MonoNs> heartbeat{0};  // localization loop alive
+  std::atomic<msg::MonoNs> heartbeat{0};      // localization loop alive
+  std::atomic<msg::MonoNs> estimate_sent{0};  // when the last estimate went to the motor thread
 };
+
+hal::JoystickMapping joystick_mapping(const JoystickConfig& j) {
+  hal::JoystickMapping m;
+  m.axis_forward = j.axis_forward;
+  m.axis_turn = j.axis_turn;
+  m.invert_forward = j.invert_forward;
+  m.invert_turn = j.invert_turn;
+  m.deadman_button = j.deadman_button;
+  m.max_speed_mps = j.max_speed_mps;
+  m.max_omega_rps = j.max_omega_rps;
+  m.deadzone = j.deadzone;
+  m.event_timeout_ns = static_cast<std::int64_t>(j.event_timeout_s * 1e9);
+  return m;
+}
+
+// The joystick and dead-man readers: one thread per device (the dead-man may be the joystick).
+struct Joysticks {
+  JoystickMailbox joystick_box, deadman_box;
+  std::unique_ptr<JoystickThread> joystick, deadman;
+  const JoystickMailbox* joystick_state() const { return joystick ? &joystick_box : nullptr; }
+  const JoystickMailbox* deadman_state() const {
+    if (deadman) return &deadman_box;
+    return shared ? &joystick_box : nullptr;
+  }
+  bool shared = false;  // safety.deadman_device is joystick.device
+};
+
+void open_joysticks(const RelazyConfig& c, Joysticks& j) {
+  if (!c.joystick.device.empty()) {
+    JoystickThreadConfig jc;
+    jc.device = c.joystick.device;
+    j.joystick = std::make_unique<JoystickThread>(jc, j.joystick_box);
+  }
+  const std::string& dm = c.safety.deadman_device;
+  if (dm.empty()) return;
+  if (dm == c.joystick.device) {
+    j.shared = true;
+    return;
+  }
+  JoystickThreadConfig dc;
+  dc.device = dm;
+  j.deadman = std::make_unique<JoystickThread>(dc, j.deadman_box);
+}
+
+std::string status_text(const RelazyConfig& c, bool teach, const Threads& t,
+                        const MotorThread* motor, const Joysticks& j) {
+  const msg::MonoNs now = msg::mono_now_ns();
+  char line[256];
+  std::string s;
+  std::snprintf(line, sizeof line, "mode %s, vertex %u, %llu frames, %llu keyframes\n",
+                teach ? "teach" : "repeat", t.vertex.load(),
+                static_cast<unsigned long long>(t.frames.load()),
+                static_cast<unsigned long long>(t.keyframes.load()));
+  s += line;
+  if (!motor) return s + "drive: off (--no-drive)\n";
+  const MotorThreadStats& m = motor->stats();
+  char reasons[160];
+  control::format_stop_reasons(m.stop_reasons.load(), reasons, sizeof reasons);
+  std::snprintf(line, sizeof line, "stop reasons (latched): %s\n", reasons[0] ? reasons : "none");
+  s += line;
+  std::snprintf(line, sizeof line, "drives: %zu, %s, %s; motor cycles %llu, overruns %llu\n",
+                c.can.drives.size(), m.drives_enabled.load() ? "all enabled" : "not all enabled",
+                m.drive_fault.load() ? "FAULT" : "no fault",
+                static_cast<unsigned long long>(m.cycles.load()),
+                static_cast<unsigned long long>(m.overruns.load()));
+  s += line;
+  const msg::MonoNs sent = t.estimate_sent.load();
+  if (teach) {
+    s += "estimate: none needed (teach)\n";
+  } else if (sent == 0) {
+    s += "estimate: none yet\n";
+  } else {
+    std::snprintf(line, sizeof line, "estimate age: %.3f s (limit %.3f s)\n",
+                  msg::ns_to_s(now - sent), c.safety.estimate_timeout_s);
+    s += line;
+  }
+  auto stick = [&](const char* what, const JoystickThread* th) {
+    if (!th) return;
+    std::snprintf(line, sizeof line, "%s %s: %s, %llu events, %llu disconnects\n", what,
+                  th->device().c_str(), th->stats().connected.load() ? "connected" : "DISCONNECTED",
+                  static_cast<unsigned long long>(th->stats().events.load()),
+                  static_cast<unsigned long long>(th->stats().disconnects.load()));
+    s += line;
+  };
+  stick(j.shared ? "joystick (and dead-man)" : "joystick", j.joystick.get());
+  stick("dead-man", j.deadman.get());
+  return s;
+}
+
+// `relazy ctl resume`: ask, then report whether the motor thread accepted it (it does once no
+// stop reason is active, within its resume window).
+std::string resume_and_wait(MotorThread& motor) {
+  motor.request_resume();
+  std::uint32_t r = motor.stats().stop_reasons.load();
+  for (int i = 0; i < 30 && r != 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    r = motor.stats().stop_reasons.load();
+  }
+  if (r == 0) return "resumed\n";
+  char reasons[160];
+  control::format_stop_reasons(r, reasons, sizeof reasons);
+  return std::string("resume requested; still stopped: ") + reasons + "\n";
+}
 
 }  // namespace
 
 int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   install_signal_handlers();
+  // Maps, input logs and the control socket: owner read-write, group read, others nothing.
+  ::umask(027);
   if (cfg.runtime.mlockall && mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
     std::fprintf(stderr, "relazy: mlockall failed (needs CAP_IPC_LOCK); continuing unlocked\n");
   const std::string map_path = opt.map_path.empty() ? cfg.map.path : opt.map_path;
@@ -301,6 +410,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   EstimateMailbox estimates;
   OdometryQueue odometry;
   std::unique_ptr<MotorThread> motor;
+  Joysticks joysticks;  // outlives the motor thread, which reads their mailboxes
   if (opt.drive) {
     std::string err;
     bus = hal::can::open_can_bus(cfg.can.bus, &err);
@@ -322,7 +432,14 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     mc.safety.estimate_timeout_s = cfg.safety.estimate_timeout_s;
     mc.safety.max_position_sigma_m = cfg.safety.max_position_sigma_m;
     mc.safety.stop_decel_mps2 = cfg.safety.stop_decel_mps2;
-    motor = std::make_unique<MotorThread>(mc, *bus, path, estimates, odometry);
+    // The dead-man (safety.deadman_device): held, or the robot stops, in teach and repeat.
+    mc.safety.deadman_required = !cfg.safety.deadman_device.empty();
+    mc.joystick = joystick_mapping(cfg.joystick);
+    mc.deadman = joystick_mapping(cfg.joystick);
+    mc.deadman.deadman_button = cfg.safety.deadman_button;
+    open_joysticks(cfg, joysticks);
+    motor = std::make_unique<MotorThread>(mc, *bus, path, estimates, odometry, nullptr,
+                                          joysticks.joystick_state(), joysticks.deadman_state());
     motor->set_mode(teach ? MotorMode::manual : MotorMode::repeat);
   }
 
@@ -337,12 +454,41 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   }
 
   Threads t;
+
+  // ---- control socket (`relazy ctl`): served on its own thread, talks to the motor thread
+  // only through its atomics
+  std::unique_ptr<ControlServer> control;
+  if (!cfg.runtime.control_socket.empty()) {
+    auto handle = [&](ControlCommand c, const ControlPeer& peer) -> std::string {
+      if (c == ControlCommand::status) return status_text(cfg, teach, t, motor.get(), joysticks);
+      if (!motor) throw std::runtime_error("not driving (relazy run --no-drive)");
+      if (c == ControlCommand::stop) {
+        motor->request_stop();
+        std::fprintf(stderr, "relazy: operator stop (relazy ctl, uid %u pid %d)\n",
+                     static_cast<unsigned>(peer.uid), static_cast<int>(peer.pid));
+        return "stopping: the robot ramps down and holds until `relazy ctl resume`\n";
+      }
+      std::fprintf(stderr, "relazy: operator resume (relazy ctl, uid %u pid %d)\n",
+                   static_cast<unsigned>(peer.uid), static_cast<int>(peer.pid));
+      return resume_and_wait(*motor);
+    };
+    try {
+      control = std::make_unique<ControlServer>(
+          ControlServerConfig{cfg.runtime.control_socket, cfg.runtime.control_group}, handle);
+    } catch (const ControlSocketError& e) {
+      std::fprintf(stderr, "relazy: %s\n", e.what());
+      return 2;
+    }
+  }
+
   FrameQueue frames;
   const bool live_camera = camera->frame_count() < 0;
   std::thread camera_thread([&] {
     apply_thread_config(cfg.runtime.camera, "camera");
     msg::StereoFrame f;
-    while (t.running.load(std::memory_order_relaxed) && !stop_requested()) {
+    // Runs until the motor thread has stopped the robot (not on the signal itself): while it
+    // ramps down the estimates must stay fresh.
+    while (t.running.load(std::memory_order_relaxed)) {
       const auto st = camera->read(f);
       if (st == hal::camera::ReadStatus::ok) {
         // A full queue refuses the frame (counted by the queue): its pool slot goes back.
@@ -423,6 +569,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
         }
       } else {
         publish_estimate(estimates, out.estimate);
+        t.estimate_sent.store(msg::mono_now_ns(), std::memory_order_relaxed);
         t.keyframes.fetch_add(out.keyframe ? 1 : 0, std::memory_order_relaxed);
         t.vertex.store(out.vertex, std::memory_order_relaxed);
       }
@@ -438,7 +585,10 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   });
 
   if (gnss) start_with_thread_config(cfg.runtime.gnss, "gnss", [&] { gnss->start(); });
+  if (joysticks.joystick) joysticks.joystick->start();
+  if (joysticks.deadman) joysticks.deadman->start();
   if (motor) start_with_thread_config(cfg.runtime.motor, "motor", [&] { motor->start(); });
+  if (control) control->start();
 
   auto print_stats = [&] {
     std::printf(
@@ -511,11 +661,20 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   }
 
   sd_notify(0, "STOPPING=1");
+  // The motors first: latch a stop (the supervisor ramps down at safety.stop_decel_mps2 and the
+  // tracker's command is no longer used), let the motor thread finish the CANopen shutdown, and
+  // only then stop the threads that feed it, so nothing it still reads goes stale meanwhile.
+  if (control) control->stop();
+  if (motor) {
+    motor->request_stop();
+    motor->stop();
+  }
+  if (joysticks.joystick) joysticks.joystick->stop();
+  if (joysticks.deadman) joysticks.deadman->stop();
   t.running = false;
   camera_thread.join();
   localization_thread.join();
   if (recorder) recorder->stop();  // after the localization thread, its only producer
-  if (motor) motor->stop();
   if (gnss) gnss->stop();
   print_stats();
   if (motor) {

@@ -12,12 +12,20 @@
 //   keyframe, committed at once) or RepeatSession (repeat: T_qm per frame, published to the
 //   motor thread). motor: MotorThread (CiA 402 master, path tracker, safety, 50 Hz).
 //
+// joystick: JoystickThread per device (joystick.device, safety.deadman_device; one thread when
+//   they are the same), JoystickState mailboxes read by the motor thread. control: ControlServer
+//   on runtime.control_socket (`relazy ctl stop|resume|status`), talking to the motor thread's
+//   atomics only.
+//
 // Service behaviour: sd_notify READY=1 once every thread runs, WATCHDOG=1 while the localization
 // loop is alive (WatchdogSec= in the unit), STATUS= with the mode and vertex. SIGTERM/SIGINT: an
-// orderly stop (drives ramped down and disabled, map closed). SIGUSR1: every latency histogram
-// and counter to stdout. SIGUSR2: resume driving after a safety stop (the explicit command the
-// safety logic waits for). Optional mlockall and SCHED_FIFO priorities / CPU affinity per thread
-// from the configuration.
+// orderly stop, motors first: a latched stop ramps the robot to zero and the motor thread runs
+// the drives' shutdown while camera and localization still run (nothing it reads goes stale),
+// then the other threads stop and the map is closed. SIGUSR1: every latency histogram and
+// counter to stdout. SIGUSR2 (or `relazy ctl resume`): resume driving after a safety stop (the
+// explicit command the safety logic waits for). umask 027: maps, logs and sockets are not
+// readable by others. Optional mlockall and SCHED_FIFO priorities / CPU affinity per thread from
+// the configuration.
 //
 // Recording (--record LOG, or a new file in runtime.log_dir): the localization thread records
 // exactly what it feeds the estimator, in that order — each GNSS fix as it is merged, the wheel

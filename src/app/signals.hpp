@@ -1,7 +1,8 @@
 #pragma once
 // Process signals for the service: SIGTERM/SIGINT request an orderly stop, SIGUSR1 asks every
-// thread to print its latency histograms, SIGUSR2 resumes driving after a safety stop. Handlers only set flags (async-signal-safe); threads
-// poll them.
+// thread to print its latency histograms, SIGUSR2 resumes driving after a safety stop (kept for
+// compatibility; `relazy ctl resume` does the same without signal rights). Handlers only set
+// flags (async-signal-safe); threads poll them.
 #include <atomic>
 
 namespace relazy::app {

@@ -77,8 +77,10 @@ TEST(Joystick, ReadsInitialStateAxesAndButtons) {
   EXPECT_TRUE(js->state().buttons[0]);
   JoystickMapping m;
   m.deadzone = 0.0;
-  EXPECT_TRUE(deadman_pressed(js->state(), m));
-  const auto c = joystick_command(js->state(), m, 5);
+  const msg::MonoNs now = js->state().t_last_event;  // as the reader would stamp it
+  js->mark_polled(now);
+  EXPECT_TRUE(deadman_pressed(js->state(), m, now));
+  const auto c = joystick_command(js->state(), m, now);
   EXPECT_NEAR(c.v_mps, 0.5, 1e-9);
   EXPECT_NEAR(c.omega_rps, 0.8 * 16384.0 / 32767.0, 1e-9);
   EXPECT_EQ(c.source, msg::CommandSource::joystick);
@@ -110,7 +112,45 @@ TEST(Joystick, DeadzoneAndRelease) {
   s.axes[1] = 32767;  // full back
   EXPECT_NEAR(joystick_command(s, m, 0).v_mps, -0.5, 1e-9);
   s.buttons[0] = false;
-  EXPECT_FALSE(deadman_pressed(s, m));
+  EXPECT_FALSE(deadman_pressed(s, m, 0));
+  // The sticks alone do not drive: without the dead-man button held the command is zero.
+  EXPECT_EQ(joystick_command(s, m, 0).v_mps, 0.0);
+  m.deadman_button = -1;  // a stick without an enable button
+  EXPECT_NEAR(joystick_command(s, m, 0).v_mps, -0.5, 1e-9);
+  EXPECT_FALSE(deadman_pressed(s, m, 0));  // and no dead-man either
+}
+
+// A stick whose reader stopped looking (its thread stalled or died), or, with event_timeout_ns,
+// a device that went quiet, reads as released: no dead-man, no motion.
+TEST(Joystick, StaleOrSilentStickReadsAsReleased) {
+  constexpr msg::MonoNs kT = 100'000'000'000;
+  JoystickState s;
+  s.connected = true;
+  s.buttons[0] = true;
+  s.axes[1] = -32767;
+  s.t_polled = kT;
+  s.t_last_event = kT;
+  JoystickMapping m;
+  m.deadzone = 0.0;
+  EXPECT_TRUE(joystick_live(s, m, kT + m.stale_ns));
+  EXPECT_TRUE(deadman_pressed(s, m, kT + m.stale_ns));
+  EXPECT_NEAR(joystick_command(s, m, kT + m.stale_ns).v_mps, 0.5, 1e-9);
+  const msg::MonoNs late = kT + m.stale_ns + 1;
+  EXPECT_FALSE(joystick_live(s, m, late));
+  EXPECT_FALSE(deadman_pressed(s, m, late));
+  EXPECT_EQ(joystick_command(s, m, late).v_mps, 0.0);
+
+  // Polled, but the device has sent nothing for longer than event_timeout_ns.
+  m.event_timeout_ns = 200'000'000;
+  s.t_polled = kT + 1'000'000'000;
+  EXPECT_FALSE(deadman_pressed(s, m, kT + 1'000'000'000));
+  s.t_last_event = kT + 900'000'000;
+  EXPECT_TRUE(deadman_pressed(s, m, kT + 1'000'000'000));
+  m.event_timeout_ns = 0;  // off (the kernel API reports changes only)
+  s.t_last_event = 0;
+  EXPECT_TRUE(deadman_pressed(s, m, kT + 1'000'000'000));
+  s.connected = false;
+  EXPECT_FALSE(deadman_pressed(s, m, kT + 1'000'000'000));
 }
 
 TEST(Joystick, DisconnectReleasesEverything) {
@@ -123,12 +163,13 @@ TEST(Joystick, DisconnectReleasesEverything) {
   fifo.write_event(JS_EVENT_AXIS, 1, -30000);
   ASSERT_GT(js->poll(kWait), 0);
   JoystickMapping m;
-  EXPECT_TRUE(deadman_pressed(js->state(), m));
+  js->mark_polled(1);
+  EXPECT_TRUE(deadman_pressed(js->state(), m, 1));
   fifo.close_writer();  // the stick is unplugged
   js->poll(kWait);
   EXPECT_FALSE(js->state().connected);
-  EXPECT_FALSE(deadman_pressed(js->state(), m));
-  EXPECT_EQ(joystick_command(js->state(), m, 0).v_mps, 0.0);
+  EXPECT_FALSE(deadman_pressed(js->state(), m, 1));
+  EXPECT_EQ(joystick_command(js->state(), m, 1).v_mps, 0.0);
   EXPECT_TRUE(js->reopen(&err)) << err;
 }
 

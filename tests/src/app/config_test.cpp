@@ -65,6 +65,31 @@ TEST(Config, InputLogLimits) {
                "robot.yaml:2: runtime.log_max_mb: must not exceed log_dir_max_mb");
 }
 
+TEST(Config, JoystickDeadmanAndControlSocket) {
+  const RelazyConfig c = parse_config(
+      "joystick:\n  device: /dev/input/js1\n  axis_forward: 3\n  deadman_button: -1\n"
+      "  event_timeout_s: 0.5\nsafety:\n  deadman_device: /dev/input/js0\n  deadman_button: 7\n"
+      "runtime:\n  control_socket: /run/relazy/control.sock\n  control_group: operators\n",
+      "robot.yaml");
+  EXPECT_EQ(c.joystick.device, "/dev/input/js1");
+  EXPECT_EQ(c.joystick.axis_forward, 3);
+  EXPECT_EQ(c.joystick.axis_turn, 0);
+  EXPECT_EQ(c.joystick.deadman_button, -1);
+  EXPECT_EQ(c.joystick.event_timeout_s, 0.5);
+  EXPECT_EQ(c.safety.deadman_button, 7);
+  EXPECT_EQ(c.runtime.control_socket, "/run/relazy/control.sock");
+  EXPECT_EQ(c.runtime.control_group, "operators");
+  EXPECT_TRUE(parse_config("", "robot.yaml").runtime.control_socket.empty());
+  expect_error("joystick:\n  axis_turn: 16\n", "robot.yaml:2: joystick.axis_turn: must be 0..15");
+  expect_error("joystick:\n  deadzone: 0.7\n", "robot.yaml:2: joystick.deadzone: must be 0..0.5");
+  expect_error("joystick:\n  deadman_button: 32\n",
+               "robot.yaml:2: joystick.deadman_button: must be -1 (none) or 0..31");
+  expect_error("joystick:\n  buttons: 3\n", "robot.yaml:2: joystick.buttons: unknown key");
+  expect_error("safety:\n  deadman_button: -1\n", "robot.yaml:2: safety.deadman_button: must be 0..31");
+  expect_error("runtime:\n  control_socket: /" + std::string(120, 'x') + "\n",
+               "robot.yaml:2: runtime.control_socket: longer than 107 bytes");
+}
+
 TEST(Config, SyntaxErrorNamesLine) {
   try {
     parse_config("gnss:\n  baud: [1, 2\n", "robot.yaml");
