@@ -2,11 +2,14 @@
 #   make demo   build and run relazy on its embedded default
 #   make test   build and run every test
 #   make vcan-test  the SocketCAN tests in a qemu VM with Debian's kernel (tools/vm/vcan-test.sh)
+# and `sudo make install` puts relazy on a robot as a systemd service (tools/systemd/).
 BUILD ?= build
 JOBS ?= 2
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build test vcan-test demo experiment bench fuzz clean format
+.PHONY: all deps configure build test vcan-test demo experiment bench fuzz clean format install
+PREFIX ?= /usr/local
+DESTDIR ?=
 
 all: build
 
@@ -43,6 +46,25 @@ fuzz: deps
 
 format:
 	@clang-format -i $$(git ls-files '*.cpp' '*.hpp')
+
+# The binary, the unit, the service user (sysusers.d) and an example configuration; an existing
+# /etc/relazy/robot.yaml is kept. Without DESTDIR it also creates the user and reloads systemd.
+install: build
+	install -D -m 0755 $(BUILD)/relazy $(DESTDIR)$(PREFIX)/bin/relazy
+	install -D -m 0644 tools/systemd/relazy.service $(DESTDIR)/etc/systemd/system/relazy.service
+	install -D -m 0644 tools/systemd/relazy.sysusers $(DESTDIR)/usr/lib/sysusers.d/relazy.conf
+	install -D -m 0644 README.md $(DESTDIR)$(PREFIX)/share/doc/relazy/README.md
+	install -d -m 0750 $(DESTDIR)/etc/relazy
+	install -m 0640 config/grizzly.yaml $(DESTDIR)/etc/relazy/robot.yaml.example
+	@[ -e $(DESTDIR)/etc/relazy/robot.yaml ] || install -m 0640 config/grizzly.yaml $(DESTDIR)/etc/relazy/robot.yaml
+	@if [ -z "$(DESTDIR)" ]; then \
+	  if command -v systemd-sysusers >/dev/null; then systemd-sysusers /usr/lib/sysusers.d/relazy.conf; \
+	  else id relazy >/dev/null 2>&1 || useradd --system --no-create-home --home-dir /var/lib/relazy \
+	    --shell /usr/sbin/nologin --user-group relazy; fi; \
+	  chgrp relazy /etc/relazy /etc/relazy/robot.yaml /etc/relazy/robot.yaml.example; \
+	  if [ -d /run/systemd/system ]; then systemctl daemon-reload; fi; \
+	  echo "relazy installed: edit /etc/relazy/robot.yaml, then systemctl enable --now relazy"; \
+	fi
 
 clean:
 	rm -rf $(BUILD)
