@@ -79,6 +79,13 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--linger", opt.linger_s, "teach: seconds standing still after the route end")
       ->capture_default_str();
+  std::string teach_driver = "autopilot";
+  app.add_option("--teach-driver", teach_driver,
+                 "teach: autopilot (the simulator drives the route) or can (the vehicle moves "
+                 "only by the wheel speeds relazy commands, e.g. from its joystick; ends with "
+                 "--duration or a signal)")
+      ->check(CLI::IsMember({"autopilot", "can"}))
+      ->capture_default_str();
   app.add_option("--can", opt.can_uri,
                  "the drives' CAN bus (udp:LOCAL:PEER_HOST:PEER_PORT, "
                  "socketcan:IFACE, or none)")
@@ -124,6 +131,7 @@ int main(int argc, char** argv) {
   opt.mode = mode == "repeat" ? relazy::sim::SimMode::repeat : relazy::sim::SimMode::teach;
   opt.verbose = !quiet;
   if (!start_utc.empty()) parse_utc(start_utc, opt.start_utc_s);
+  opt.teach_from_can = teach_driver == "can";
   for (const std::string& f : faults) {
     std::string err;
     if (!opt.faults.add(f, &err)) {

@@ -184,7 +184,7 @@ void Simulator::step() {
     network_->step(now);
   }
   double left = 0.0, right = 0.0;
-  if (opt_.mode == SimMode::teach) {
+  if (opt_.mode == SimMode::teach && !opt_.teach_from_can) {
     const WheelCommand cmd = autopilot_.update(plant_.pose(), dt_);
     left = cmd.left_mps;
     right = cmd.right_mps;

@@ -58,6 +58,10 @@ struct SimOptions {
   double realtime_factor = 1.0;  // <= 0: as fast as possible
   double duration_s = 0.0;       // 0: teach ends with the route (+ linger_s); repeat runs on
   double linger_s = 2.0;         // teach: keep publishing, standing still, after the route end
+  // teach: who drives. false: the autopilot follows the route (and back-drives the drives, a
+  // person pushing the robot); true: the plant moves only by the wheel speeds relazy commands on
+  // CAN, as in repeat (a person teaching with relazy's joystick), from the teach start pose.
+  bool teach_from_can = false;
   std::string can_uri = "udp:20001:127.0.0.1:20000";  // "none": no CAN
   std::string gnss_link = "/tmp/relazy-sim-gnss";     // "none": no pty
   std::string camera_shm = "shm:relazy-sim";          // "none": no rendering
