@@ -110,19 +110,21 @@ void MotorThread::cycle(msg::MonoNs now) {
   }
 
   MotorMode mode = mode_.load(std::memory_order_acquire);
-  // Joysticks: the latest state their reader threads published; one never written, stale or
-  // disconnected reads as released (hal::joystick_live).
-  const bool have_js = joystick_ && joystick_->read(js_);
-  const bool deadman = deadman_ && deadman_->read(deadman_state_) &&
-                       hal::deadman_pressed(deadman_state_, cfg_.deadman, now);
+  // Joysticks: the latest state their reader threads published (a read that meets a write in
+  // progress keeps the last copy); one never written, stale or disconnected reads as released
+  // (hal::joystick_live: a copy older than stale_ns is not live).
+  if (joystick_) joystick_->read(js_);
+  if (deadman_) deadman_->read(deadman_state_);
+  const bool have_js = joystick_ != nullptr;
+  const bool deadman = deadman_ && hal::deadman_pressed(deadman_state_, cfg_.deadman, now);
   // Manual moves in repeat (e.g. back onto the path before a resume): with the robot held at a
   // standstill, pushing a stick with the joystick's dead-man button held hands the drives to the
   // sticks, driving as in teach (after an explicit resume). Letting go of the button latches an
   // operator stop and gives the robot back to the tracker, which again waits for a resume. (The
   // button alone, sticks centred, is the supervisor's dead-man when both are one button.)
   const bool stick_held = have_js && hal::deadman_pressed(js_, cfg_.joystick, now);
-  const msg::DriveCommand stick = have_js ? hal::joystick_command(js_, cfg_.joystick, now)
-                                          : msg::DriveCommand{};
+  const msg::DriveCommand stick =
+      have_js ? hal::joystick_command(js_, cfg_.joystick, now) : msg::DriveCommand{};
   const bool stick_pushed = stick.v_mps != 0.0 || stick.omega_rps != 0.0;
   if (mode == MotorMode::repeat && !manual_override_ && stick_held && stick_pushed &&
       safety_.stopping() && safety_.standstill()) {

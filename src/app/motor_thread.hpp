@@ -134,7 +134,7 @@ class MotorThread {
   const Mailbox<msg::DriveCommand>* manual_;
   const Mailbox<hal::JoystickState>* joystick_;
   const Mailbox<hal::JoystickState>* deadman_;
-  hal::JoystickState js_{}, deadman_state_{};  // copies taken each cycle (no allocation)
+  hal::JoystickState js_{}, deadman_state_{};  // the last copies read (released until one is)
   bool manual_override_ = false;  // repeat: the sticks drive while their dead-man is held
   control::Cia402Master master_;
   control::PathTracker tracker_;
