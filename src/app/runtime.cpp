@@ -630,6 +630,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   const msg::MonoNs t_start = msg::mono_now_ns();
   bool resumed = false;
   msg::MonoNs last_resume_ns = t_start;
+  std::uint32_t reported_reasons = 0;
   int exit_code = 0;
   while (!stop_requested()) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -640,6 +641,16 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     sd_notifyf(0, "STATUS=%s, vertex %u, %llu frames", teach ? "teach" : "repeat", t.vertex.load(),
                static_cast<unsigned long long>(t.frames.load()));
     if (take_stats_request()) print_stats();
+    if (motor) {  // every change of the latched stop reasons, for the journal
+      const std::uint32_t r = motor->stats().stop_reasons.load(std::memory_order_relaxed);
+      if (r != reported_reasons) {
+        char reasons[160];
+        control::format_stop_reasons(r, reasons, sizeof reasons);
+        std::fprintf(stderr, "relazy: %s%s\n", r ? "stopped: " : "driving (resumed)",
+                     r ? reasons : "");
+        reported_reasons = r;
+      }
+    }
     if (take_resume_request() && motor) motor->request_resume();
     // --auto-resume (simulation): the operator's resume, repeated every 2 s until the drives
     // have come up enabled once (a drive that booted before relazy may report a heartbeat loss
