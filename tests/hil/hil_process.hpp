@@ -22,7 +22,8 @@ inline pid_t spawn(const std::vector<std::string>& args, const std::string& log,
                    const std::string& cwd) {
   const pid_t pid = fork();
   if (pid == 0) {
-    if (!freopen(log.c_str(), "w", stdout) || !freopen(log.c_str(), "a", stderr)) _exit(126);
+    // One open file for both: stdout's buffered writes must not overwrite stderr's lines.
+    if (!freopen(log.c_str(), "w", stdout) || dup2(fileno(stdout), STDERR_FILENO) < 0) _exit(126);
     std::vector<char*> argv;
     for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
     argv.push_back(nullptr);

@@ -190,7 +190,11 @@ TEST(HilJoystick, PersonTeachesWithTheJoystickAndOperatesWithRelazyCtl) {
   sleep_s(2.0);
   status = ctl("status");
   EXPECT_NE(status.find("operator-stop"), std::string::npos) << status;
-  // SIGTERM with the stick still pushed and the dead-man held: an orderly end.
+  // Driving again, SIGTERM with the stick pushed and the dead-man held: the motor thread stops
+  // the robot first (a ramp, then the drives disabled), then the rest ends in order.
+  out = ctl("resume");
+  ASSERT_NE(out.find("resumed"), std::string::npos) << out;
+  sleep_s(3.0);
   kill(rel, SIGTERM);
   EXPECT_EQ(relazy::hil::wait_exit(rel, 30), 0) << "see " << dir << "/relazy.log";
   EXPECT_FALSE(std::filesystem::exists(sock)) << "control socket left behind";
@@ -218,9 +222,9 @@ TEST(HilJoystick, PersonTeachesWithTheJoystickAndOperatesWithRelazyCtl) {
     driven += std::hypot(tr[i].x - tr[i - 1].x, tr[i].y - tr[i - 1].y);
   std::printf("HIL joystick: %zu motion segments, %.2f m driven\n", moving.size(), driven);
   for (const auto& m : moving) std::printf("  %.2f s .. %.2f s\n", tr[m.from].t, tr[m.to].t);
-  ASSERT_EQ(moving.size(), 2u) << "expected: the teach drive, and the drive between the resume "
-                                  "and relazy ctl stop";
-  const Segment teach = moving[0], again = moving[1];
+  ASSERT_EQ(moving.size(), 3u) << "expected: the teach drive, the drive between the resume and "
+                                  "relazy ctl stop, and the drive SIGTERM ended";
+  const Segment teach = moving[0], again = moving[1], last = moving[2];
   EXPECT_GT(tr[teach.from].t, 3.0) << "moved before the operator's resume";
   // The teach drive lasted from the accepted resume to the release.
   const double teach_s = tr[teach.to].t - tr[teach.from].t;
@@ -244,6 +248,14 @@ TEST(HilJoystick, PersonTeachesWithTheJoystickAndOperatesWithRelazyCtl) {
   EXPECT_LT(again_s, stop_done - resume2_call + 1.5);
   std::printf("HIL joystick: teach drive %.2f s, held %.2f s, second drive %.2f s\n", teach_s,
               held_s, again_s);
+  // SIGTERM: from full speed to standstill within the stop distance, and nothing after.
+  std::size_t full = last.to;
+  while (full > last.from && speed_at(tr, full) < 0.4) --full;
+  const double after = std::hypot(tr[last.to].x - tr[full].x, tr[last.to].y - tr[full].y);
+  std::printf("HIL joystick: SIGTERM at 0.5 m/s: standstill %.2f s and %.3f m after 0.4 m/s\n",
+              tr[last.to].t - tr[full].t, after);
+  EXPECT_LT(after, 0.3) << "0.5 m/s at 1 m/s^2 stops in 0.125 m";
+  EXPECT_LT(tr[last.to].t - tr[full].t, 1.5);
 
   // The map: vertices along the driven path (the chain of privileged edges, in the vehicle
   // frame, against the simulator's truth from the start pose).
