@@ -17,6 +17,8 @@ const char* to_string(TrackerStatus::Mode m) {
       return "off path";
     case TrackerStatus::Mode::finished:
       return "finished";
+    case TrackerStatus::Mode::invalid_pose:
+      return "invalid pose";
   }
   return "?";
 }
@@ -49,14 +51,23 @@ void PathTracker::estimate_pose(const TaughtPath& path, const msg::LocalizationE
   yaw = v.yaw + std::atan2(C_mq(1, 0), C_mq(0, 0));
 }
 
-void PathTracker::set_estimate(const msg::LocalizationEstimate& e) {
-  if (path_.size() < 2 || e.source == msg::LocalizationSource::none) return;
-  if (have_est_ && e.t_mono <= est_.t_mono) return;
+bool PathTracker::set_estimate(const msg::LocalizationEstimate& e) {
+  if (path_.size() < 2 || e.source == msg::LocalizationSource::none) return false;
+  if (have_est_ && e.t_mono <= est_.t_mono) return false;
+  double x = 0, y = 0, yaw = 0;
+  if (msg::is_finite(e)) estimate_pose(path_, e, x, y, yaw);
+  if (!msg::is_finite(e) || !std::isfinite(x) || !std::isfinite(y) || !std::isfinite(yaw)) {
+    ++rejected_;
+    return false;
+  }
   est_ = e;
   have_est_ = true;
   new_est_ = true;
-  estimate_pose(path_, e, est_x_, est_y_, est_yaw_);
+  est_x_ = x;
+  est_y_ = y;
+  est_yaw_ = yaw;
   hint_ = std::min<std::size_t>(e.vertex_index, path_.size() - 2);
+  return true;
 }
 
 void PathTracker::carry_forward(msg::MonoNs from, msg::MonoNs to, double& x, double& y,
@@ -110,6 +121,7 @@ msg::DriveCommand PathTracker::update(msg::MonoNs now, double dt_s) {
   if (new_est_) {
     double ex = est_x_, ey = est_y_, eyaw = est_yaw_;
     carry_forward(est_.t_mono, now, ex, ey, eyaw);
+    // A tracked pose that went bad (tracking_ cleared) is replaced, not blended with.
     const bool snap = !tracking_ || std::hypot(ex - trk_x_, ey - trk_y_) > cfg_.snap_distance_m ||
                       std::abs(wrap_angle(eyaw - trk_yaw_)) > cfg_.snap_heading_rad;
     ref_x_ = ex;
@@ -141,6 +153,14 @@ msg::DriveCommand PathTracker::update(msg::MonoNs now, double dt_s) {
   trk_yaw_ += g * wrap_angle(ref_yaw_ - trk_yaw_);
   const double x = trk_x_, y = trk_y_, yaw = trk_yaw_;
   const PathProjection p = path_.project(x, y, yaw, hint_);
+  if (!p.valid) {
+    // Never "zero error at s = 0": command zero, and start afresh from the next estimate.
+    status_.mode = TrackerStatus::Mode::invalid_pose;
+    tracking_ = false;
+    v_cmd_ = 0;
+    integral_ = 0;
+    return cmd;
+  }
   hint_ = p.segment;
   status_.x = x;
   status_.y = y;
@@ -176,7 +196,7 @@ msg::DriveCommand PathTracker::update(msg::MonoNs now, double dt_s) {
     if (value <= slow) return 1.0;
     return std::max(cfg_.min_speed_factor, 1.0 - (value - slow) / (stop - slow));
   };
-  const double sigma = std::sqrt(std::max(0.0, std::max(est_.cov_T_qm(0, 0), est_.cov_T_qm(1, 1))));
+  const double sigma = msg::horizontal_sigma_m(est_);
   v_lim *= std::min({factor(std::abs(p.lateral_m), cfg_.slow_lateral_m, cfg_.max_lateral_m),
                      factor(std::abs(p.heading_rad), cfg_.slow_heading_rad, cfg_.max_heading_rad),
                      factor(sigma, cfg_.slow_sigma_m, cfg_.max_sigma_m)});

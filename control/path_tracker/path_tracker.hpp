@@ -18,6 +18,10 @@
 // uncertainty grow, ramped by accel/decel limits, and brought to rest at the end of the path.
 // Beyond max_lateral_m or max_heading_rad the tracker refuses (off_path) and commands zero: the
 // safety supervisor latches that.
+// A non-finite estimate is refused (counted in rejected_estimates(), the previous one stands);
+// a tracked pose that is not finite or does not project onto the path is mode invalid_pose
+// (zero command, a tracker fault for the supervisor), and the next finite estimate snaps the
+// tracked pose to itself, so the tracker recovers.
 //
 // Forward driving only. No allocation after construction.
 #include <array>
@@ -57,7 +61,14 @@ struct PathTrackerConfig {
 };
 
 struct TrackerStatus {
-  enum class Mode : std::uint8_t { no_path = 0, no_estimate, tracking, off_path, finished };
+  enum class Mode : std::uint8_t {
+    no_path = 0,
+    no_estimate,
+    tracking,
+    off_path,
+    finished,
+    invalid_pose,  // the tracked pose is not finite / not on the path: commands zero
+  };
   Mode mode = Mode::no_estimate;
   double lateral_m = 0.0;
   double heading_rad = 0.0;
@@ -77,10 +88,12 @@ class PathTracker {
   PathTracker(const PathTrackerConfig& cfg, const TaughtPath& path);
 
   void add_odometry(const msg::WheelOdometry& o);
-  // New estimate (or the same one again; it is used when newer than the last).
-  void set_estimate(const msg::LocalizationEstimate& e);
+  // New estimate (or the same one again; it is used when newer than the last). false: refused
+  // (not finite, no source, no path).
+  bool set_estimate(const msg::LocalizationEstimate& e);
   msg::DriveCommand update(msg::MonoNs now, double dt_s);
   const TrackerStatus& status() const { return status_; }
+  std::uint64_t rejected_estimates() const { return rejected_; }
   void reset();
 
   // Pose of q in the path frame from an estimate (vertex m's pose composed with T_mq).
@@ -105,6 +118,7 @@ class PathTracker {
   double v_cmd_ = 0.0;
   double integral_ = 0.0;
   std::size_t hint_ = 0;
+  std::uint64_t rejected_ = 0;
   TrackerStatus status_{};
 };
 

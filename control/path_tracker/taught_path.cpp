@@ -83,7 +83,7 @@ double TaughtPath::max_abs_curvature(double s0, double s1) const {
 PathProjection TaughtPath::project(double x, double y, double yaw, std::size_t hint,
                                    std::size_t window) const {
   PathProjection best;
-  if (v_.size() < 2) return best;
+  if (v_.size() < 2 || !std::isfinite(x) || !std::isfinite(y) || !std::isfinite(yaw)) return best;
   const std::size_t lo = hint > window ? hint - window : 0;
   const std::size_t hi = std::min(v_.size() - 2, hint + window);
   double best_d2 = 1e300;
@@ -105,6 +105,7 @@ PathProjection TaughtPath::project(double x, double y, double yaw, std::size_t h
     const double d2 = (x - px) * (x - px) + (y - py) * (y - py);
     if (d2 < best_d2) {
       best_d2 = d2;
+      best.valid = true;
       best.segment = i;
       best.t = t;
       best.s = a.s + t * L;

@@ -24,8 +24,10 @@ struct PathVertex {
   double curvature = 0.0;              // 1/m, left turns positive
 };
 
-// Closest point of the path to a pose.
+// Closest point of the path to a pose. valid is false when there is none: fewer than two
+// vertices, or a pose that is not finite (never "zero error at the start of the path").
 struct PathProjection {
+  bool valid = false;
   std::size_t segment = 0;  // between vertex `segment` and `segment + 1`
   double t = 0.0;           // 0..1 along it
   double s = 0.0;

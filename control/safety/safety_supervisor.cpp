@@ -3,16 +3,19 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <iterator>
 
 namespace relazy::control {
 
 int format_stop_reasons(std::uint32_t r, char* buf, std::size_t size) {
+  // Bit i of a reason set is kNames[i] (the README's "Safety: stop conditions" table uses them).
   static constexpr const char* kNames[] = {"estimate-stale", "estimate-unsafe", "drive-fault",
                                            "heartbeat-lost", "bus-off",         "deadman-released",
-                                           "operator-stop",  "tracker-fault"};
+                                           "operator-stop",  "tracker-fault",   "estimate-invalid"};
+  static_assert(std::size(kNames) == stop_reason::kCount);
   int n = 0;
   if (size) buf[0] = '\0';
-  for (int i = 0; i < 8; ++i) {
+  for (std::uint32_t i = 0; i < stop_reason::kCount; ++i) {
     if (!(r & (1u << i))) continue;
     const int w =
         std::snprintf(buf + n, size - static_cast<std::size_t>(n), "%s%s", n ? "|" : "", kNames[i]);
@@ -26,7 +29,11 @@ std::uint32_t SafetySupervisor::evaluate(const SafetyInputs& in) const {
   std::uint32_t r = 0;
   if (in.need_estimate) {
     const auto timeout = static_cast<msg::MonoNs>(cfg_.estimate_timeout_s * 1e9);
-    if (in.estimate_t == 0 || in.now - in.estimate_t > timeout) r |= stop_reason::kEstimateStale;
+    // An arrival time in the future is as unusable as an old one (a negative age is no age).
+    if (in.estimate_t == 0 || in.estimate_t > in.now || in.now - in.estimate_t > timeout)
+      r |= stop_reason::kEstimateStale;
+    if (!in.estimate_valid) r |= stop_reason::kEstimateInvalid;
+    // Written so that a NaN sigma fails the comparison and stops.
     if (!in.estimate_safe || !(in.position_sigma_m <= cfg_.max_position_sigma_m)) {
       r |= stop_reason::kEstimateUnsafe;
     }

@@ -10,6 +10,7 @@
 // does not restart the robot; resume() does, and only when no reason is active any more.
 // No allocation, no exceptions: reasons are bits.
 #include <cstdint>
+#include <limits>
 
 #include "src/msg/drive_command.hpp"
 
@@ -23,7 +24,9 @@ constexpr std::uint32_t kHeartbeatLost = 1u << 3;  // a drive's heartbeat
 constexpr std::uint32_t kBusOff = 1u << 4;
 constexpr std::uint32_t kDeadmanReleased = 1u << 5;
 constexpr std::uint32_t kOperatorStop = 1u << 6;
-constexpr std::uint32_t kTrackerFault = 1u << 7;  // off the path, end of path reached
+constexpr std::uint32_t kTrackerFault = 1u << 7;     // off the path, end of path reached
+constexpr std::uint32_t kEstimateInvalid = 1u << 8;  // T_qm or its covariance not finite
+constexpr std::uint32_t kCount = 9;                  // reasons defined (bits 0 .. kCount-1)
 }  // namespace stop_reason
 // "estimate-stale|drive-fault" into buf (no allocation).
 int format_stop_reasons(std::uint32_t reasons, char* buf, std::size_t size);
@@ -39,9 +42,12 @@ struct SafetyConfig {
 
 struct SafetyInputs {
   msg::MonoNs now = 0;
-  msg::MonoNs estimate_t = 0;  // time of the newest estimate (0: none yet)
+  // When the newest accepted estimate arrived, on the motor thread's own clock (0: none yet);
+  // the writer's stamp is never trusted for its age.
+  msg::MonoNs estimate_t = 0;
   bool estimate_safe = false;
-  double position_sigma_m = 0.0;
+  bool estimate_valid = false;  // the newest estimate offered was finite
+  double position_sigma_m = std::numeric_limits<double>::infinity();
   bool need_estimate = true;  // false in manual (joystick) driving
   bool drive_fault = false;
   bool drive_heartbeat_lost = false;

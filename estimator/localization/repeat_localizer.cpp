@@ -3,6 +3,8 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <cmath>
+#include <limits>
 
 namespace relazy::localization {
 namespace {
@@ -17,6 +19,8 @@ lie::Mat6 sqrt_information(const lie::Mat6& cov) {
 }  // namespace
 
 double position_sigma(const lie::Mat6& cov) {
+  // std::max(0.0, NaN) is 0: without this a NaN covariance would read as certainty.
+  if (!cov.allFinite()) return std::numeric_limits<double>::infinity();
   const Eigen::Matrix3d P = 0.5 * (cov.topLeftCorner<3, 3>() + cov.topLeftCorner<3, 3>().transpose());
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(P, Eigen::EigenvaluesOnly);
   return std::sqrt(std::max(0.0, es.eigenvalues().maxCoeff()));
@@ -41,16 +45,28 @@ RepeatLocalizer::RepeatLocalizer(const LocalizerConfig& config)
   problem_.reserve(1, config_.max_matches + 2, config_.max_matches + 2);
 }
 
+namespace {
+bool is_safe(const lie::Mat4& T, const lie::Mat6& cov, double max_sigma) {
+  return T.allFinite() && position_sigma(cov) <= max_sigma;
+}
+}  // namespace
+
 LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
   LocalizationResult out;
   out.T_qm = in.T_qm_prior;
   out.cov = in.cov_prior;
   out.source = msg::LocalizationSource::dead_reckoning;
+  if (!in.T_qm_prior.allFinite() || !in.cov_prior.allFinite()) {
+    // Nothing to start a solve from; never safe (the caller counts it).
+    out.non_finite = true;
+    out.safe = false;
+    return out;
+  }
 
   const bool have_gnss = in.gnss != nullptr && in.gnss->valid();
   const int n_matches = std::min<int>(static_cast<int>(in.matches.size()), config_.max_matches);
   if (!have_gnss && n_matches == 0) {
-    out.safe = position_sigma(out.cov) <= config_.max_position_sigma_m;
+    out.safe = is_safe(out.T_qm, out.cov, config_.max_position_sigma_m);
     return out;
   }
 
@@ -84,17 +100,26 @@ LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
   out.report = solver_.solve(problem_, linear_);
   if (out.report.stop_reason == solver::StopReason::kLinearSolverFailed ||
       out.report.stop_reason == solver::StopReason::kEvaluationFailed) {
-    out.safe = position_sigma(out.cov) <= config_.max_position_sigma_m;
+    out.safe = is_safe(out.T_qm, out.cov, config_.max_position_sigma_m);
     return out;  // the prior stands; the report says why
   }
   lie::Mat6 cov_cc;
   if (!solver_.covariance(problem_, linear_, T_cc_, T_cc_, cov_cc)) {
-    out.safe = position_sigma(out.cov) <= config_.max_position_sigma_m;
+    out.safe = is_safe(out.T_qm, out.cov, config_.max_position_sigma_m);
     return out;
   }
 
-  out.T_qm = T_vc_ * T_cc_.value() * T_cv_;
-  out.cov = Ad_vc_ * cov_cc * Ad_vc_.transpose();  // δξ_v = Ad(T_vc) δξ_c
+  const lie::Mat4 T_qm = T_vc_ * T_cc_.value() * T_cv_;
+  const lie::Mat6 cov = Ad_vc_ * cov_cc * Ad_vc_.transpose();  // δξ_v = Ad(T_vc) δξ_c
+  if (!T_qm.allFinite() || !cov.allFinite()) {
+    // A solve that produced NaN/inf (e.g. from a non-finite measurement): the prior stands and
+    // is not promoted to a vision/GNSS fix.
+    out.non_finite = true;
+    out.safe = is_safe(out.T_qm, out.cov, config_.max_position_sigma_m);
+    return out;
+  }
+  out.T_qm = T_qm;
+  out.cov = cov;
 
   const double k2v = config_.vision_dcs_k * config_.vision_dcs_k;
   for (int i = 0; i < n_matches; ++i) {
@@ -115,7 +140,7 @@ LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
   else if (out.vision_used) out.source = msg::LocalizationSource::vision;
   else if (out.gnss_used) out.source = msg::LocalizationSource::gnss;
   else out.source = msg::LocalizationSource::dead_reckoning;
-  out.safe = position_sigma(out.cov) <= config_.max_position_sigma_m;
+  out.safe = is_safe(out.T_qm, out.cov, config_.max_position_sigma_m);
   return out;
 }
 

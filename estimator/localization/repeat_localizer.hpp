@@ -73,7 +73,8 @@ struct LocalizationResult {
   bool gnss_used = false;    // GNSS term present and not rejected by DCS (u < k)
   int vision_inliers = 0;
   double gnss_whitened_error = 0.0;  // |L e| of the GNSS term at the solution
-  bool safe = false;
+  bool safe = false;           // finite, and position_sigma(cov) <= max_position_sigma_m
+  bool non_finite = false;     // the prior or the solution had a NaN/inf (the prior stands)
   solver::SolverReport report;
 };
 
@@ -99,7 +100,8 @@ class RepeatLocalizer {
   solver::Solver solver_;
 };
 
-// Position sigma (m): sqrt of the largest eigenvalue of the translational 3x3 block.
+// Position sigma (m): sqrt of the largest eigenvalue of the translational 3x3 block; +infinity
+// when the covariance has a NaN or inf entry (so it is never "certain").
 double position_sigma(const lie::Mat6& cov);
 
 }  // namespace relazy::localization

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 
 namespace relazy::app {
 namespace {
@@ -101,12 +102,21 @@ void MotorThread::cycle(msg::MonoNs now) {
 
   bool new_est = false;
   const std::uint64_t version = estimates_.version();
-  if (version != est_version_ && read_estimate(estimates_, est_)) {
+  msg::LocalizationEstimate mail;
+  if (version != est_version_ && read_estimate(estimates_, mail)) {
     est_version_ = version;
-    have_est_ = true;
-    new_est = true;
-    tracker_.set_estimate(est_);
-    stats_.estimates.fetch_add(1, std::memory_order_relaxed);
+    if (!msg::is_finite(mail)) {
+      // Never driven on: the supervisor stops (estimate-invalid) until a finite one comes.
+      est_invalid_ = true;
+      stats_.estimates_invalid.fetch_add(1, std::memory_order_relaxed);
+    } else {
+      est_ = mail;
+      have_est_ = true;
+      est_invalid_ = false;
+      new_est = true;
+      tracker_.set_estimate(est_);
+      stats_.estimates.fetch_add(1, std::memory_order_relaxed);
+    }
   }
 
   MotorMode mode = mode_.load(std::memory_order_acquire);
@@ -151,9 +161,9 @@ void MotorThread::cycle(msg::MonoNs now) {
   in.need_estimate = mode == MotorMode::repeat;
   in.estimate_t = have_est_ ? est_.t_mono : 0;
   in.estimate_safe = have_est_ && est_.safe;
+  in.estimate_valid = !est_invalid_;
   in.position_sigma_m =
-      have_est_ ? std::sqrt(std::max(0.0, std::max(est_.cov_T_qm(0, 0), est_.cov_T_qm(1, 1))))
-                : 0.0;
+      have_est_ ? msg::horizontal_sigma_m(est_) : std::numeric_limits<double>::infinity();
   in.drive_fault = master_.any_fault();
   in.drive_heartbeat_lost = false;
   for (std::size_t i = 0; i < master_.drive_count(); ++i) {
@@ -244,11 +254,12 @@ void MotorThread::print_stats(std::FILE* out) const {
   char reasons[128];
   control::format_stop_reasons(stats_.stop_reasons.load(), reasons, sizeof reasons);
   std::fprintf(out,
-               "motor: cycles=%llu overruns=%llu estimates=%llu rx=%llu tx=%llu tx_failures=%llu "
-               "odometry_dropped=%llu enabled=%d fault=%d stop=[%s]\n",
+               "motor: cycles=%llu overruns=%llu estimates=%llu estimates_invalid=%llu rx=%llu "
+               "tx=%llu tx_failures=%llu odometry_dropped=%llu enabled=%d fault=%d stop=[%s]\n",
                static_cast<unsigned long long>(stats_.cycles.load()),
                static_cast<unsigned long long>(stats_.overruns.load()),
                static_cast<unsigned long long>(stats_.estimates.load()),
+               static_cast<unsigned long long>(stats_.estimates_invalid.load()),
                static_cast<unsigned long long>(stats_.frames_rx.load()),
                static_cast<unsigned long long>(stats_.frames_tx.load()),
                static_cast<unsigned long long>(stats_.tx_failures.load()),

@@ -70,8 +70,9 @@ struct MotorThreadConfig {
 
 struct MotorThreadStats {
   std::atomic<std::uint64_t> cycles{0};
-  std::atomic<std::uint64_t> overruns{0};   // a cycle started a whole period late
-  std::atomic<std::uint64_t> estimates{0};  // new estimates taken
+  std::atomic<std::uint64_t> overruns{0};           // a cycle started a whole period late
+  std::atomic<std::uint64_t> estimates{0};          // new estimates taken
+  std::atomic<std::uint64_t> estimates_invalid{0};  // refused: T_qm or covariance not finite
   std::atomic<std::uint64_t> frames_rx{0};
   std::atomic<std::uint64_t> frames_tx{0};
   std::atomic<std::uint64_t> tx_failures{0};
@@ -141,8 +142,9 @@ class MotorThread {
   control::SafetySupervisor safety_;
   control::SkidSteerKinematics kin_;
   std::uint64_t est_version_ = 0;
-  msg::LocalizationEstimate est_{};
+  msg::LocalizationEstimate est_{};  // the newest accepted estimate
   bool have_est_ = false;
+  bool est_invalid_ = false;  // the newest estimate offered was refused as not finite
   msg::DriveCommand last_cmd_{};
   msg::MonoNs last_cycle_ = 0;
   bool measure_latency_ = false;

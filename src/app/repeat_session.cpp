@@ -241,7 +241,12 @@ msg::LocalizationEstimate RepeatSession::process(const vision::StereoInput& in, 
   }
   est.vertex_index = chain_.vertex();
   est.source = last_source_;  // what the latest keyframe's correction used
-  est.safe = localization::position_sigma(est.cov_T_qm) <= config_.localizer.max_position_sigma_m &&
+  // position_sigma is +inf for a non-finite covariance; T_qm is checked too, so a NaN anywhere
+  // is published as unsafe (and counted), never as a certain estimate.
+  const bool finite = msg::is_finite(est);
+  if (!finite) ++non_finite_estimates_;
+  est.safe = finite &&
+             localization::position_sigma(est.cov_T_qm) <= config_.localizer.max_position_sigma_m &&
              r.status != vision::VoStatus::kBadInput;
   return est;
 }

@@ -88,6 +88,8 @@ class RepeatSession {
   std::uint32_t vertex() const { return chain_.vertex(); }
   std::uint32_t teach_vertices() const { return teach_vertices_; }
   const msg::LatencyHistogram& keyframe_latency() const { return keyframe_latency_; }
+  // Estimates whose T_qm or covariance had a NaN/inf (published with safe = false).
+  std::uint64_t non_finite_estimates() const { return non_finite_estimates_; }
   const vision::VisualOdometry& vo() const { return *vo_; }
 
  private:
@@ -132,6 +134,7 @@ class RepeatSession {
   msg::LocalizationSource last_source_ = msg::LocalizationSource::dead_reckoning;
   bool last_safe_ = true;
   double last_t_q_ = 0.0;
+  std::uint64_t non_finite_estimates_ = 0;
 
   msg::LatencyHistogram keyframe_latency_;
 };

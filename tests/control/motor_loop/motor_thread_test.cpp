@@ -140,7 +140,8 @@ struct Rig {
   void run_for(std::int64_t ns) {
     for (std::int64_t e = 0; e < ns; e += 20 * kMs) cycle();
   }
-  void publish() {
+  void publish() { publish_estimate(estimates, truth()); }
+  msg::LocalizationEstimate truth() const {
     std::size_t m = 0;
     double best = 1e300;
     for (std::size_t i = 0; i < path.size(); ++i) {
@@ -156,7 +157,7 @@ struct Rig {
     e.cov_T_qm = Eigen::Matrix<double, 6, 6>::Identity() * 1e-4;
     e.source = msg::LocalizationSource::vision;
     e.safe = true;
-    publish_estimate(estimates, e);
+    return e;
   }
 
   test::Route route;
@@ -255,6 +256,38 @@ TEST(MotorThread, BusOffAndDriveFaultStopTheRobot) {
   EXPECT_FALSE(rig.motor->master().any_fault());
   EXPECT_GT(rig.wheel_mps(0), 0.5);
   EXPECT_GT(rig.wheel_mps(1), 0.5);
+}
+
+// Issue 16 item 1: a NaN estimate (once, mid-route) stops the robot with a ramp, although the
+// localizer calls it safe and its sigma looks like 0; the next finite estimates are tracked again
+// after the operator's resume.
+TEST(MotorThread, NonFiniteEstimateStopsAndTheTrackerRecovers) {
+  Rig rig(test::Route({{60, 0}}));
+  rig.run_for(1 * kS);
+  rig.motor->request_resume();
+  rig.run_for(4 * kS);
+  ASSERT_NEAR(rig.motor->last_command().v_mps, 1.0, 1e-6);
+  rig.localize = false;
+  msg::LocalizationEstimate bad = rig.truth();
+  bad.cov_T_qm(0, 0) = std::nan("");
+  bad.T_qm(1, 3) = std::nan("");
+  publish_estimate(rig.estimates, bad);
+  rig.cycle();
+  EXPECT_TRUE(rig.motor->safety().latched() & control::stop_reason::kEstimateInvalid);
+  EXPECT_EQ(rig.motor->stats().estimates_invalid.load(), 1u);
+  EXPECT_NEAR(rig.motor->last_command().v_mps, 1.0 - 0.02, 1e-9) << "ramps at stop_decel";
+  rig.localize = true;
+  rig.run_for(2 * kS);
+  EXPECT_EQ(rig.motor->last_command().v_mps, 0.0);
+  EXPECT_LT(std::abs(rig.wheel_mps(0)), 1e-3);
+  EXPECT_TRUE(rig.motor->safety().latched() & control::stop_reason::kEstimateInvalid);
+  rig.motor->request_resume();
+  rig.run_for(4 * kS);
+  EXPECT_EQ(rig.motor->safety().latched(), 0u);
+  EXPECT_EQ(rig.motor->tracker().status().mode, control::TrackerStatus::Mode::tracking);
+  EXPECT_LT(std::abs(rig.motor->tracker().status().lateral_m), 0.05);
+  EXPECT_GT(rig.wheel_mps(0), 0.5);
+  EXPECT_LT(std::abs(rig.route.signed_distance(rig.x, rig.y)), 0.05);
 }
 
 TEST(MotorThread, CycleDoesNotAllocate) {

@@ -84,6 +84,56 @@ TEST(TaughtPath, ProjectsOntoTheArcNotTheChord) {
   }
 }
 
+TEST(TaughtPath, ANonFinitePoseDoesNotProject) {
+  const TaughtPath p = sample(test::Route({{20.0, 0.0}}), 0.5, 1.0);
+  EXPECT_TRUE(p.project(3.0, 0.1, 0.0, 0).valid);
+  for (double bad : {std::nan(""), HUGE_VAL}) {
+    EXPECT_FALSE(p.project(bad, 0.1, 0.0, 0).valid);
+    EXPECT_FALSE(p.project(3.0, bad, 0.0, 0).valid);
+    EXPECT_FALSE(p.project(3.0, 0.1, bad, 0).valid);
+  }
+  EXPECT_FALSE(TaughtPath(4).project(0, 0, 0, 0).valid) << "no path";
+}
+
+TEST(PathTracker, RefusesANonFiniteEstimateAndRecoversOnTheNextFiniteOne) {
+  const test::Route line({{50.0, 0.0}});
+  const TaughtPath p = sample(line, 1.0, 1.0);
+  PathTrackerConfig cfg;
+  cfg.max_accel_mps2 = 100;
+  PathTracker t(cfg, p);
+  msg::LocalizationEstimate e;
+  e.vertex_index = 5;
+  e.cov_T_qm *= 1e-6;
+  e.source = msg::LocalizationSource::vision;
+  e.safe = true;
+  // The first estimate ever is NaN: no pose, no motion (not "zero error at s = 0").
+  e.t_mono = 1000 * kMs;
+  e.T_qm(0, 3) = std::nan("");
+  EXPECT_FALSE(t.set_estimate(e));
+  EXPECT_EQ(t.rejected_estimates(), 1u);
+  auto c = t.update(1000 * kMs, 0.02);
+  EXPECT_NE(t.status().mode, TrackerStatus::Mode::tracking);
+  EXPECT_EQ(c.v_mps, 0.0);
+  EXPECT_EQ(c.omega_rps, 0.0);
+  // A finite one: 0.1 m right of vertex 5.
+  e.t_mono = 1100 * kMs;
+  e.T_qm = inverse(planar(0.0, -0.1, 0.0));
+  ASSERT_TRUE(t.set_estimate(e));
+  c = t.update(1100 * kMs, 0.02);
+  EXPECT_EQ(t.status().mode, TrackerStatus::Mode::tracking);
+  EXPECT_NEAR(t.status().lateral_m, -0.1, 1e-9);
+  EXPECT_NEAR(t.status().s_m, 5.0, 1e-9);
+  // A NaN covariance mid-route is refused too; the last finite estimate stands.
+  e.t_mono = 1200 * kMs;
+  e.T_qm = inverse(planar(0.0, 0.0, 0.0));
+  e.cov_T_qm(1, 1) = std::nan("");
+  EXPECT_FALSE(t.set_estimate(e));
+  t.update(1200 * kMs, 0.02);
+  EXPECT_EQ(t.status().mode, TrackerStatus::Mode::tracking);
+  EXPECT_NEAR(t.status().lateral_m, -0.1, 1e-6);
+  EXPECT_TRUE(std::isfinite(t.status().x));
+}
+
 TEST(PathTracker, FeedForwardAloneOnACircleWithZeroError) {
   const test::Route circle({{30.0, 0.2}});
   const TaughtPath p = sample(circle, 0.5, 1.0);

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 
 #include "tests/support/alloc_counter.hpp"
@@ -18,6 +19,7 @@ SafetyInputs healthy(msg::MonoNs now) {
   in.now = now;
   in.estimate_t = now - 50 * kMs;
   in.estimate_safe = true;
+  in.estimate_valid = true;
   in.position_sigma_m = 0.05;
   in.deadman_pressed = true;
   return in;
@@ -104,7 +106,13 @@ INSTANTIATE_TEST_SUITE_P(
         Case{"deadman", stop_reason::kDeadmanReleased,
              [](SafetyInputs& i) { i.deadman_pressed = false; }},
         Case{"tracker", stop_reason::kTrackerFault,
-             [](SafetyInputs& i) { i.tracker_fault = true; }}),
+             [](SafetyInputs& i) { i.tracker_fault = true; }},
+        Case{"invalid", stop_reason::kEstimateInvalid,
+             [](SafetyInputs& i) { i.estimate_valid = false; }},
+        Case{"NaN sigma", stop_reason::kEstimateUnsafe,
+             [](SafetyInputs& i) { i.position_sigma_m = std::nan(""); }},
+        Case{"arrived in the future", stop_reason::kEstimateStale,
+             [](SafetyInputs& i) { i.estimate_t = i.now + 5000 * kMs; }}),
     [](const auto& info) {
       std::string n = info.param.name;
       for (auto& ch : n)
@@ -139,6 +147,16 @@ TEST(SafetySupervisor, ManualDrivingDoesNotNeedAnEstimate) {
   in.estimate_t = 0;
   in.need_estimate = false;
   EXPECT_EQ(s.apply(drive(0.3, 0), in, 0.02).v_mps, 0.3);
+}
+
+TEST(SafetySupervisor, EveryReasonHasAName) {
+  char buf[512];
+  const std::uint32_t all = (1u << stop_reason::kCount) - 1;
+  format_stop_reasons(all, buf, sizeof buf);
+  int names = 1;
+  for (const char* c = buf; *c; ++c) names += *c == '|';
+  EXPECT_EQ(names, static_cast<int>(stop_reason::kCount)) << buf;
+  EXPECT_NE(std::strstr(buf, "estimate-invalid"), nullptr) << buf;
 }
 
 TEST(SafetySupervisor, FormatsReasonsWithoutAllocating) {

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 #include <vector>
 
@@ -230,6 +231,40 @@ TEST(RepeatLocalizer, NoSensorsDeadReckonsAndFlagsUnsafeUncertainty) {
   in.gnss = &invalid;
   r = loc.localize(in);
   EXPECT_EQ(r.source, msg::LocalizationSource::dead_reckoning);
+}
+
+TEST(RepeatLocalizer, ANonFiniteEstimateIsNeverSafe) {
+  // std::sqrt(std::max(0.0, NaN)) is 0: a NaN covariance must not read as certainty.
+  Mat6 nan_cov = diag6(0.01, 0.01);
+  nan_cov(1, 1) = std::nan("");
+  EXPECT_EQ(position_sigma(nan_cov), HUGE_VAL);
+  EXPECT_NEAR(position_sigma(diag6(0.01, 0.01)), 0.1, 1e-12);
+
+  const LocalizerConfig cfg = make_config();
+  RepeatLocalizer loc(cfg);
+  LocalizationInput in;
+  in.T_qm_prior = planar(0.1, 0.0, 0.0);
+  in.cov_prior = nan_cov;
+  LocalizationResult r = loc.localize(in);
+  EXPECT_FALSE(r.safe);
+  EXPECT_TRUE(r.non_finite);
+  in.cov_prior = diag6(0.01, 0.01);
+  in.T_qm_prior(0, 3) = std::nan("");
+  r = loc.localize(in);
+  EXPECT_FALSE(r.safe);
+  EXPECT_TRUE(r.non_finite);
+
+  // NaN measurements: whatever the solver makes of them, a published-safe result is finite.
+  std::mt19937 rng(3);
+  in.T_qm_prior = planar(0.1, 0.0, 0.0);
+  auto matches = make_matches(cfg, planar(0.12, 0.01, 0.0), 60, 0.5, rng);
+  for (auto& m : matches) m.uvu.x() = std::nan("");
+  in.matches = matches;
+  r = loc.localize(in);
+  EXPECT_TRUE(r.T_qm.allFinite());
+  EXPECT_TRUE(r.cov.allFinite());
+  EXPECT_NE(r.source, msg::LocalizationSource::vision);
+  if (r.safe) EXPECT_LE(position_sigma(r.cov), cfg.max_position_sigma_m);
 }
 
 TEST(RepeatLocalizer, SteadyStateMakesNoHeapAllocation) {
