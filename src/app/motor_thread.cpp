@@ -105,12 +105,18 @@ void MotorThread::cycle(msg::MonoNs now) {
   msg::LocalizationEstimate mail;
   if (version != est_version_ && read_estimate(estimates_, mail)) {
     est_version_ = version;
+    const auto timeout = static_cast<msg::MonoNs>(cfg_.safety.estimate_timeout_s * 1e9);
     if (!msg::is_finite(mail)) {
       // Never driven on: the supervisor stops (estimate-invalid) until a finite one comes.
       est_invalid_ = true;
       stats_.estimates_invalid.fetch_add(1, std::memory_order_relaxed);
+    } else if (mail.t_mono > now || mail.t_mono < now - timeout) {
+      // A stamp from the future would never age (and would make the tracker ignore every
+      // honest estimate after it); one older than the timeout cannot be carried forward.
+      stats_.estimates_refused.fetch_add(1, std::memory_order_relaxed);
     } else {
       est_ = mail;
+      est_rx_ = now;
       have_est_ = true;
       est_invalid_ = false;
       new_est = true;
@@ -159,7 +165,7 @@ void MotorThread::cycle(msg::MonoNs now) {
   control::SafetyInputs in;
   in.now = now;
   in.need_estimate = mode == MotorMode::repeat;
-  in.estimate_t = have_est_ ? est_.t_mono : 0;
+  in.estimate_t = have_est_ ? est_rx_ : 0;
   in.estimate_safe = have_est_ && est_.safe;
   in.estimate_valid = !est_invalid_;
   in.position_sigma_m =
@@ -254,12 +260,14 @@ void MotorThread::print_stats(std::FILE* out) const {
   char reasons[128];
   control::format_stop_reasons(stats_.stop_reasons.load(), reasons, sizeof reasons);
   std::fprintf(out,
-               "motor: cycles=%llu overruns=%llu estimates=%llu estimates_invalid=%llu rx=%llu "
-               "tx=%llu tx_failures=%llu odometry_dropped=%llu enabled=%d fault=%d stop=[%s]\n",
+               "motor: cycles=%llu overruns=%llu estimates=%llu estimates_invalid=%llu "
+               "estimates_refused=%llu rx=%llu tx=%llu tx_failures=%llu odometry_dropped=%llu "
+               "enabled=%d fault=%d stop=[%s]\n",
                static_cast<unsigned long long>(stats_.cycles.load()),
                static_cast<unsigned long long>(stats_.overruns.load()),
                static_cast<unsigned long long>(stats_.estimates.load()),
                static_cast<unsigned long long>(stats_.estimates_invalid.load()),
+               static_cast<unsigned long long>(stats_.estimates_refused.load()),
                static_cast<unsigned long long>(stats_.frames_rx.load()),
                static_cast<unsigned long long>(stats_.frames_tx.load()),
                static_cast<unsigned long long>(stats_.tx_failures.load()),

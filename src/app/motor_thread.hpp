@@ -15,6 +15,10 @@
 // omega), let the SafetySupervisor ramp it down if anything is wrong, convert to wheel speeds,
 // run the master, send its frames. Nothing in a cycle allocates, locks or throws; frames that
 // cannot be sent are counted. cycle() is public so tests run it in lockstep on simulated time.
+//
+// Estimates are aged on this thread's clock, from the cycle the mailbox version changed; the
+// writer's stamp is only checked: one outside [now - estimate_timeout, now] (from the future, or
+// too old to carry forward) is refused and counted, and neither freezes nor feeds the tracker.
 #include <atomic>
 #include <cstdint>
 #include <cstdio>
@@ -73,6 +77,8 @@ struct MotorThreadStats {
   std::atomic<std::uint64_t> overruns{0};           // a cycle started a whole period late
   std::atomic<std::uint64_t> estimates{0};          // new estimates taken
   std::atomic<std::uint64_t> estimates_invalid{0};  // refused: T_qm or covariance not finite
+  // Refused: stamped in the future or older than estimate_timeout on the motor thread's clock.
+  std::atomic<std::uint64_t> estimates_refused{0};
   std::atomic<std::uint64_t> frames_rx{0};
   std::atomic<std::uint64_t> frames_tx{0};
   std::atomic<std::uint64_t> tx_failures{0};
@@ -145,6 +151,7 @@ class MotorThread {
   msg::LocalizationEstimate est_{};  // the newest accepted estimate
   bool have_est_ = false;
   bool est_invalid_ = false;  // the newest estimate offered was refused as not finite
+  msg::MonoNs est_rx_ = 0;    // when the newest accepted estimate arrived (this thread's clock)
   msg::DriveCommand last_cmd_{};
   msg::MonoNs last_cycle_ = 0;
   bool measure_latency_ = false;

@@ -290,6 +290,52 @@ TEST(MotorThread, NonFiniteEstimateStopsAndTheTrackerRecovers) {
   EXPECT_LT(std::abs(rig.route.signed_distance(rig.x, rig.y)), 0.05);
 }
 
+// Issue 16 item 2: the writer's stamp is not trusted. A future-stamped estimate is refused and
+// does not stop the tracker from taking the honest ones after it; if only future-stamped (or
+// too old) estimates arrive, the robot stops as for no estimate at all.
+TEST(MotorThread, EstimatesAgeOnTheMotorClockAndOutOfRangeStampsAreRefused) {
+  Rig rig(test::Route({{80, 0}}));
+  rig.run_for(1 * kS);
+  rig.motor->request_resume();
+  rig.run_for(3 * kS);
+  ASSERT_NEAR(rig.motor->last_command().v_mps, 1.0, 1e-6);
+  msg::LocalizationEstimate future = rig.truth();
+  future.t_mono = rig.t + 5 * kS;
+  publish_estimate(rig.estimates, future);
+  const std::uint64_t taken = rig.motor->stats().estimates.load();
+  rig.run_for(2 * kS);  // honest estimates keep coming
+  EXPECT_EQ(rig.motor->stats().estimates_refused.load(), 1u);
+  EXPECT_GE(rig.motor->stats().estimates.load(), taken + 19) << "the tracker froze";
+  EXPECT_EQ(rig.motor->safety().latched(), 0u);
+  EXPECT_NEAR(rig.motor->last_command().v_mps, 1.0, 1e-6);
+
+  // Only future-stamped estimates from now on (a writer whose clock jumped): stale after 1 s.
+  rig.localize = false;
+  int cycles = 0;
+  while (rig.motor->last_command().v_mps >= 1.0 - 1e-9 && cycles < 500) {
+    if (cycles % 5 == 0) {
+      msg::LocalizationEstimate e = rig.truth();
+      e.t_mono = rig.t + 3 * kS;
+      publish_estimate(rig.estimates, e);
+    }
+    rig.cycle();
+    ++cycles;
+  }
+  EXPECT_TRUE(rig.motor->safety().latched() & control::stop_reason::kEstimateStale);
+  EXPECT_NEAR(cycles, 50, 6) << "estimate_timeout_s = 1 after the last accepted estimate";
+  EXPECT_GE(rig.motor->stats().estimates_refused.load(), 10u);
+
+  // Too old to carry forward: refused as well.
+  const std::uint64_t refused = rig.motor->stats().estimates_refused.load();
+  msg::LocalizationEstimate old = rig.truth();
+  old.t_mono = rig.t - 2 * kS;
+  publish_estimate(rig.estimates, old);
+  rig.cycle();
+  EXPECT_EQ(rig.motor->stats().estimates_refused.load(), refused + 1);
+  rig.run_for(2 * kS);
+  EXPECT_LT(std::abs(rig.wheel_mps(0)), 1e-3);
+}
+
 TEST(MotorThread, CycleDoesNotAllocate) {
   Rig rig(test::Route({{60, 0}}));
   rig.run_for(1 * kS);
