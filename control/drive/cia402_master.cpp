@@ -518,7 +518,9 @@ void Cia402Master::update(msg::MonoNs now) {
   if (now < next_cycle_ - cfg_.period_ns / 2) return;
   next_cycle_ = std::max(next_cycle_ + cfg_.period_ns, now + cfg_.period_ns / 2);
   ++counters_.cycles;
-  const bool hold = any_fault() || shutting_down_;
+  // One side driving while the other boots, configures or re-enables would turn the robot on
+  // the spot: every drive is held at zero unless all of them are enabled.
+  const bool hold = any_fault() || shutting_down_ || !all_enabled();
   bool any = false;
   for (std::size_t i = 0; i < cfg_.n_drives; ++i) {
     Drive& d = drives_[i];

@@ -19,7 +19,8 @@
 // Faults: a drive leaving Operation Enabled, an EMCY, a drive heartbeat older than
 // consumer_factor periods, or a reboot latch fault(); every drive's target is then forced to 0
 // (the master stops the others) and nothing is re-enabled until reset_faults() — an explicit
-// command. Frames with unknown ids or malformed payloads are counted and ignored.
+// command. Until every drive is enabled (one booting late, or re-enabling after a reset) every
+// target is 0 as well. Frames with unknown ids or malformed payloads are counted and ignored.
 //
 // Timing is the caller's: every call takes `now` (CLOCK_MONOTONIC ns, or simulated time), so the
 // master runs in the 50 Hz motor thread or in a lockstep test. No allocation, no exceptions, no

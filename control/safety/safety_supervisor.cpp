@@ -9,9 +9,10 @@ namespace relazy::control {
 
 int format_stop_reasons(std::uint32_t r, char* buf, std::size_t size) {
   // Bit i of a reason set is kNames[i] (the README's "Safety: stop conditions" table uses them).
-  static constexpr const char* kNames[] = {"estimate-stale", "estimate-unsafe", "drive-fault",
-                                           "heartbeat-lost", "bus-off",         "deadman-released",
-                                           "operator-stop",  "tracker-fault",   "estimate-invalid"};
+  static constexpr const char* kNames[] = {"estimate-stale",  "estimate-unsafe", "drive-fault",
+                                           "heartbeat-lost",  "bus-off",         "deadman-released",
+                                           "operator-stop",   "tracker-fault",   "estimate-invalid",
+                                           "drives-not-ready"};
   static_assert(std::size(kNames) == stop_reason::kCount);
   int n = 0;
   if (size) buf[0] = '\0';
@@ -38,6 +39,7 @@ std::uint32_t SafetySupervisor::evaluate(const SafetyInputs& in) const {
       r |= stop_reason::kEstimateUnsafe;
     }
   }
+  if (!in.drives_ready) r |= stop_reason::kDrivesNotReady;
   if (in.drive_fault) r |= stop_reason::kDriveFault;
   if (in.drive_heartbeat_lost) r |= stop_reason::kHeartbeatLost;
   if (in.bus_off) r |= stop_reason::kBusOff;

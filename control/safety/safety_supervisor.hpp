@@ -26,7 +26,8 @@ constexpr std::uint32_t kDeadmanReleased = 1u << 5;
 constexpr std::uint32_t kOperatorStop = 1u << 6;
 constexpr std::uint32_t kTrackerFault = 1u << 7;     // off the path, end of path reached
 constexpr std::uint32_t kEstimateInvalid = 1u << 8;  // T_qm or its covariance not finite
-constexpr std::uint32_t kCount = 9;                  // reasons defined (bits 0 .. kCount-1)
+constexpr std::uint32_t kDrivesNotReady = 1u << 9;   // not every drive Operation Enabled
+constexpr std::uint32_t kCount = 10;                 // reasons defined (bits 0 .. kCount-1)
 }  // namespace stop_reason
 // "estimate-stale|drive-fault" into buf (no allocation).
 int format_stop_reasons(std::uint32_t reasons, char* buf, std::size_t size);
@@ -49,6 +50,7 @@ struct SafetyInputs {
   bool estimate_valid = false;  // the newest estimate offered was finite
   double position_sigma_m = std::numeric_limits<double>::infinity();
   bool need_estimate = true;  // false in manual (joystick) driving
+  bool drives_ready = false;  // every drive enabled (one booting late or re-enabling: false)
   bool drive_fault = false;
   bool drive_heartbeat_lost = false;
   bool bus_off = false;

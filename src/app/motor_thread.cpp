@@ -170,6 +170,7 @@ void MotorThread::cycle(msg::MonoNs now) {
   in.estimate_valid = !est_invalid_;
   in.position_sigma_m =
       have_est_ ? msg::horizontal_sigma_m(est_) : std::numeric_limits<double>::infinity();
+  in.drives_ready = master_.all_enabled();
   in.drive_fault = master_.any_fault();
   in.drive_heartbeat_lost = false;
   for (std::size_t i = 0; i < master_.drive_count(); ++i) {

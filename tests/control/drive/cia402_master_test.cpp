@@ -316,6 +316,40 @@ TEST(Cia402Master, WaitsForBootUpAndGivesUpAfterTheAttempts) {
   EXPECT_EQ(rig.master.drive(0).target_units, 0);
 }
 
+// Issue 16 item 3: only faults used to hold the set-points, so node 1 drove while node 2 was
+// still booting (or re-enabling after a reset).
+TEST(Cia402Master, HoldsEveryDriveAtZeroUntilAllAreEnabled) {
+  DriveRig rig(rig_master_config(2));
+  rig.drives[0].power_on(rig.t, *rig.device_bus);
+  rig.start();
+  rig.master.set_wheel_speeds({0.3, 0.3});
+  ASSERT_TRUE(
+      rig.run_until([&] { return rig.master.drive(0).link == DriveLink::enabled; }, 2 * kS));
+  rig.run_for(500 * kMs);
+  EXPECT_FALSE(rig.master.any_fault()) << "node 2 is only late, within boot_timeout";
+  EXPECT_FALSE(rig.master.all_enabled());
+  EXPECT_EQ(rig.master.drive(0).target_units, 0);
+  EXPECT_LT(std::abs(rig.drive_wheel_mps(0)), 1e-3);
+  rig.drives[1].power_on(rig.t, *rig.device_bus);  // boots late
+  ASSERT_TRUE(rig.run_until([&] { return rig.master.all_enabled(); }, 2 * kS));
+  rig.run_for(500 * kMs);
+  EXPECT_NEAR(rig.drive_wheel_mps(0), 0.3, 0.01);
+  EXPECT_NEAR(rig.drive_wheel_mps(1), 0.3, 0.01);
+  // Node 2 faults; after the reset node 1 waits while node 2 re-enables.
+  rig.drives[1].inject_fault(0x2310, rig.t, *rig.device_bus);
+  ASSERT_TRUE(rig.run_until([&] { return rig.master.any_fault(); }, 1 * kS));
+  rig.run_for(500 * kMs);
+  rig.master.reset_faults(rig.t);
+  bool moved_early = false;
+  ASSERT_TRUE(rig.run_until(
+      [&] {
+        if (!rig.master.all_enabled() && rig.master.drive(0).target_units != 0) moved_early = true;
+        return rig.master.all_enabled();
+      },
+      3 * kS));
+  EXPECT_FALSE(moved_early);
+}
+
 TEST(Cia402Master, ResetsAFaultedDriveDuringStartUp) {
   DriveRig rig(rig_master_config(2));
   rig.power_on();

@@ -74,7 +74,7 @@ Eigen::Matrix4d planar(double x, double y, double yaw) {
 }
 
 struct Rig {
-  explicit Rig(const test::Route& r) : route(r), path(4096) {
+  explicit Rig(const test::Route& r, bool power_all = true) : route(r), path(4096) {
     const int n = static_cast<int>(route.length() / 0.5);
     for (int i = 0; i <= n; ++i) {
       const auto q = route.at(i * 0.5);
@@ -96,7 +96,10 @@ struct Rig {
     }
     for (auto& d : drives) net->add(d);
     motor = std::make_unique<MotorThread>(c, *lock, path, estimates, odometry);
-    net->power_on(t);
+    if (power_all)
+      net->power_on(t);
+    else
+      drives[0].power_on(t, *device_bus);  // drive 1 boots when the test says
     motor->begin(t);
     deliver();
   }
@@ -334,6 +337,31 @@ TEST(MotorThread, EstimatesAgeOnTheMotorClockAndOutOfRangeStampsAreRefused) {
   EXPECT_EQ(rig.motor->stats().estimates_refused.load(), refused + 1);
   rig.run_for(2 * kS);
   EXPECT_LT(std::abs(rig.wheel_mps(0)), 1e-3);
+}
+
+// Issue 16 item 3: one drive booting late holds both at zero (drives-not-ready), a resume asked
+// for meanwhile does not start the robot, and once all are enabled an explicit resume does.
+TEST(MotorThread, OneDriveBootingLateHoldsTheRobot) {
+  Rig rig(test::Route({{60, 0}}), /*power_all=*/false);
+  rig.run_for(1 * kS);
+  EXPECT_EQ(rig.motor->master().drive(0).link, control::DriveLink::enabled);
+  EXPECT_FALSE(rig.motor->master().all_enabled());
+  rig.motor->request_resume();
+  rig.run_for(3500 * kMs);  // longer than the resume window (3 s)
+  EXPECT_TRUE(rig.motor->safety().active() & control::stop_reason::kDrivesNotReady);
+  EXPECT_TRUE(rig.motor->safety().stopping());
+  EXPECT_EQ(rig.motor->master().drive(0).target_units, 0);
+  EXPECT_NEAR(rig.x, 0.05, 1e-6) << "one track drove while the other booted";
+  rig.drives[1].power_on(rig.t, *rig.device_bus);
+  rig.run_for(2 * kS);
+  ASSERT_TRUE(rig.motor->master().all_enabled());
+  EXPECT_NEAR(rig.x, 0.05, 1e-6) << "must not start without a new resume";
+  EXPECT_TRUE(rig.motor->safety().latched() & control::stop_reason::kDrivesNotReady);
+  rig.motor->request_resume();
+  rig.run_for(3 * kS);
+  EXPECT_EQ(rig.motor->safety().latched(), 0u);
+  EXPECT_GT(rig.wheel_mps(0), 0.5);
+  EXPECT_GT(rig.wheel_mps(1), 0.5);
 }
 
 TEST(MotorThread, CycleDoesNotAllocate) {

@@ -21,6 +21,7 @@ SafetyInputs healthy(msg::MonoNs now) {
   in.estimate_safe = true;
   in.estimate_valid = true;
   in.position_sigma_m = 0.05;
+  in.drives_ready = true;
   in.deadman_pressed = true;
   return in;
 }
@@ -111,6 +112,8 @@ INSTANTIATE_TEST_SUITE_P(
              [](SafetyInputs& i) { i.estimate_valid = false; }},
         Case{"NaN sigma", stop_reason::kEstimateUnsafe,
              [](SafetyInputs& i) { i.position_sigma_m = std::nan(""); }},
+        Case{"drives not ready", stop_reason::kDrivesNotReady,
+             [](SafetyInputs& i) { i.drives_ready = false; }},
         Case{"arrived in the future", stop_reason::kEstimateStale,
              [](SafetyInputs& i) { i.estimate_t = i.now + 5000 * kMs; }}),
     [](const auto& info) {
@@ -145,8 +148,12 @@ TEST(SafetySupervisor, ManualDrivingDoesNotNeedAnEstimate) {
   SafetySupervisor s(config());
   SafetyInputs in = healthy(1000 * kMs);
   in.estimate_t = 0;
+  in.estimate_valid = false;
   in.need_estimate = false;
   EXPECT_EQ(s.apply(drive(0.3, 0), in, 0.02).v_mps, 0.3);
+  in.drives_ready = false;  // but every drive enabled, always
+  EXPECT_LT(s.apply(drive(0.3, 0), in, 0.02).v_mps, 0.3);
+  EXPECT_TRUE(s.active() & stop_reason::kDrivesNotReady);
 }
 
 TEST(SafetySupervisor, EveryReasonHasAName) {
@@ -157,6 +164,7 @@ TEST(SafetySupervisor, EveryReasonHasAName) {
   for (const char* c = buf; *c; ++c) names += *c == '|';
   EXPECT_EQ(names, static_cast<int>(stop_reason::kCount)) << buf;
   EXPECT_NE(std::strstr(buf, "estimate-invalid"), nullptr) << buf;
+  EXPECT_NE(std::strstr(buf, "drives-not-ready"), nullptr) << buf;
 }
 
 TEST(SafetySupervisor, FormatsReasonsWithoutAllocating) {
