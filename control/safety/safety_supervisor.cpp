@@ -9,10 +9,11 @@ namespace relazy::control {
 
 int format_stop_reasons(std::uint32_t r, char* buf, std::size_t size) {
   // Bit i of a reason set is kNames[i] (the README's "Safety: stop conditions" table uses them).
-  static constexpr const char* kNames[] = {"estimate-stale",  "estimate-unsafe", "drive-fault",
-                                           "heartbeat-lost",  "bus-off",         "deadman-released",
-                                           "operator-stop",   "tracker-fault",   "estimate-invalid",
-                                           "drives-not-ready"};
+  static constexpr const char* kNames[] = {
+      "estimate-stale",   "estimate-unsafe",  "drive-fault",   "heartbeat-lost",
+      "bus-off",          "deadman-released", "operator-stop", "tracker-fault",
+      "estimate-invalid", "drives-not-ready", "shutdown",      "can-send-failed",
+      "can-flood",        "not-localized"};
   static_assert(std::size(kNames) == stop_reason::kCount);
   int n = 0;
   if (size) buf[0] = '\0';
@@ -34,6 +35,7 @@ std::uint32_t SafetySupervisor::evaluate(const SafetyInputs& in) const {
     if (in.estimate_t == 0 || in.estimate_t > in.now || in.now - in.estimate_t > timeout)
       r |= stop_reason::kEstimateStale;
     if (!in.estimate_valid) r |= stop_reason::kEstimateInvalid;
+    if (!in.localized) r |= stop_reason::kNotLocalized;
     // Written so that a NaN sigma fails the comparison and stops.
     if (!in.estimate_safe || !(in.position_sigma_m <= cfg_.max_position_sigma_m)) {
       r |= stop_reason::kEstimateUnsafe;
@@ -43,8 +45,11 @@ std::uint32_t SafetySupervisor::evaluate(const SafetyInputs& in) const {
   if (in.drive_fault) r |= stop_reason::kDriveFault;
   if (in.drive_heartbeat_lost) r |= stop_reason::kHeartbeatLost;
   if (in.bus_off) r |= stop_reason::kBusOff;
+  if (in.can_send_failed) r |= stop_reason::kCanSendFailed;
+  if (in.can_flood) r |= stop_reason::kCanFlood;
   if (cfg_.deadman_required && !in.deadman_pressed) r |= stop_reason::kDeadmanReleased;
   if (in.tracker_fault) r |= stop_reason::kTrackerFault;
+  if (shutdown_) r |= stop_reason::kShutdown;
   return r;
 }
 

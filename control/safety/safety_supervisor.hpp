@@ -27,7 +27,11 @@ constexpr std::uint32_t kOperatorStop = 1u << 6;
 constexpr std::uint32_t kTrackerFault = 1u << 7;     // off the path, end of path reached
 constexpr std::uint32_t kEstimateInvalid = 1u << 8;  // T_qm or its covariance not finite
 constexpr std::uint32_t kDrivesNotReady = 1u << 9;   // not every drive Operation Enabled
-constexpr std::uint32_t kCount = 10;                 // reasons defined (bits 0 .. kCount-1)
+constexpr std::uint32_t kShutdown = 1u << 10;        // relazy is stopping: no resume any more
+constexpr std::uint32_t kCanSendFailed = 1u << 11;   // max_send_failures frames in a row failed
+constexpr std::uint32_t kCanFlood = 1u << 12;        // rx frame bound hit for flood_cycles cycles
+constexpr std::uint32_t kNotLocalized = 1u << 13;    // vision/GNSS never matched yet (repeat)
+constexpr std::uint32_t kCount = 14;                 // reasons defined (bits 0 .. kCount-1)
 }  // namespace stop_reason
 // "estimate-stale|drive-fault" into buf (no allocation).
 int format_stop_reasons(std::uint32_t reasons, char* buf, std::size_t size);
@@ -48,12 +52,17 @@ struct SafetyInputs {
   msg::MonoNs estimate_t = 0;
   bool estimate_safe = false;
   bool estimate_valid = false;  // the newest estimate offered was finite
+  // Vision or GNSS has matched at least once (an estimate with source vision, gnss or
+  // vision_gnss was accepted): the vertex-0 prior alone is not a localization.
+  bool localized = false;
   double position_sigma_m = std::numeric_limits<double>::infinity();
   bool need_estimate = true;  // false in manual (joystick) driving
   bool drives_ready = false;  // every drive enabled (one booting late or re-enabling: false)
   bool drive_fault = false;
   bool drive_heartbeat_lost = false;
   bool bus_off = false;
+  bool can_send_failed = false;  // the last max_send_failures frames all failed to send
+  bool can_flood = false;        // more frames than the per-cycle bound, cycle after cycle
   bool deadman_pressed = false;
   bool tracker_fault = false;
 };
@@ -70,6 +79,8 @@ class SafetySupervisor {
   // Explicit resume: accepted (true) only when no reason is active right now.
   bool resume();
   void stop() { latched_ |= stop_reason::kOperatorStop; }
+  // The process is shutting down: kShutdown stays active from now on, so resume() is refused.
+  void shutdown() { shutdown_ = true; }
 
   std::uint32_t active() const { return active_; }    // reasons true this cycle
   std::uint32_t latched() const { return latched_; }  // reasons since the last resume
@@ -82,6 +93,7 @@ class SafetySupervisor {
   SafetyConfig cfg_;
   std::uint32_t active_ = 0;
   std::uint32_t latched_ = 0;
+  bool shutdown_ = false;
   msg::DriveCommand out_{};
 };
 

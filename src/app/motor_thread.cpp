@@ -73,8 +73,10 @@ void MotorThread::flush() {
     // Try once: a full OS queue is counted, never waited on inside the cycle.
     if (bus_.send(f, 0) == hal::can::CanStatus::ok) {
       stats_.frames_tx.fetch_add(1, std::memory_order_relaxed);
+      tx_fail_streak_ = 0;
     } else {
       stats_.tx_failures.fetch_add(1, std::memory_order_relaxed);
+      if (tx_fail_streak_ < cfg_.max_send_failures) ++tx_fail_streak_;
     }
   }
   master_.clear_outbox();
@@ -86,13 +88,20 @@ void MotorThread::cycle(msg::MonoNs now) {
                         : static_cast<double>(cfg_.period_ns) * 1e-9;
   last_cycle_ = now;
 
+  // Bounded: a flood (a babbling node, a hostile UDP peer) cannot take the cycle over.
   msg::CanFrame f;
-  std::uint64_t rx = 0;
-  while (bus_.receive(f, 0) == hal::can::CanStatus::ok) {
+  int rx = 0;
+  while (rx < cfg_.max_rx_frames && bus_.receive(f, 0) == hal::can::CanStatus::ok) {
     master_.handle_frame(f, now);
     ++rx;
   }
-  stats_.frames_rx.fetch_add(rx, std::memory_order_relaxed);
+  stats_.frames_rx.fetch_add(static_cast<std::uint64_t>(rx), std::memory_order_relaxed);
+  if (rx >= cfg_.max_rx_frames) {
+    stats_.rx_limited_cycles.fetch_add(1, std::memory_order_relaxed);
+    if (flood_streak_ < cfg_.flood_cycles) ++flood_streak_;
+  } else {
+    flood_streak_ = 0;
+  }
 
   const msg::WheelOdometry odo = master_.wheel_odometry(now);
   if (odo.valid) {
@@ -118,6 +127,10 @@ void MotorThread::cycle(msg::MonoNs now) {
       est_ = mail;
       est_rx_ = now;
       have_est_ = true;
+      if (mail.source == msg::LocalizationSource::vision ||
+          mail.source == msg::LocalizationSource::gnss ||
+          mail.source == msg::LocalizationSource::vision_gnss)
+        localized_ = true;
       est_invalid_ = false;
       new_est = true;
       tracker_.set_estimate(est_);
@@ -168,6 +181,7 @@ void MotorThread::cycle(msg::MonoNs now) {
   in.estimate_t = have_est_ ? est_rx_ : 0;
   in.estimate_safe = have_est_ && est_.safe;
   in.estimate_valid = !est_invalid_;
+  in.localized = localized_;
   in.position_sigma_m =
       have_est_ ? msg::horizontal_sigma_m(est_) : std::numeric_limits<double>::infinity();
   in.drives_ready = master_.all_enabled();
@@ -178,11 +192,23 @@ void MotorThread::cycle(msg::MonoNs now) {
       in.drive_heartbeat_lost = true;
   }
   in.bus_off = bus_.state() == hal::can::BusState::bus_off;
+  in.can_send_failed = tx_fail_streak_ >= cfg_.max_send_failures;
+  in.can_flood = flood_streak_ >= cfg_.flood_cycles;
   in.deadman_pressed = deadman;
   in.tracker_fault =
       mode == MotorMode::repeat && tracker_.status().mode == control::TrackerStatus::Mode::off_path;
   if (stop_.exchange(false, std::memory_order_acq_rel)) safety_.stop();
+  if (!shutting_down_ && shutdown_.load(std::memory_order_acquire)) {
+    shutting_down_ = true;
+    safety_.shutdown();
+    ramp_deadline_ = now + cfg_.shutdown_timeout_ns;
+  }
   last_cmd_ = safety_.apply(wanted, in, dt);
+  // Motors first: the drives are disabled only once the ramp has reached zero (or its bound).
+  if (shutting_down_ && !master_shut_down_ && (safety_.standstill() || now > ramp_deadline_)) {
+    master_.request_shutdown(now);
+    master_shut_down_ = true;
+  }
   if (resume_.exchange(false, std::memory_order_acq_rel)) {
     // An explicit resume also clears latched drive faults (the master re-enables the drives);
     // the supervisor releases once nothing is active any more, within resume_window.
@@ -210,7 +236,7 @@ void MotorThread::run() {
   msg::MonoNs next = msg::mono_now_ns();
   begin(next);
   msg::MonoNs prev = 0;
-  bool shutting_down = false;
+  bool stopping = false;
   msg::MonoNs shutdown_deadline = 0;
   for (;;) {
     next += period;
@@ -224,14 +250,14 @@ void MotorThread::run() {
       stats_.overruns.fetch_add(1, std::memory_order_relaxed);
       next = start;
     }
-    if (!run_.load(std::memory_order_acquire) && !shutting_down) {
-      shutting_down = true;
-      shutdown_deadline = start + cfg_.shutdown_timeout_ns;
-      master_.request_shutdown(start);
+    if (!run_.load(std::memory_order_acquire) && !stopping) {
+      stopping = true;
+      shutdown_deadline = start + shutdown_bound_ns();
+      request_shutdown();  // cycle() ramps to zero, then shuts the drives down
     }
     cycle(start);
     cycle_time_.record_ns(msg::mono_now_ns() - start);
-    if (shutting_down && (master_.shutdown_complete() || start > shutdown_deadline)) break;
+    if (stopping && (master_.shutdown_complete() || start > shutdown_deadline)) break;
   }
 }
 
@@ -262,14 +288,15 @@ void MotorThread::print_stats(std::FILE* out) const {
   control::format_stop_reasons(stats_.stop_reasons.load(), reasons, sizeof reasons);
   std::fprintf(out,
                "motor: cycles=%llu overruns=%llu estimates=%llu estimates_invalid=%llu "
-               "estimates_refused=%llu rx=%llu tx=%llu tx_failures=%llu odometry_dropped=%llu "
-               "enabled=%d fault=%d stop=[%s]\n",
+               "estimates_refused=%llu rx=%llu rx_limited_cycles=%llu tx=%llu tx_failures=%llu "
+               "odometry_dropped=%llu enabled=%d fault=%d stop=[%s]\n",
                static_cast<unsigned long long>(stats_.cycles.load()),
                static_cast<unsigned long long>(stats_.overruns.load()),
                static_cast<unsigned long long>(stats_.estimates.load()),
                static_cast<unsigned long long>(stats_.estimates_invalid.load()),
                static_cast<unsigned long long>(stats_.estimates_refused.load()),
                static_cast<unsigned long long>(stats_.frames_rx.load()),
+               static_cast<unsigned long long>(stats_.rx_limited_cycles.load()),
                static_cast<unsigned long long>(stats_.frames_tx.load()),
                static_cast<unsigned long long>(stats_.tx_failures.load()),
                static_cast<unsigned long long>(stats_.odometry_dropped.load()),

@@ -69,7 +69,15 @@ struct MotorThreadConfig {
   double max_wheel_mps = 1.5;
   hal::JoystickMapping joystick;  // manual driving (its dead-man button enables the sticks)
   hal::JoystickMapping deadman;   // the supervisor's dead-man (safety.deadman_*): its button
+  // Bound on the ramp to zero at shutdown; the master's own phases (standstill, disable) are
+  // then bounded by master.shutdown_timeout_ns each.
   std::int64_t shutdown_timeout_ns = 3'000'000'000;
+  // CAN: this many failed sends in a row stop the robot (can-send-failed); at most
+  // max_rx_frames per cycle are handled (the rest wait in the OS queue), and hitting that bound
+  // flood_cycles cycles in a row stops it (can-flood).
+  int max_send_failures = 10;
+  int max_rx_frames = 64;
+  int flood_cycles = 25;
 };
 
 struct MotorThreadStats {
@@ -82,6 +90,7 @@ struct MotorThreadStats {
   std::atomic<std::uint64_t> frames_rx{0};
   std::atomic<std::uint64_t> frames_tx{0};
   std::atomic<std::uint64_t> tx_failures{0};
+  std::atomic<std::uint64_t> rx_limited_cycles{0};  // cycles that hit max_rx_frames
   std::atomic<std::uint64_t> odometry_dropped{0};
   std::atomic<std::uint32_t> stop_reasons{0};      // latched safety reasons
   std::atomic<std::uint64_t> manual_overrides{0};  // repeat: joystick took over while held
@@ -104,13 +113,20 @@ class MotorThread {
   MotorThread& operator=(const MotorThread&) = delete;
 
   void start();  // the thread, on CLOCK_MONOTONIC absolute deadlines
-  void stop();   // orderly drive shutdown (bounded by shutdown_timeout_ns), then joins
+  // Motors first: latches the `shutdown` stop reason, ramps the command to zero at
+  // stop_decel, then runs the CANopen shutdown phases (standstill, disable, NMT stop) to
+  // completion, all bounded (shutdown_bound_ns()); then the thread exits and is joined.
+  void stop();
 
   void begin(msg::MonoNs now);  // starts the CANopen master (start() does this)
   void cycle(msg::MonoNs now);  // one iteration
-  // Orderly shutdown for lockstep callers: cycle() until shutdown_complete().
-  void request_shutdown(msg::MonoNs now) { master_.request_shutdown(now); }
+  // The same orderly shutdown for lockstep callers: cycle() until shutdown_complete().
+  void request_shutdown() { shutdown_.store(true, std::memory_order_release); }
   bool shutdown_complete() const { return master_.shutdown_complete(); }
+  // Longest stop() waits: the ramp, both master phases, and a few periods.
+  std::int64_t shutdown_bound_ns() const {
+    return cfg_.shutdown_timeout_ns + 2 * cfg_.master.shutdown_timeout_ns + 4 * cfg_.period_ns;
+  }
 
   // From any thread; applied at the next cycle.
   void request_resume() { resume_.store(true, std::memory_order_release); }
@@ -152,6 +168,7 @@ class MotorThread {
   bool have_est_ = false;
   bool est_invalid_ = false;  // the newest estimate offered was refused as not finite
   msg::MonoNs est_rx_ = 0;    // when the newest accepted estimate arrived (this thread's clock)
+  bool localized_ = false;    // an accepted estimate came from vision and/or GNSS
   msg::DriveCommand last_cmd_{};
   msg::MonoNs last_cycle_ = 0;
   bool measure_latency_ = false;
@@ -159,7 +176,12 @@ class MotorThread {
   msg::MonoNs resume_until_ = 0;
   MotorThreadStats stats_;
   msg::LatencyHistogram jitter_, cycle_time_, est_to_can_;
-  std::atomic<bool> resume_{false}, stop_{false};
+  std::atomic<bool> resume_{false}, stop_{false}, shutdown_{false};
+  bool shutting_down_ = false;     // the shutdown reason is latched, the command ramps down
+  bool master_shut_down_ = false;  // ... and then the master's phases were started
+  msg::MonoNs ramp_deadline_ = 0;
+  int tx_fail_streak_ = 0;  // failed sends since the last successful one
+  int flood_streak_ = 0;    // consecutive cycles at the rx bound
   std::atomic<MotorMode> mode_{MotorMode::repeat};
   std::atomic<bool> run_{false};
   std::thread thread_;

@@ -29,9 +29,17 @@ class LockstepBus final : public hal::can::CanBus {
  public:
   explicit LockstepBus(hal::can::UdpCanBus& inner) : inner_(inner) {}
   hal::can::CanStatus send(const msg::CanFrame& f, msg::MonoNs deadline) override {
+    if (fail_sends) return hal::can::CanStatus::error;  // e.g. ENOBUFS, the interface down
     return inner_.send(f, std::max(deadline, msg::mono_now_ns() + 3 * kS));
   }
   hal::can::CanStatus receive(msg::CanFrame& out, std::int64_t timeout_ns) override {
+    if (flood > 0) {  // a babbling node's frames, queued ahead of the drives'
+      --flood;
+      out = msg::CanFrame{};
+      out.can_id = 0x1AB;
+      out.len = 8;
+      return hal::can::CanStatus::ok;
+    }
     const auto s = inner_.stats();
     const std::uint64_t arrived = s.rx_frames + s.rx_filtered + s.rx_malformed + s.rx_foreign;
     return inner_.receive(out, arrived < expected ? 3 * kS : timeout_ns);
@@ -43,6 +51,8 @@ class LockstepBus final : public hal::can::CanBus {
   hal::can::CanBusStats stats() const override { return inner_.stats(); }
   int fd() const override { return inner_.fd(); }
   std::uint64_t expected = 0;
+  bool fail_sends = false;
+  std::uint64_t flood = 0;  // synthetic frames still queued
 
  private:
   hal::can::UdpCanBus& inner_;
@@ -135,6 +145,7 @@ struct Rig {
       if (localize && t % (100 * kMs) == 0) publish();
     }
     lock->expected = device_bus->stats().tx_frames;
+    lock->flood += flood_per_cycle;
     motor->cycle(t);
     deliver();
     msg::WheelOdometry o;
@@ -158,7 +169,7 @@ struct Rig {
     const Eigen::Matrix4d T_0q = planar(x, y, yaw), T_0m = planar(v.x, v.y, v.yaw);
     e.T_qm = T_0q.inverse() * T_0m;
     e.cov_T_qm = Eigen::Matrix<double, 6, 6>::Identity() * 1e-4;
-    e.source = msg::LocalizationSource::vision;
+    e.source = source;
     e.safe = true;
     return e;
   }
@@ -175,6 +186,8 @@ struct Rig {
   msg::MonoNs t = 10 * kS;
   double x = 0.05, y = 0.0, yaw = 0.0;
   bool localize = true;
+  std::uint64_t flood_per_cycle = 0;
+  msg::LocalizationSource source = msg::LocalizationSource::vision;
   std::uint64_t odometry_seen = 0;
 };
 
@@ -362,6 +375,118 @@ TEST(MotorThread, OneDriveBootingLateHoldsTheRobot) {
   EXPECT_EQ(rig.motor->safety().latched(), 0u);
   EXPECT_GT(rig.wheel_mps(0), 0.5);
   EXPECT_GT(rig.wheel_mps(1), 0.5);
+}
+
+// Issue 16 item 8: shutdown stops the motors first. The command ramps to zero at stop_decel
+// (the drives are not simply told 0), then the CANopen phases run to completion; no resume.
+TEST(MotorThread, ShutdownRampsToZeroThenDisablesTheDrives) {
+  Rig rig(test::Route({{60, 0}}));
+  rig.run_for(1 * kS);
+  rig.motor->request_resume();
+  rig.run_for(4 * kS);
+  ASSERT_NEAR(rig.motor->last_command().v_mps, 1.0, 1e-6);
+  rig.motor->request_shutdown();
+  rig.cycle();
+  EXPECT_TRUE(rig.motor->safety().latched() & control::stop_reason::kShutdown);
+  EXPECT_NEAR(rig.motor->last_command().v_mps, 1.0 - 0.02, 1e-9);
+  EXPECT_NE(rig.motor->master().drive(0).target_units, 0) << "drives stopped without a ramp";
+  rig.motor->request_resume();  // refused: shutdown stays active
+  double prev = rig.wheel_mps(0), worst_decel = 0;
+  int cycles = 1;
+  while (!rig.motor->shutdown_complete() && cycles < 500) {
+    rig.cycle();
+    ++cycles;
+    worst_decel = std::max(worst_decel, (prev - rig.wheel_mps(0)) / 0.02);
+    prev = rig.wheel_mps(0);
+    EXPECT_LE(rig.motor->last_command().v_mps, std::max(0.0, 1.0 - 0.02 * cycles) + 1e-9);
+  }
+  ASSERT_TRUE(rig.motor->shutdown_complete());
+  EXPECT_LT(cycles * 20 * kMs, rig.motor->shutdown_bound_ns());
+  EXPECT_LT(worst_decel, 1.2) << "m/s^2 at the wheel; stop_decel is 1";
+  EXPECT_GE(cycles, 50) << "1 m/s at 1 m/s^2";
+  for (std::size_t i = 0; i < 2; ++i) {
+    EXPECT_LT(std::abs(rig.wheel_mps(i)), 1e-3);
+    EXPECT_NE(rig.drives[i].state(), sim::DriveEmulator::State::operation_enabled);
+    EXPECT_EQ(rig.drives[i].nmt(), sim::DriveEmulator::Nmt::stopped);
+  }
+  EXPECT_TRUE(rig.motor->safety().stopping());
+}
+
+// Issue 16 item 9: persistent send failures used to be only counted.
+TEST(MotorThread, PersistentSendFailuresStopTheRobot) {
+  Rig rig(test::Route({{60, 0}}));
+  rig.run_for(1 * kS);
+  rig.motor->request_resume();
+  rig.run_for(3 * kS);
+  ASSERT_GT(rig.wheel_mps(0), 0.5);
+  rig.lock->fail_sends = true;
+  int cycles = 0;
+  while (!(rig.motor->safety().latched() & control::stop_reason::kCanSendFailed) && cycles < 50) {
+    rig.cycle();
+    ++cycles;
+  }
+  EXPECT_TRUE(rig.motor->safety().latched() & control::stop_reason::kCanSendFailed);
+  EXPECT_LE(cycles, 5) << "10 failed frames at ~3 frames per cycle, plus one cycle";
+  EXPECT_GE(rig.motor->stats().tx_failures.load(), 10u);
+  rig.run_for(1 * kS);
+  rig.lock->fail_sends = false;  // the interface comes back
+  rig.run_for(2 * kS);
+  EXPECT_LT(std::abs(rig.wheel_mps(0)), 1e-3) << "the drives stopped (their watchdogs)";
+  EXPECT_EQ(rig.motor->last_command().v_mps, 0.0) << "held until resumed";
+  rig.motor->request_resume();  // also clears the drives' heartbeat faults
+  rig.run_for(4 * kS);
+  EXPECT_EQ(rig.motor->safety().latched(), 0u);
+  EXPECT_GT(rig.wheel_mps(0), 0.5);
+}
+
+// Issue 16 item 9 / "UDP CAN": frames handled per cycle are bounded; a flood that persists stops.
+TEST(MotorThread, ACanFloodIsBoundedPerCycleAndStopsTheRobot) {
+  Rig rig(test::Route({{60, 0}}));
+  rig.run_for(1 * kS);
+  rig.motor->request_resume();
+  rig.run_for(3 * kS);
+  ASSERT_GT(rig.wheel_mps(0), 0.5);
+  // A short burst (two cycles at the bound; flood_cycles is 25) is only counted.
+  rig.lock->flood = 64 * 2;
+  rig.run_for(400 * kMs);
+  EXPECT_EQ(rig.motor->stats().rx_limited_cycles.load(), 2u);
+  EXPECT_EQ(rig.motor->safety().latched(), 0u);
+  EXPECT_FALSE(rig.motor->safety().latched() & control::stop_reason::kCanFlood);
+  // A babbling node: 200 frames every cycle.
+  rig.flood_per_cycle = 200;
+  const std::uint64_t rx0 = rig.motor->stats().frames_rx.load();
+  rig.run_for(600 * kMs);
+  EXPECT_TRUE(rig.motor->safety().latched() & control::stop_reason::kCanFlood);
+  EXPECT_LE(rig.motor->stats().frames_rx.load() - rx0, 30u * 64u) << "at most 64 per cycle";
+  rig.run_for(2 * kS);
+  EXPECT_LT(std::abs(rig.wheel_mps(0)), 1e-3);
+  rig.flood_per_cycle = 0;
+  rig.lock->flood = 0;
+  rig.run_for(500 * kMs);
+  rig.motor->request_resume();
+  rig.run_for(4 * kS);
+  EXPECT_EQ(rig.motor->safety().latched(), 0u);
+  EXPECT_GT(rig.wheel_mps(0), 0.5);
+}
+
+// Issue 16 item 6: the vertex-0 prior (dead reckoning, however certain it claims to be) is not a
+// localization; a repeat starts only after vision or GNSS has matched once.
+TEST(MotorThread, ARepeatDoesNotStartBeforeVisionOrGnssMatched) {
+  Rig rig(test::Route({{60, 0}}));
+  rig.source = msg::LocalizationSource::dead_reckoning;
+  rig.run_for(1 * kS);
+  rig.motor->request_resume();
+  rig.run_for(4 * kS);
+  EXPECT_TRUE(rig.motor->safety().active() & control::stop_reason::kNotLocalized);
+  EXPECT_NEAR(rig.x, 0.05, 1e-6) << "drove on the prior alone";
+  rig.source = msg::LocalizationSource::gnss;
+  rig.run_for(500 * kMs);
+  EXPECT_FALSE(rig.motor->safety().active() & control::stop_reason::kNotLocalized);
+  rig.source = msg::LocalizationSource::dead_reckoning;  // matched once: dead reckoning is fine
+  rig.motor->request_resume();
+  rig.run_for(3 * kS);
+  EXPECT_EQ(rig.motor->safety().latched(), 0u);
+  EXPECT_GT(rig.wheel_mps(0), 0.5);
 }
 
 TEST(MotorThread, CycleDoesNotAllocate) {

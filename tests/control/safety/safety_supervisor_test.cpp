@@ -22,6 +22,7 @@ SafetyInputs healthy(msg::MonoNs now) {
   in.estimate_valid = true;
   in.position_sigma_m = 0.05;
   in.drives_ready = true;
+  in.localized = true;
   in.deadman_pressed = true;
   return in;
 }
@@ -112,6 +113,11 @@ INSTANTIATE_TEST_SUITE_P(
              [](SafetyInputs& i) { i.estimate_valid = false; }},
         Case{"NaN sigma", stop_reason::kEstimateUnsafe,
              [](SafetyInputs& i) { i.position_sigma_m = std::nan(""); }},
+        Case{"not localized", stop_reason::kNotLocalized,
+             [](SafetyInputs& i) { i.localized = false; }},
+        Case{"send failures", stop_reason::kCanSendFailed,
+             [](SafetyInputs& i) { i.can_send_failed = true; }},
+        Case{"flood", stop_reason::kCanFlood, [](SafetyInputs& i) { i.can_flood = true; }},
         Case{"drives not ready", stop_reason::kDrivesNotReady,
              [](SafetyInputs& i) { i.drives_ready = false; }},
         Case{"arrived in the future", stop_reason::kEstimateStale,
@@ -149,6 +155,7 @@ TEST(SafetySupervisor, ManualDrivingDoesNotNeedAnEstimate) {
   SafetyInputs in = healthy(1000 * kMs);
   in.estimate_t = 0;
   in.estimate_valid = false;
+  in.localized = false;
   in.need_estimate = false;
   EXPECT_EQ(s.apply(drive(0.3, 0), in, 0.02).v_mps, 0.3);
   in.drives_ready = false;  // but every drive enabled, always
@@ -165,6 +172,20 @@ TEST(SafetySupervisor, EveryReasonHasAName) {
   EXPECT_EQ(names, static_cast<int>(stop_reason::kCount)) << buf;
   EXPECT_NE(std::strstr(buf, "estimate-invalid"), nullptr) << buf;
   EXPECT_NE(std::strstr(buf, "drives-not-ready"), nullptr) << buf;
+}
+
+TEST(SafetySupervisor, ShutdownStaysActiveSoNoResumeRestartsTheRobot) {
+  SafetySupervisor s(config());
+  msg::MonoNs t = 1000 * kMs;
+  s.apply(drive(0.5, 0), healthy(t), 0.02);
+  s.shutdown();
+  auto out = s.apply(drive(0.5, 0), healthy(t += 20 * kMs), 0.02);
+  EXPECT_NEAR(out.v_mps, 0.5 - 0.02, 1e-12);
+  EXPECT_TRUE(s.active() & stop_reason::kShutdown);
+  EXPECT_FALSE(s.resume());
+  for (int i = 0; i < 100; ++i) out = s.apply(drive(0.5, 0), healthy(t += 20 * kMs), 0.02);
+  EXPECT_EQ(out.v_mps, 0.0);
+  EXPECT_FALSE(s.resume());
 }
 
 TEST(SafetySupervisor, FormatsReasonsWithoutAllocating) {
