@@ -111,7 +111,8 @@ constexpr std::uint16_t kDeviceType = 0x1000, kErrorRegister = 0x1001, kConsumer
                         kAbortConnection = 0x6007, kControlword = 0x6040, kStatusword = 0x6041,
                         kQuickStopOption = 0x605A, kModesOfOperation = 0x6060,
                         kModesDisplay = 0x6061, kPositionActual = 0x6064, kVelocityActual = 0x606C,
-                        kQuickStopDecel = 0x6085, kTargetVelocity = 0x60FF;
+                        kProfileAccel = 0x6083, kProfileDecel = 0x6084, kQuickStopDecel = 0x6085,
+                        kTargetVelocity = 0x60FF;
 constexpr std::int8_t kProfileVelocityMode = 3;
 constexpr std::uint32_t kPdoDisabled = 0x80000000u;  // COB-ID bit 31
 // Mapping entry: index << 16 | sub << 8 | bit length.

@@ -90,11 +90,14 @@ void Cia402Master::build_sdo_steps(Drive& d) {
   };
   const auto consumer_ms = static_cast<std::uint32_t>(
       std::clamp(std::lround(cfg_.consumer_factor * cfg_.heartbeat_ms), 1L, 65535L));
-  // 0x6085 in velocity units per second (always positive).
-  const double motor_rps2 =
-      cfg_.quick_stop_decel_mps2 / (2.0 * std::numbers::pi * cfg_.wheel_radius_m) * cfg_.gear_ratio;
-  const auto qs_decel = static_cast<std::uint32_t>(
-      std::max(1.0, std::round(motor_rps2 * cfg_.velocity_units_per_rps)));
+  // 0x6083/0x6084/0x6085: wheel surface m/s^2 in velocity units per second (always positive).
+  auto accel_units = [&](double wheel_mps2) {
+    const double motor_rps2 =
+        wheel_mps2 / (2.0 * std::numbers::pi * cfg_.wheel_radius_m) * cfg_.gear_ratio;
+    return static_cast<std::uint32_t>(
+        std::clamp(std::round(motor_rps2 * cfg_.velocity_units_per_rps), 1.0, 4294967295.0));
+  };
+  const std::uint32_t qs_decel = accel_units(cfg_.quick_stop_decel_mps2);
 
   add(od::kDeviceType, 0, 0, 0);  // upload: must be a CiA 402 device
   add(od::kProducerHeartbeat, 0, 2, cfg_.drive_heartbeat_ms);
@@ -103,6 +106,10 @@ void Cia402Master::build_sdo_steps(Drive& d) {
   add(od::kAbortConnection, 0, 2, static_cast<std::uint16_t>(cfg_.abort_connection_option));
   add(od::kQuickStopOption, 0, 2, static_cast<std::uint16_t>(cfg_.quick_stop_option));
   add(od::kQuickStopDecel, 0, 4, qs_decel);
+  if (cfg_.profile_accel_mps2 > 0)
+    add(od::kProfileAccel, 0, 4, accel_units(cfg_.profile_accel_mps2));
+  if (cfg_.profile_decel_mps2 > 0)
+    add(od::kProfileDecel, 0, 4, accel_units(cfg_.profile_decel_mps2));
   // RPDO1: disable, map {controlword, target velocity}, apply on reception, deadline, enable.
   add(od::kRpdo1Comm, 1, 4, od::kPdoDisabled | (canopen::kRpdo1 + n));
   add(od::kRpdo1Map, 0, 1, 0);

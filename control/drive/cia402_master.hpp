@@ -10,11 +10,11 @@
 //
 // Life of a drive: start() resets its communication (NMT 0x82) and waits for its boot-up
 // message; an SDO sequence configures heartbeat producer 0x1017, consumer 0x1016 (the drive
-// watches relazy's heartbeat and stops if it goes quiet), 0x6060 = profile velocity, stop
-// behaviour 0x6007/0x605A/0x6085 and the PDO mappings, checking the device type is CiA 402;
-// NMT start; then the controlword walks 0x06 -> 0x07 -> 0x0F to Operation Enabled (fault reset
-// 0x80 first when the drive is in Fault). Each SDO has a timeout and retries; an abort code ends
-// configuration with the code recorded.
+// watches relazy's heartbeat and stops if it goes quiet), 0x6060 = profile velocity, the
+// profile ramps 0x6083/0x6084, stop behaviour 0x6007/0x605A/0x6085 and the PDO mappings, checking
+// the device type is CiA 402; NMT start; then the controlword walks 0x06 -> 0x07 -> 0x0F to
+// Operation Enabled (fault reset 0x80 first when the drive is in Fault). Each SDO has a timeout and
+// retries; an abort code ends configuration with the code recorded.
 //
 // Faults: a drive leaving Operation Enabled, an EMCY, a drive heartbeat older than
 // consumer_factor periods, or a reboot latch fault(); every drive's target is then forced to 0
@@ -59,7 +59,12 @@ struct Cia402MasterConfig {
   double wheel_radius_m = 0.15;
   double velocity_units_per_rps = 1.0;  // 0x60FF units per motor rev/s
   double effective_track_width_m = 0.5;
-  double quick_stop_decel_mps2 = 4.0;        // wheel surface deceleration for 0x6085
+  double quick_stop_decel_mps2 = 4.0;  // wheel surface deceleration for 0x6085
+  // The drives' own ramps, 0x6083 profile acceleration / 0x6084 profile deceleration (wheel
+  // surface): a backstop above relazy's ramps (tracker.max_accel, safety.stop_decel), so a
+  // step in the set-point never reaches the wheels as a step. 0: left at the drive's setting.
+  double profile_accel_mps2 = 2.0;
+  double profile_decel_mps2 = 4.0;
   std::int16_t abort_connection_option = 3;  // 0x6007: 3 = quick stop on heartbeat loss
   std::int16_t quick_stop_option = 2;        // 0x605A: quick-stop ramp, then switch on disabled
   std::int64_t sdo_timeout_ns = 100'000'000;

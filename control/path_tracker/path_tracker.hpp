@@ -24,6 +24,7 @@
 // tracked pose to itself, so the tracker recovers.
 //
 // Forward driving only. No allocation after construction.
+#include <algorithm>
 #include <array>
 #include <cstdint>
 
@@ -92,6 +93,10 @@ class PathTracker {
   // (not finite, no source, no path).
   bool set_estimate(const msg::LocalizationEstimate& e);
   msg::DriveCommand update(msg::MonoNs now, double dt_s);
+  // The safety supervisor is holding the robot and actually commands v_commanded: the speed
+  // state follows it down (never up), so after a resume the ramp starts from there — zero —
+  // instead of from the speed the tracker would have reached meanwhile.
+  void hold(double v_commanded) { v_cmd_ = std::clamp(v_commanded, 0.0, v_cmd_); }
   const TrackerStatus& status() const { return status_; }
   std::uint64_t rejected_estimates() const { return rejected_; }
   void reset();

@@ -64,9 +64,23 @@ msg::DriveCommand SafetySupervisor::apply(const msg::DriveCommand& requested,
   active_ = evaluate(in);
   latched_ |= active_;
   if (latched_ == 0) {
+    if (!ramp_up_) {
+      out_ = requested;
+      return out_;
+    }
+    // Ramp up from the last output, both v and omega scaled by one factor (same curvature).
+    const double v_max = std::abs(out_.v_mps) + cfg_.resume_accel_mps2 * dt_s;
+    const double w_max = std::abs(out_.omega_rps) + cfg_.resume_yaw_accel_rps2 * dt_s;
+    double k = 1.0;
+    if (std::abs(requested.v_mps) > v_max) k = v_max / std::abs(requested.v_mps);
+    if (std::abs(requested.omega_rps) * k > w_max) k = w_max / std::abs(requested.omega_rps);
     out_ = requested;
+    out_.v_mps *= k;
+    out_.omega_rps *= k;
+    if (k >= 1.0) ramp_up_ = false;
     return out_;
   }
+  ramp_up_ = true;
   // Ramp down: v at stop_decel, omega keeping the curvature it had (so the robot stays on the
   // arc it was following); with v ~ 0, omega ramps on its own limit.
   const double v0 = out_.v_mps, w0 = out_.omega_rps;

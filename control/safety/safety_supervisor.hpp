@@ -7,7 +7,8 @@
 // Produces: the command to send. While any stop reason is active, and after it until an
 // explicit resume, the output ramps down at the configured deceleration (keeping the path's
 // curvature while it slows) and then holds zero. A stop is *latched*: a reason going away
-// does not restart the robot; resume() does, and only when no reason is active any more.
+// does not restart the robot; resume() does, and only when no reason is active any more, and
+// then the output ramps up from zero (resume_accel) instead of jumping to the request.
 // No allocation, no exceptions: reasons are bits.
 #include <cstdint>
 #include <limits>
@@ -43,6 +44,11 @@ struct SafetyConfig {
   double stop_yaw_decel_rps2 = 2.0;  // for turning on the spot (v ~ 0)
   bool deadman_required = false;
   bool start_latched = true;  // after power-up the robot waits for a resume
+  // After a resume the output ramps up from where the stop left it (zero) at most this fast,
+  // keeping the requested curvature, until it has caught up with the request (the tracker's
+  // max_accel_mps2; also limits a joystick that is pushed hard at the moment of the resume).
+  double resume_accel_mps2 = 0.5;
+  double resume_yaw_accel_rps2 = 1.0;
 };
 
 struct SafetyInputs {
@@ -94,6 +100,7 @@ class SafetySupervisor {
   std::uint32_t active_ = 0;
   std::uint32_t latched_ = 0;
   bool shutdown_ = false;
+  bool ramp_up_ = false;  // released after a stop, still below the request
   msg::DriveCommand out_{};
 };
 

@@ -12,6 +12,7 @@ namespace relazy::app {
 namespace {
 MotorThreadConfig with_period(MotorThreadConfig c) {
   c.master.period_ns = c.period_ns;  // the master's PDO cycle is the motor loop
+  c.safety.resume_accel_mps2 = c.tracker.max_accel_mps2;  // a resume ramps like a start
   return c;
 }
 }  // namespace
@@ -55,7 +56,7 @@ MotorThread::MotorThread(const MotorThreadConfig& config, hal::can::CanBus& bus,
       deadman_(deadman),
       master_(cfg_.master),
       tracker_(config.tracker, path),
-      safety_(config.safety),
+      safety_(cfg_.safety),
       kin_(config.master.effective_track_width_m) {}
 
 MotorThread::~MotorThread() {
@@ -204,6 +205,7 @@ void MotorThread::cycle(msg::MonoNs now) {
     ramp_deadline_ = now + cfg_.shutdown_timeout_ns;
   }
   last_cmd_ = safety_.apply(wanted, in, dt);
+  if (safety_.stopping()) tracker_.hold(last_cmd_.v_mps);  // no ramping up while held
   // Motors first: the drives are disabled only once the ramp has reached zero (or its bound).
   if (shutting_down_ && !master_shut_down_ && (safety_.standstill() || now > ramp_deadline_)) {
     master_.request_shutdown(now);

@@ -51,6 +51,8 @@ DriveEmulator::DriveEmulator(const DriveEmulatorConfig& cfg) : cfg_(cfg) {
   define(od::kModesDisplay, 0, 1, ro, true, 0);
   define(od::kPositionActual, 0, 4, ro, true, 0);
   define(od::kVelocityActual, 0, 4, ro, true, 0);
+  define(od::kProfileAccel, 0, 4, rw, false, 0xFFFFFFFFu);  // default: no ramp of its own
+  define(od::kProfileDecel, 0, 4, rw, false, 0xFFFFFFFFu);
   define(od::kQuickStopDecel, 0, 4, rw, false, 1'000'000);
   define(od::kTargetVelocity, 0, 4, rw, true, 0);
 }
@@ -520,8 +522,12 @@ void DriveEmulator::advance_motor(double dt) {
     dt -= h;
     double next = velocity_;
     if (driving) {
-      const double a = std::clamp((target - velocity_) / cfg_.time_constant_s,
-                                  -cfg_.max_accel_units_s2, cfg_.max_accel_units_s2);
+      // The profile ramps (0x6083 speeding up, 0x6084 slowing down) within the motor's limit.
+      const bool speeding_up = std::abs(target) > std::abs(velocity_) && target * velocity_ >= 0;
+      const double limit = std::min(
+          cfg_.max_accel_units_s2,
+          static_cast<double>(get(speeding_up ? od::kProfileAccel : od::kProfileDecel, 0)));
+      const double a = std::clamp((target - velocity_) / cfg_.time_constant_s, -limit, limit);
       next = velocity_ + a * h;
       if ((target - velocity_) * (target - next) < 0) next = target;
     } else {  // quick stop, fault reaction or power off with the brake: ramp to zero

@@ -6,12 +6,12 @@
 // It implements: the boot-up message and NMT (start/stop/pre-operational/reset node/reset
 // communication), an expedited SDO server over a small object dictionary (0x1000, 0x1001,
 // 0x1016, 0x1017, 0x1018, 0x1400/0x1600 RPDO1, 0x1800/0x1A00 TPDO1 with mapping validation,
-// 0x6007, 0x6040, 0x6041, 0x605A, 0x6060/0x6061, 0x6064, 0x606C, 0x6085, 0x60FF) with the
+// 0x6007, 0x6040, 0x6041, 0x605A, 0x6060/0x6061, 0x6064, 0x606C, 0x6083/0x6084, 0x6085, 0x60FF) with the
 // CiA 301 abort codes, the CiA 402 power state machine, TPDO1 on SYNC (transmission types
 // 1..240) or by event timer, RPDO1 with deadline monitoring (0x1400:05), a heartbeat producer
 // and a heartbeat consumer (0x1016) that applies 0x6007 — quick stop, disable voltage or
 // fault — when the master's heartbeat stops, EMCY messages, and a first-order velocity loop
-// with acceleration and quick-stop deceleration limits.
+// with acceleration (0x6083/0x6084 within max_accel_units_s2) and quick-stop deceleration limits.
 //
 // Time is the caller's: handle_frame() and step() take `now`, so tests run it in lockstep.
 // Units are the drive's own (0x60FF units, e.g. counts/s); the caller converts.

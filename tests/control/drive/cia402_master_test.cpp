@@ -350,6 +350,32 @@ TEST(Cia402Master, HoldsEveryDriveAtZeroUntilAllAreEnabled) {
   EXPECT_FALSE(moved_early);
 }
 
+// Issue 16 item 5: the drives' own ramps are configured (0x6083/0x6084) and the emulated drive
+// honours them: a set-point step reaches the wheel as a ramp.
+TEST(Cia402Master, ConfiguresTheDrivesProfileRamps) {
+  auto mc = rig_master_config(2);
+  mc.profile_accel_mps2 = 0.5;
+  mc.profile_decel_mps2 = 1.0;
+  DriveRig rig(mc);
+  boot(rig);
+  const double units_per_mps2 = 20.0 * 4096.0 / (2 * M_PI * 0.165);
+  for (std::size_t i = 0; i < 2; ++i) {
+    std::uint32_t v = 0;
+    ASSERT_TRUE(rig.drives[i].read_object(0x6083, 0, v));
+    EXPECT_NEAR(v, 0.5 * units_per_mps2, 1.0);
+    ASSERT_TRUE(rig.drives[i].read_object(0x6084, 0, v));
+    EXPECT_NEAR(v, 1.0 * units_per_mps2, 1.0);
+  }
+  rig.master.set_wheel_speeds({1.0, 1.0});
+  rig.run_for(1 * kS);
+  EXPECT_NEAR(rig.drive_wheel_mps(0), 0.5, 0.03) << "0.5 m/s^2 for 1 s";
+  rig.run_for(2 * kS);
+  EXPECT_NEAR(rig.drive_wheel_mps(0), 1.0, 0.01);
+  rig.master.set_wheel_speeds({0.0, 0.0});
+  rig.run_for(500 * kMs);
+  EXPECT_NEAR(rig.drive_wheel_mps(0), 0.5, 0.03) << "1 m/s^2 for 0.5 s";
+}
+
 TEST(Cia402Master, ResetsAFaultedDriveDuringStartUp) {
   DriveRig rig(rig_master_config(2));
   rig.power_on();

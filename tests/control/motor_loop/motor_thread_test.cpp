@@ -489,6 +489,33 @@ TEST(MotorThread, ARepeatDoesNotStartBeforeVisionOrGnssMatched) {
   EXPECT_GT(rig.wheel_mps(0), 0.5);
 }
 
+// Issue 16 item 5: the tracker kept ramping while held, so a resume jumped to full speed.
+TEST(MotorThread, AfterAStopTheResumeRampsFromZero) {
+  Rig rig(test::Route({{60, 0}}));
+  rig.run_for(1 * kS);
+  rig.motor->request_resume();
+  rig.run_for(3 * kS);
+  rig.motor->request_stop();
+  rig.run_for(5 * kS);  // ramped down, then held for seconds
+  ASSERT_EQ(rig.motor->last_command().v_mps, 0.0);
+  rig.motor->request_resume();
+  double prev = 0.0;
+  for (int k = 0; k < 150; ++k) {
+    rig.cycle();
+    const double v = rig.motor->last_command().v_mps;
+    ASSERT_LE(v - prev, 0.5 * 0.02 + 1e-9) << "cycle " << k << ": tracker.max_accel_mps2 = 0.5";
+    prev = v;
+  }
+  EXPECT_GT(prev, 0.9);
+  // The drives were configured with their own ramps (0x6083/0x6084, 2 and 4 m/s^2).
+  std::uint32_t accel = 0, decel = 0;
+  ASSERT_TRUE(rig.drives[0].read_object(0x6083, 0, accel));
+  ASSERT_TRUE(rig.drives[0].read_object(0x6084, 0, decel));
+  const double units_per_mps2 = 20.0 * 4096.0 / (2 * M_PI * 0.165);
+  EXPECT_NEAR(accel, 2.0 * units_per_mps2, 1.0);
+  EXPECT_NEAR(decel, 4.0 * units_per_mps2, 1.0);
+}
+
 TEST(MotorThread, CycleDoesNotAllocate) {
   Rig rig(test::Route({{60, 0}}));
   rig.run_for(1 * kS);

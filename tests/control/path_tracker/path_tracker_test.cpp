@@ -134,6 +134,29 @@ TEST(PathTracker, RefusesANonFiniteEstimateAndRecoversOnTheNextFiniteOne) {
   EXPECT_TRUE(std::isfinite(t.status().x));
 }
 
+TEST(PathTracker, DoesNotRampUpWhileHeldAndRampsFromZeroAfterwards) {
+  const TaughtPath p = sample(test::Route({{50.0, 0.0}}), 1.0, 1.0);
+  PathTrackerConfig cfg;
+  cfg.max_accel_mps2 = 0.5;
+  PathTracker t(cfg, p);
+  msg::LocalizationEstimate e;
+  e.t_mono = 1000 * kMs;
+  e.vertex_index = 5;
+  e.cov_T_qm *= 1e-6;
+  e.source = msg::LocalizationSource::vision;
+  e.safe = true;
+  t.set_estimate(e);
+  msg::MonoNs now = 1000 * kMs;
+  for (int k = 0; k < 200; ++k) {  // 4 s held by the supervisor at zero
+    t.update(now += 20 * kMs, 0.02);
+    t.hold(0.0);
+  }
+  for (int k = 1; k <= 20; ++k) {
+    const auto c = t.update(now += 20 * kMs, 0.02);
+    ASSERT_NEAR(c.v_mps, 0.01 * k, 1e-9) << "cycle " << k << " after the hold";
+  }
+}
+
 TEST(PathTracker, FeedForwardAloneOnACircleWithZeroError) {
   const test::Route circle({{30.0, 0.2}});
   const TaughtPath p = sample(circle, 0.5, 1.0);

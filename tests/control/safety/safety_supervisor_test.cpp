@@ -87,8 +87,15 @@ TEST_P(EveryReason, RampsDownLatchesAndResumesOnlyOnCommand) {
   for (int i = 0; i < 100; ++i) out = s.apply(drive(1.0, 0.2), healthy(t += 20 * kMs), 0.02);
   EXPECT_EQ(out.v_mps, 0.0);
   EXPECT_TRUE(s.resume());
-  out = s.apply(drive(1.0, 0.2), healthy(t += 20 * kMs), 0.02);
-  EXPECT_EQ(out.v_mps, 1.0);
+  // Ramps up from zero at resume_accel (0.5 m/s^2), keeping the curvature, then follows.
+  for (int k = 1; k <= 100; ++k) {
+    out = s.apply(drive(1.0, 0.2), healthy(t += 20 * kMs), 0.02);
+    ASSERT_NEAR(out.v_mps, 0.01 * k, 1e-9) << k;
+    ASSERT_NEAR(out.omega_rps, 0.2 * out.v_mps, 1e-9);
+  }
+  out = s.apply(drive(0.7, -0.1), healthy(t += 20 * kMs), 0.02);
+  EXPECT_EQ(out.v_mps, 0.7);
+  EXPECT_EQ(out.omega_rps, -0.1);
 }
 
 INSTANTIATE_TEST_SUITE_P(
