@@ -54,6 +54,8 @@ const char* to_string(DriveFault f) {
       return "no boot-up";
     case DriveFault::enable_timeout:
       return "did not reach operation enabled";
+    case DriveFault::feedback_lost:
+      return "velocity feedback (TPDO1) lost";
   }
   return "?";
 }
@@ -474,6 +476,8 @@ void Cia402Master::run_drive(Drive& d, msg::MonoNs now) {
       if (d.status.state != Cia402State::operation_enabled &&
           !(shutting_down_ && shutdown_phase_ >= 1)) {
         latch_fault(d, DriveFault::drive_fault);
+      } else if (now - d.status.t_feedback > cfg_.feedback_timeout_ns) {
+        latch_fault(d, DriveFault::feedback_lost);
       }
       return;
     default:

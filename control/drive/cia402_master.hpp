@@ -17,10 +17,11 @@
 // retries; an abort code ends configuration with the code recorded.
 //
 // Faults: a drive leaving Operation Enabled, an EMCY, a drive heartbeat older than
-// consumer_factor periods, or a reboot latch fault(); every drive's target is then forced to 0
-// (the master stops the others) and nothing is re-enabled until reset_faults() — an explicit
-// command. Until every drive is enabled (one booting late, or re-enabling after a reset) every
-// target is 0 as well. Frames with unknown ids or malformed payloads are counted and ignored.
+// consumer_factor periods, no TPDO1 for feedback_timeout while enabled, or a reboot latch fault();
+// every drive's target is then forced to 0 (the master stops the others) and nothing is re-enabled
+// until reset_faults() — an explicit command. Until every drive is enabled (one booting late, or
+// re-enabling after a reset) every target is 0 as well. Frames with unknown ids or malformed
+// payloads are counted and ignored.
 //
 // Timing is the caller's: every call takes `now` (CLOCK_MONOTONIC ns, or simulated time), so the
 // master runs in the 50 Hz motor thread or in a lockstep test. No allocation, no exceptions, no
@@ -72,6 +73,8 @@ struct Cia402MasterConfig {
   std::int64_t boot_timeout_ns = 3'000'000'000;  // per NMT reset attempt
   int boot_attempts = 3;
   std::int64_t enable_timeout_ns = 2'000'000'000;
+  // An enabled drive whose TPDO1 stops (heartbeats may still come) is driving blind: fault.
+  std::int64_t feedback_timeout_ns = 200'000'000;
   std::int64_t shutdown_timeout_ns = 2'000'000'000;
   std::uint16_t rpdo_deadline_ms = 100;  // drive-side command freshness watchdog (0x1400:05)
 };
@@ -98,6 +101,7 @@ enum class DriveFault : std::uint8_t {
   config_failed,
   boot_timeout,
   enable_timeout,
+  feedback_lost,  // enabled, but no TPDO1 (statusword, velocity) for feedback_timeout_ns
 };
 const char* to_string(DriveFault f);
 

@@ -13,7 +13,7 @@ int format_stop_reasons(std::uint32_t r, char* buf, std::size_t size) {
       "estimate-stale",   "estimate-unsafe",  "drive-fault",   "heartbeat-lost",
       "bus-off",          "deadman-released", "operator-stop", "tracker-fault",
       "estimate-invalid", "drives-not-ready", "shutdown",      "can-send-failed",
-      "can-flood",        "not-localized"};
+      "can-flood",        "not-localized",    "feedback-lost"};
   static_assert(std::size(kNames) == stop_reason::kCount);
   int n = 0;
   if (size) buf[0] = '\0';
@@ -44,6 +44,7 @@ std::uint32_t SafetySupervisor::evaluate(const SafetyInputs& in) const {
   if (!in.drives_ready) r |= stop_reason::kDrivesNotReady;
   if (in.drive_fault) r |= stop_reason::kDriveFault;
   if (in.drive_heartbeat_lost) r |= stop_reason::kHeartbeatLost;
+  if (in.drive_feedback_lost) r |= stop_reason::kFeedbackLost;
   if (in.bus_off) r |= stop_reason::kBusOff;
   if (in.can_send_failed) r |= stop_reason::kCanSendFailed;
   if (in.can_flood) r |= stop_reason::kCanFlood;

@@ -32,7 +32,8 @@ constexpr std::uint32_t kShutdown = 1u << 10;        // relazy is stopping: no r
 constexpr std::uint32_t kCanSendFailed = 1u << 11;   // max_send_failures frames in a row failed
 constexpr std::uint32_t kCanFlood = 1u << 12;        // rx frame bound hit for flood_cycles cycles
 constexpr std::uint32_t kNotLocalized = 1u << 13;    // vision/GNSS never matched yet (repeat)
-constexpr std::uint32_t kCount = 14;                 // reasons defined (bits 0 .. kCount-1)
+constexpr std::uint32_t kFeedbackLost = 1u << 14;    // an enabled drive's TPDO stopped
+constexpr std::uint32_t kCount = 15;                 // reasons defined (bits 0 .. kCount-1)
 }  // namespace stop_reason
 // "estimate-stale|drive-fault" into buf (no allocation).
 int format_stop_reasons(std::uint32_t reasons, char* buf, std::size_t size);
@@ -66,6 +67,7 @@ struct SafetyInputs {
   bool drives_ready = false;  // every drive enabled (one booting late or re-enabling: false)
   bool drive_fault = false;
   bool drive_heartbeat_lost = false;
+  bool drive_feedback_lost = false;  // a drive's TPDO (statusword, velocity) stopped
   bool bus_off = false;
   bool can_send_failed = false;  // the last max_send_failures frames all failed to send
   bool can_flood = false;        // more frames than the per-cycle bound, cycle after cycle

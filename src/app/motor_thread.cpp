@@ -191,6 +191,7 @@ void MotorThread::cycle(msg::MonoNs now) {
   for (std::size_t i = 0; i < master_.drive_count(); ++i) {
     if (master_.drive(i).fault == control::DriveFault::heartbeat_lost)
       in.drive_heartbeat_lost = true;
+    if (master_.drive(i).fault == control::DriveFault::feedback_lost) in.drive_feedback_lost = true;
   }
   in.bus_off = bus_.state() == hal::can::BusState::bus_off;
   in.can_send_failed = tx_fail_streak_ >= cfg_.max_send_failures;

@@ -204,6 +204,30 @@ void send_raw(DriveRig& rig, const std::vector<std::uint8_t>& bytes) {
             static_cast<ssize_t>(bytes.size()));
 }
 
+// Issue 16 item 7: heartbeats still come but the TPDO (statusword, velocity actual) stopped.
+TEST(Cia402Master, LostVelocityFeedbackWhileEnabledIsAFault) {
+  auto mc = rig_master_config(2);
+  mc.feedback_timeout_ns = 100 * kMs;
+  DriveRig rig(mc);
+  boot(rig);
+  rig.master.set_wheel_speeds({0.3, 0.3});
+  rig.run_for(1 * kS);
+  ASSERT_FALSE(rig.master.any_fault());
+  rig.drop_to_master = canopen::kTpdo1 + 2;
+  const msg::MonoNs lost = rig.t;
+  ASSERT_TRUE(rig.run_until([&] { return rig.master.any_fault(); }, 1 * kS));
+  EXPECT_EQ(rig.master.drive(1).fault, DriveFault::feedback_lost);
+  EXPECT_EQ(rig.master.drive(0).fault, DriveFault::none);
+  EXPECT_LE(rig.t - lost, 100 * kMs + 2 * 20 * kMs) << "feedback_timeout 100 ms";
+  rig.run_for(50 * kMs);
+  EXPECT_EQ(rig.master.drive(0).target_units, 0);
+  rig.drop_to_master = 0xFFFFFFFFu;
+  rig.run_for(500 * kMs);
+  EXPECT_TRUE(rig.master.any_fault()) << "latched until reset_faults()";
+  rig.master.reset_faults(rig.t);
+  EXPECT_TRUE(rig.run_until([&] { return rig.master.all_enabled(); }, 3 * kS));
+}
+
 TEST(Cia402Master, GarbageAndUnknownFramesAreCountedAndIgnored) {
   DriveRig rig(rig_master_config(2));
   boot(rig);

@@ -101,7 +101,7 @@ class DriveRig {
     net->step(t);
     pump(*master_bus, device_bus->stats().tx_frames + injected_to_master,
          [&](const msg::CanFrame& f) {
-           if (master_alive) master.handle_frame(f, t);
+           if (master_alive && f.can_id != drop_to_master) master.handle_frame(f, t);
          });
   }
 
@@ -130,6 +130,7 @@ class DriveRig {
   std::unique_ptr<sim::DriveNetwork> net;
   msg::MonoNs t = 1'000'000'000;
   bool master_alive = true;
+  std::uint32_t drop_to_master = 0xFFFFFFFFu;  // a CAN id the master never sees (0xFFFFFFFF: none)
   std::uint64_t injected_to_devices = 0, injected_to_master = 0;
 };
 

@@ -125,6 +125,8 @@ INSTANTIATE_TEST_SUITE_P(
         Case{"send failures", stop_reason::kCanSendFailed,
              [](SafetyInputs& i) { i.can_send_failed = true; }},
         Case{"flood", stop_reason::kCanFlood, [](SafetyInputs& i) { i.can_flood = true; }},
+        Case{"feedback lost", stop_reason::kFeedbackLost,
+             [](SafetyInputs& i) { i.drive_feedback_lost = true; }},
         Case{"drives not ready", stop_reason::kDrivesNotReady,
              [](SafetyInputs& i) { i.drives_ready = false; }},
         Case{"arrived in the future", stop_reason::kEstimateStale,
