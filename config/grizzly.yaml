@@ -27,6 +27,12 @@ can:
   wheel_radius_m: 0.33
   velocity_units_per_rps: 1.0   # 0x60FF/0x606C units per motor rev/s: set from the drive manual (e.g. encoder counts per rev)
   track_width_m: 1.2   # effective (slip-inclusive) track width, calibrate on site
+  profile_accel_mps2: 2.0        # drives' own ramps (0x6083/0x6084), a backstop above relazy's
+  profile_decel_mps2: 4.0
+  feedback_timeout_ms: 200       # enabled drive without velocity feedback (TPDO) this long: stop
+  max_send_failures: 10          # CAN frames failing in a row: stop
+  max_rx_frames_per_cycle: 64    # frames handled per motor cycle; 25 cycles at it in a row: stop
+  flood_cycles: 25
 tracker:
   max_speed_mps: 1.0
   max_accel_mps2: 0.4
@@ -34,6 +40,10 @@ tracker:
 safety:
   estimate_timeout_s: 0.5
   max_position_sigma_m: 0.5
+  camera_freeze_frames: 10     # repeated frames (same time / same pixels while moving): stop
+  slip_window_s: 2.0           # VO vs wheel distance compared over this window ...
+  max_slip_m: 0.5              # ... stop beyond max(max_slip_m, max_slip_fraction x wheel distance)
+  max_slip_fraction: 0.5
   stop_decel_mps2: 1.0
   deadman_device: /dev/input/js0   # held to drive, teach and repeat (here: the joystick's own)
   deadman_button: 4

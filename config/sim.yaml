@@ -30,12 +30,22 @@ can:
   wheel_radius_m: 0.165
   velocity_units_per_rps: 4096.0   # encoder counts/s per motor rev/s (as the emulated drives)
   track_width_m: 0.55
+  profile_accel_mps2: 2.0        # drives' own ramps (0x6083/0x6084), a backstop above relazy's
+  profile_decel_mps2: 4.0
+  feedback_timeout_ms: 200       # enabled drive without velocity feedback (TPDO) this long: stop
+  max_send_failures: 10          # CAN frames failing in a row: stop
+  max_rx_frames_per_cycle: 64    # frames handled per motor cycle; 25 cycles at it in a row: stop
+  flood_cycles: 25
 tracker:
   max_speed_mps: 1.0
   max_accel_mps2: 0.5
 safety:
   estimate_timeout_s: 1.0
   max_position_sigma_m: 0.5
+  camera_freeze_frames: 10     # repeated frames (same time / same pixels while moving): stop
+  slip_window_s: 2.0           # VO vs wheel distance compared over this window ...
+  max_slip_m: 0.5              # ... stop beyond max(max_slip_m, max_slip_fraction x wheel distance)
+  max_slip_fraction: 0.5
 map:
   path: /tmp/relazy-sim-map.db
 runtime:

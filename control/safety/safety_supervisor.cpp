@@ -13,7 +13,8 @@ int format_stop_reasons(std::uint32_t r, char* buf, std::size_t size) {
       "estimate-stale",   "estimate-unsafe",  "drive-fault",   "heartbeat-lost",
       "bus-off",          "deadman-released", "operator-stop", "tracker-fault",
       "estimate-invalid", "drives-not-ready", "shutdown",      "can-send-failed",
-      "can-flood",        "not-localized",    "feedback-lost"};
+      "can-flood",        "not-localized",    "feedback-lost", "camera-frozen",
+      "odometry-mismatch"};
   static_assert(std::size(kNames) == stop_reason::kCount);
   int n = 0;
   if (size) buf[0] = '\0';
@@ -36,6 +37,8 @@ std::uint32_t SafetySupervisor::evaluate(const SafetyInputs& in) const {
       r |= stop_reason::kEstimateStale;
     if (!in.estimate_valid) r |= stop_reason::kEstimateInvalid;
     if (!in.localized) r |= stop_reason::kNotLocalized;
+    if (in.camera_frozen) r |= stop_reason::kCameraFrozen;
+    if (in.odometry_mismatch) r |= stop_reason::kOdometryMismatch;
     // Written so that a NaN sigma fails the comparison and stops.
     if (!in.estimate_safe || !(in.position_sigma_m <= cfg_.max_position_sigma_m)) {
       r |= stop_reason::kEstimateUnsafe;

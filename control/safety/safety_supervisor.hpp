@@ -25,15 +25,17 @@ constexpr std::uint32_t kHeartbeatLost = 1u << 3;  // a drive's heartbeat
 constexpr std::uint32_t kBusOff = 1u << 4;
 constexpr std::uint32_t kDeadmanReleased = 1u << 5;
 constexpr std::uint32_t kOperatorStop = 1u << 6;
-constexpr std::uint32_t kTrackerFault = 1u << 7;     // off the path, end of path reached
-constexpr std::uint32_t kEstimateInvalid = 1u << 8;  // T_qm or its covariance not finite
-constexpr std::uint32_t kDrivesNotReady = 1u << 9;   // not every drive Operation Enabled
-constexpr std::uint32_t kShutdown = 1u << 10;        // relazy is stopping: no resume any more
-constexpr std::uint32_t kCanSendFailed = 1u << 11;   // max_send_failures frames in a row failed
-constexpr std::uint32_t kCanFlood = 1u << 12;        // rx frame bound hit for flood_cycles cycles
-constexpr std::uint32_t kNotLocalized = 1u << 13;    // vision/GNSS never matched yet (repeat)
-constexpr std::uint32_t kFeedbackLost = 1u << 14;    // an enabled drive's TPDO stopped
-constexpr std::uint32_t kCount = 15;                 // reasons defined (bits 0 .. kCount-1)
+constexpr std::uint32_t kTrackerFault = 1u << 7;       // off the path, end of path reached
+constexpr std::uint32_t kEstimateInvalid = 1u << 8;    // T_qm or its covariance not finite
+constexpr std::uint32_t kDrivesNotReady = 1u << 9;     // not every drive Operation Enabled
+constexpr std::uint32_t kShutdown = 1u << 10;          // relazy is stopping: no resume any more
+constexpr std::uint32_t kCanSendFailed = 1u << 11;     // max_send_failures frames in a row failed
+constexpr std::uint32_t kCanFlood = 1u << 12;          // rx frame bound hit for flood_cycles cycles
+constexpr std::uint32_t kNotLocalized = 1u << 13;      // vision/GNSS never matched yet (repeat)
+constexpr std::uint32_t kFeedbackLost = 1u << 14;      // an enabled drive's TPDO stopped
+constexpr std::uint32_t kCameraFrozen = 1u << 15;      // repeated frames (localization thread)
+constexpr std::uint32_t kOdometryMismatch = 1u << 16;  // VO vs wheels: slip or kidnap
+constexpr std::uint32_t kCount = 17;                   // reasons defined (bits 0 .. kCount-1)
 }  // namespace stop_reason
 // "estimate-stale|drive-fault" into buf (no allocation).
 int format_stop_reasons(std::uint32_t reasons, char* buf, std::size_t size);
@@ -62,6 +64,8 @@ struct SafetyInputs {
   // Vision or GNSS has matched at least once (an estimate with source vision, gnss or
   // vision_gnss was accepted): the vertex-0 prior alone is not a localization.
   bool localized = false;
+  bool camera_frozen = false;  // the newest estimate's frame health (repeat only)
+  bool odometry_mismatch = false;
   double position_sigma_m = std::numeric_limits<double>::infinity();
   bool need_estimate = true;  // false in manual (joystick) driving
   bool drives_ready = false;  // every drive enabled (one booting late or re-enabling: false)

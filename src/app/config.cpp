@@ -196,6 +196,26 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
     s.get_positive("wheel_radius_m", k.wheel_radius_m);
     s.get_positive("velocity_units_per_rps", k.velocity_units_per_rps);
     s.get_positive("track_width_m", k.track_width_m);
+    s.get_positive("profile_accel_mps2", k.profile_accel_mps2);
+    s.get_positive("profile_decel_mps2", k.profile_decel_mps2);
+    s.get_positive("feedback_timeout_ms", k.feedback_timeout_ms);
+    s.get_positive("max_send_failures", k.max_send_failures);
+    s.get_positive("max_rx_frames_per_cycle", k.max_rx_frames_per_cycle);
+    s.get_positive("flood_cycles", k.flood_cycles);
+    auto at_most = [&](const char* key, double value, double max) {
+      if (value > max)
+        s.fail(s.node()[key] ? s.node()[key] : s.node(), key,
+               "must be <= " + std::to_string(static_cast<long long>(max)));
+    };
+    at_most("profile_accel_mps2", k.profile_accel_mps2, 50);
+    at_most("profile_decel_mps2", k.profile_decel_mps2, 50);
+    at_most("feedback_timeout_ms", k.feedback_timeout_ms, 5000);
+    at_most("max_send_failures", k.max_send_failures, 1000);
+    at_most("max_rx_frames_per_cycle", k.max_rx_frames_per_cycle, 4096);
+    at_most("flood_cycles", k.flood_cycles, 1000);
+    if (k.feedback_timeout_ms < 2 * k.period_ms)
+      s.fail(s.node()["feedback_timeout_ms"] ? s.node()["feedback_timeout_ms"] : s.node(),
+             "feedback_timeout_ms", "must be at least two period_ms");
   }
   {
     Section s = top.sub("tracker");
@@ -212,6 +232,13 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
     s.get_positive("estimate_timeout_s", f.estimate_timeout_s);
     s.get_positive("max_position_sigma_m", f.max_position_sigma_m);
     s.get_positive("stop_decel_mps2", f.stop_decel_mps2);
+    s.get_positive("camera_freeze_frames", f.camera_freeze_frames);
+    s.get_positive("slip_window_s", f.slip_window_s);
+    s.get_positive("max_slip_m", f.max_slip_m);
+    s.get_positive("max_slip_fraction", f.max_slip_fraction);
+    if (f.camera_freeze_frames > 1000)
+      s.fail(s.node()["camera_freeze_frames"], "camera_freeze_frames", "must be <= 1000");
+    if (f.slip_window_s > 20.0) s.fail(s.node()["slip_window_s"], "slip_window_s", "must be <= 20");
     s.get("deadman_device", f.deadman_device);
     s.get("deadman_button", f.deadman_button);
     if (f.deadman_button < 0 || f.deadman_button > 31)
@@ -240,6 +267,22 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
     s.get("event_timeout_s", j.event_timeout_s);
     if (!(j.event_timeout_s >= 0.0 && j.event_timeout_s <= 60.0))
       s.fail(s.node()["event_timeout_s"], "event_timeout_s", "must be 0 (off) .. 60");
+  }
+  {
+    // The drives' ramps are a backstop: slower than relazy's own they would lag every start and
+    // lengthen every stop.
+    const YAML::Node& root = top.node();
+    const YAML::Node can = root && root.IsMap() ? root["can"] : YAML::Node();
+    auto at = [&](const char* key) {
+      return can && can.IsMap() && can[key] ? can[key] : (can ? can : root);
+    };
+    const Section where(YAML::Node(), "can", file);  // for the message only
+    if (c.can.profile_accel_mps2 < c.tracker.max_accel_mps2)
+      where.fail(at("profile_accel_mps2"), "profile_accel_mps2",
+                 "must be >= tracker.max_accel_mps2");
+    if (c.can.profile_decel_mps2 < c.safety.stop_decel_mps2)
+      where.fail(at("profile_decel_mps2"), "profile_decel_mps2",
+                 "must be >= safety.stop_decel_mps2");
   }
   {
     Section s = top.sub("map");

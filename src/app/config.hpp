@@ -77,6 +77,14 @@ struct CanConfig {
   double wheel_radius_m = 0.15;
   double velocity_units_per_rps = 1.0;  // drive velocity units (0x60FF) per motor rev/s
   double track_width_m = 0.5;           // effective (skid-steer) track width
+  // The drives' own ramps (0x6083/0x6084, wheel surface): at least tracker.max_accel_mps2 and
+  // safety.stop_decel_mps2, so relazy's ramps govern and these only catch a step.
+  double profile_accel_mps2 = 2.0;
+  double profile_decel_mps2 = 4.0;
+  int feedback_timeout_ms = 200;     // enabled drive without TPDO (velocity) this long: fault
+  int max_send_failures = 10;        // failed sends in a row that stop the robot
+  int max_rx_frames_per_cycle = 64;  // frames handled per motor cycle (the rest wait)
+  int flood_cycles = 25;             // cycles in a row at that bound that stop the robot
 };
 
 struct TrackerConfig {
@@ -91,6 +99,13 @@ struct SafetyConfig {
   double estimate_timeout_s = 1.0;
   double max_position_sigma_m = 0.5;  // dead-reckoning uncertainty that stops the robot
   double stop_decel_mps2 = 1.0;
+  // Localization health (src/app/frame_health.hpp): frames in a row repeated (same time, or the
+  // same pixels while the wheels turn) that mean a frozen camera; VO against the wheels over
+  // slip_window_s, tolerated up to max(max_slip_m, max_slip_fraction x wheel distance).
+  int camera_freeze_frames = 10;
+  double slip_window_s = 2.0;
+  double max_slip_m = 0.5;
+  double max_slip_fraction = 0.5;
   // The supervisor's dead-man: when a device is set, driving (teach and repeat) needs this
   // button held; released, disconnected or silent stops the robot (latched). The device may be
   // joystick.device (one reader for both) or another one.

@@ -30,11 +30,20 @@ RepeatSessionConfig repeat_session_config(const RelazyConfig& cfg) {
   return rc;
 }
 
+FrameHealthConfig frame_health_config(const RelazyConfig& cfg) {
+  FrameHealthConfig h;
+  h.freeze_frames = cfg.safety.camera_freeze_frames;
+  h.window_s = cfg.safety.slip_window_s;
+  h.slip_m = cfg.safety.max_slip_m;
+  h.slip_fraction = cfg.safety.max_slip_fraction;
+  return h;
+}
+
 LocalizationPipeline::LocalizationPipeline(const RelazyConfig& config, RunMode mode,
                                            map::MapStore& store, std::uint32_t teach_run,
                                            const vision::StereoCamera& camera,
                                            map::VertexLoader* loader)
-    : mode_(mode) {
+    : mode_(mode), health_(frame_health_config(config)) {
   if (mode == RunMode::teach)
     teach_ = std::make_unique<TeachSession>(teach_session_config(config), store, camera);
   else
@@ -81,6 +90,8 @@ FrameOutcome LocalizationPipeline::process(const msg::StereoFrame& frame, const 
     }
   } else {
     out.estimate = repeat_->process(in, &out.keyframe);
+    out.estimate.health = health_.update(frame.t_mono, pixel_signature(left),
+                                         repeat_->travelled_m(), repeat_->vo_tracking(), wheel);
     out.vertex = out.estimate.vertex_index;
     if (recorder_) recorder_->record_estimate(out.estimate);
   }

@@ -7,7 +7,8 @@
 //
 // Consumes: GnssFix (add_gnss, in timestamp order, before the frame they precede) and rectified
 //           stereo frames with their CLOCK_MONOTONIC time and the wheel odometry current then.
-// Produces: per frame, in repeat mode, a msg::LocalizationEstimate (RepeatSession); in teach mode,
+// Produces: per frame, in repeat mode, a msg::LocalizationEstimate (RepeatSession) with its frame's
+//           health (FrameHealth: frozen camera, VO disagreeing with the wheels); in teach mode,
 //           whether the frame became a map vertex (TeachSession commits it to the MapStore).
 // Time: the sessions see CLOCK_MONOTONIC seconds (t_mono * 1e-9) for frames and fixes alike.
 // Recording (set_recorder): each input is handed to the InputRecorder just before the estimator
@@ -22,6 +23,7 @@
 #include "estimator/map/vertex_cache.hpp"
 #include "estimator/vision/stereo_camera.hpp"
 #include "src/app/config.hpp"
+#include "src/app/frame_health.hpp"
 #include "src/app/input_log.hpp"
 #include "src/app/input_recorder.hpp"
 #include "src/app/repeat_session.hpp"
@@ -36,6 +38,7 @@ enum class RunMode : std::uint8_t { teach, repeat };
 
 TeachSessionConfig teach_session_config(const RelazyConfig& config);
 RepeatSessionConfig repeat_session_config(const RelazyConfig& config);
+FrameHealthConfig frame_health_config(const RelazyConfig& config);
 
 struct FrameOutcome {
   bool keyframe = false;                // repeat: a live keyframe; teach: a new map vertex
@@ -75,6 +78,7 @@ class LocalizationPipeline {
   InputRecorder* recorder_ = nullptr;
   std::unique_ptr<TeachSession> teach_;
   std::unique_ptr<RepeatSession> repeat_;
+  FrameHealth health_;  // repeat: frozen camera, VO vs wheels (estimate.health)
 };
 
 }  // namespace relazy::app

@@ -26,6 +26,7 @@ void publish_estimate(EstimateMailbox& box, const msg::LocalizationEstimate& e) 
   std::memcpy(m.cov_T_qm, e.cov_T_qm.data(), sizeof m.cov_T_qm);
   m.source = e.source;
   m.safe = e.safe;
+  m.health = e.health;
   box.write(m);
 }
 
@@ -39,6 +40,7 @@ bool read_estimate(const EstimateMailbox& box, msg::LocalizationEstimate& out) {
   std::memcpy(out.cov_T_qm.data(), m.cov_T_qm, sizeof m.cov_T_qm);
   out.source = m.source;
   out.safe = m.safe;
+  out.health = m.health;
   return true;
 }
 
@@ -183,6 +185,8 @@ void MotorThread::cycle(msg::MonoNs now) {
   in.estimate_safe = have_est_ && est_.safe;
   in.estimate_valid = !est_invalid_;
   in.localized = localized_;
+  in.camera_frozen = have_est_ && (est_.health & msg::kHealthCameraFrozen);
+  in.odometry_mismatch = have_est_ && (est_.health & msg::kHealthOdometryMismatch);
   in.position_sigma_m =
       have_est_ ? msg::horizontal_sigma_m(est_) : std::numeric_limits<double>::infinity();
   in.drives_ready = master_.all_enabled();
@@ -197,8 +201,9 @@ void MotorThread::cycle(msg::MonoNs now) {
   in.can_send_failed = tx_fail_streak_ >= cfg_.max_send_failures;
   in.can_flood = flood_streak_ >= cfg_.flood_cycles;
   in.deadman_pressed = deadman;
-  in.tracker_fault =
-      mode == MotorMode::repeat && tracker_.status().mode == control::TrackerStatus::Mode::off_path;
+  in.tracker_fault = mode == MotorMode::repeat &&
+                     (tracker_.status().mode == control::TrackerStatus::Mode::off_path ||
+                      tracker_.status().mode == control::TrackerStatus::Mode::invalid_pose);
   if (stop_.exchange(false, std::memory_order_acq_rel)) safety_.stop();
   if (!shutting_down_ && shutdown_.load(std::memory_order_acquire)) {
     shutting_down_ = true;

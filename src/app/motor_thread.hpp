@@ -54,6 +54,7 @@ struct EstimateMail {
   double cov_T_qm[36];
   msg::LocalizationSource source;
   bool safe;
+  std::uint8_t health;
 };
 using EstimateMailbox = Mailbox<EstimateMail>;
 void publish_estimate(EstimateMailbox& box, const msg::LocalizationEstimate& e);

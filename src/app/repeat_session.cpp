@@ -206,6 +206,7 @@ msg::LocalizationEstimate RepeatSession::process(const vision::StereoInput& in, 
   KeyframeReport& rep = report ? *report : local;
   const vision::VoResult r = vo_->process(in);
   rep.vo = r;
+  last_vo_status_ = r.status;
 
   // Repeat odometry: distance travelled (for the live GNSS window) and the driving direction.
   const lie::Mat4 T_v_frame_kf = T_vc_ * r.T_ck.T * T_cv_;  // this frame from the keyframe, vehicle

@@ -90,6 +90,10 @@ class RepeatSession {
   const msg::LatencyHistogram& keyframe_latency() const { return keyframe_latency_; }
   // Estimates whose T_qm or covariance had a NaN/inf (published with safe = false).
   std::uint64_t non_finite_estimates() const { return non_finite_estimates_; }
+  // Distance visual odometry says the robot has travelled (m), and whether VO tracked the last
+  // frame (FrameHealth compares them with the wheels).
+  double travelled_m() const { return s_now_; }
+  bool vo_tracking() const { return last_vo_status_ == vision::VoStatus::kTracking; }
   const vision::VisualOdometry& vo() const { return *vo_; }
 
  private:
@@ -135,6 +139,7 @@ class RepeatSession {
   bool last_safe_ = true;
   double last_t_q_ = 0.0;
   std::uint64_t non_finite_estimates_ = 0;
+  vision::VoStatus last_vo_status_ = vision::VoStatus::kBadInput;
 
   msg::LatencyHistogram keyframe_latency_;
 };

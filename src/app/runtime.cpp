@@ -132,6 +132,9 @@ control::Cia402MasterConfig master_config(const RelazyConfig& c) {
   m.wheel_radius_m = c.can.wheel_radius_m;
   m.velocity_units_per_rps = c.can.velocity_units_per_rps;
   m.effective_track_width_m = c.can.track_width_m;
+  m.profile_accel_mps2 = c.can.profile_accel_mps2;
+  m.profile_decel_mps2 = c.can.profile_decel_mps2;
+  m.feedback_timeout_ns = std::int64_t{c.can.feedback_timeout_ms} * 1'000'000;
   return m;
 }
 
@@ -432,6 +435,9 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     mc.safety.estimate_timeout_s = cfg.safety.estimate_timeout_s;
     mc.safety.max_position_sigma_m = cfg.safety.max_position_sigma_m;
     mc.safety.stop_decel_mps2 = cfg.safety.stop_decel_mps2;
+    mc.max_send_failures = cfg.can.max_send_failures;
+    mc.max_rx_frames = cfg.can.max_rx_frames_per_cycle;
+    mc.flood_cycles = cfg.can.flood_cycles;
     // The dead-man (safety.deadman_device): held, or the robot stops, in teach and repeat.
     mc.safety.deadman_required = !cfg.safety.deadman_device.empty();
     mc.joystick = joystick_mapping(cfg.joystick);

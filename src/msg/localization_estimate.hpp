@@ -21,6 +21,10 @@ enum class LocalizationSource : std::uint8_t {
   vision_gnss,
 };
 
+// Health of the frame an estimate came from (src/app/frame_health.hpp); each flag stops the robot.
+constexpr std::uint8_t kHealthCameraFrozen = 1u << 0;      // repeated frames / times
+constexpr std::uint8_t kHealthOdometryMismatch = 1u << 1;  // VO and wheels disagree (slip, kidnap)
+
 struct LocalizationEstimate {
   MonoNs t_mono = 0;               // time of the live keyframe q
   std::uint32_t run_id = 0;        // map run of vertex m
@@ -28,7 +32,8 @@ struct LocalizationEstimate {
   Eigen::Matrix4d T_qm = Eigen::Matrix4d::Identity();
   Eigen::Matrix<double, 6, 6> cov_T_qm = Eigen::Matrix<double, 6, 6>::Identity();
   LocalizationSource source = LocalizationSource::none;
-  bool safe = false;  // false: uncertainty above threshold; the tracker must stop
+  bool safe = false;        // false: uncertainty above threshold; the tracker must stop
+  std::uint8_t health = 0;  // kHealth* flags (0: nothing wrong seen)
 };
 
 // Every entry of T_qm and of its covariance is a finite number. A non-finite estimate is never

@@ -148,7 +148,8 @@ TEST(RepeatLocalizer, GnssOnlyFusesWithPriorLikeTheClosedForm) {
   // Independent closed form: with the prior at the identity, the information-weighted mean of
   // the two measurements per axis, in the Lie algebra (xi = [rho; phi]) where both terms are
   // linear to first order. The remainder is the BCH term ½[ξ_gnss, ξ]: the axes fuse with different
-  // weights (x, y 0.94, yaw 0.67), so ξ is not parallel to ξ_gnss and |½ φ × ρ (w_ρ − w_φ)| ≈ 1e-3 m.
+  // weights (x, y 0.94, yaw 0.67), so ξ is not parallel to ξ_gnss and |½ φ × ρ (w_ρ − w_φ)| ≈ 1e-3
+  // m.
   auto fuse = [](double prior, double sp, double meas, double sm) {
     return (prior / (sp * sp) + meas / (sm * sm)) / (1 / (sp * sp) + 1 / (sm * sm));
   };
@@ -264,7 +265,9 @@ TEST(RepeatLocalizer, ANonFiniteEstimateIsNeverSafe) {
   EXPECT_TRUE(r.T_qm.allFinite());
   EXPECT_TRUE(r.cov.allFinite());
   EXPECT_NE(r.source, msg::LocalizationSource::vision);
-  if (r.safe) EXPECT_LE(position_sigma(r.cov), cfg.max_position_sigma_m);
+  if (r.safe) {
+    EXPECT_LE(position_sigma(r.cov), cfg.max_position_sigma_m);
+  }
 }
 
 TEST(RepeatLocalizer, SteadyStateMakesNoHeapAllocation) {

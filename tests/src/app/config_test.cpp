@@ -56,6 +56,29 @@ TEST(Config, WrongTypeAndRangeAreErrors) {
   expect_error("camera: [1, 2]\n", "robot.yaml:1: camera: expected a mapping");
 }
 
+TEST(Config, CanSafetyKeysHaveRangesAndMustNotUndercutRelazysRamps) {
+  const RelazyConfig d = parse_config("", "empty.yaml");
+  EXPECT_EQ(d.can.max_send_failures, 10);
+  EXPECT_EQ(d.can.max_rx_frames_per_cycle, 64);
+  EXPECT_EQ(d.can.feedback_timeout_ms, 200);
+  EXPECT_EQ(d.can.profile_accel_mps2, 2.0);
+  const RelazyConfig c = parse_config(
+      "can:\n  max_send_failures: 3\n  flood_cycles: 5\n  profile_decel_mps2: 1.5\n", "r.yaml");
+  EXPECT_EQ(c.can.max_send_failures, 3);
+  EXPECT_EQ(c.can.flood_cycles, 5);
+  EXPECT_EQ(c.can.profile_decel_mps2, 1.5);
+  expect_error("can:\n  max_send_failures: 0\n",
+               "robot.yaml:2: can.max_send_failures: must be > 0");
+  expect_error("can:\n  max_rx_frames_per_cycle: 100000\n",
+               "robot.yaml:2: can.max_rx_frames_per_cycle: must be <= 4096");
+  expect_error("can:\n  feedback_timeout_ms: 30\n",
+               "robot.yaml:2: can.feedback_timeout_ms: must be at least two period_ms");
+  expect_error("can:\n  profile_accel_mps2: 0.3\ntracker:\n  max_accel_mps2: 0.5\n",
+               "robot.yaml:2: can.profile_accel_mps2: must be >= tracker.max_accel_mps2");
+  expect_error("can:\n  period_ms: 20\nsafety:\n  stop_decel_mps2: 5\n",
+               "robot.yaml:1: can.profile_decel_mps2: must be >= safety.stop_decel_mps2");
+}
+
 TEST(Config, InputLogLimits) {
   const RelazyConfig c =
       parse_config("runtime:\n  log_max_mb: 500\n  log_dir_max_mb: 2000\n", "robot.yaml");
