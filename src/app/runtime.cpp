@@ -658,12 +658,12 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
       }
     }
     if (take_resume_request() && motor) motor->request_resume();
-    // --auto-resume (simulation): the operator's resume, repeated every 2 s until the drives
-    // have come up enabled once (a drive that booted before relazy may report a heartbeat loss
-    // first); any stop after that waits for a real resume (SIGUSR2).
+    // --auto-resume (simulation): the operator's resume, repeated every 2 s until it has taken
+    // effect once — the drives enabled (a drive that booted before relazy may report a heartbeat
+    // loss first) and the robot localized (not-localized holds until vision or GNSS matched);
+    // any stop after that waits for a real resume (SIGUSR2).
     if (opt.auto_resume && motor && !resumed) {
-      if (motor->stats().drives_enabled.load()) {
-        motor->request_resume();
+      if (motor->stats().drives_enabled.load() && motor->stats().stop_reasons.load() == 0) {
         resumed = true;
       } else if (now - last_resume_ns > 2'000'000'000) {
         motor->request_resume();

@@ -42,7 +42,7 @@ class LockstepBus final : public hal::can::CanBus {
     }
     const auto s = inner_.stats();
     const std::uint64_t arrived = s.rx_frames + s.rx_filtered + s.rx_malformed + s.rx_foreign;
-    return inner_.receive(out, arrived < expected ? 3 * kS : timeout_ns);
+    return inner_.receive(out, arrived < expected && !lossy ? 3 * kS : timeout_ns);
   }
   bool set_filters(std::span<const hal::can::CanFilter> f) override {
     return inner_.set_filters(f);
@@ -52,6 +52,8 @@ class LockstepBus final : public hal::can::CanBus {
   int fd() const override { return inner_.fd(); }
   std::uint64_t expected = 0;
   bool fail_sends = false;
+  // The OS drops datagrams once the master stops reading (a flood): do not wait for them.
+  bool lossy = false;
   std::uint64_t flood = 0;  // synthetic frames still queued
 
  private:
@@ -454,6 +456,7 @@ TEST(MotorThread, ACanFloodIsBoundedPerCycleAndStopsTheRobot) {
   EXPECT_FALSE(rig.motor->safety().latched() & control::stop_reason::kCanFlood);
   // A babbling node: 200 frames every cycle.
   rig.flood_per_cycle = 200;
+  rig.lock->lossy = true;
   const std::uint64_t rx0 = rig.motor->stats().frames_rx.load();
   rig.run_for(600 * kMs);
   EXPECT_TRUE(rig.motor->safety().latched() & control::stop_reason::kCanFlood);

@@ -239,7 +239,7 @@ TEST(RepeatLocalizer, ANonFiniteEstimateIsNeverSafe) {
   Mat6 nan_cov = diag6(0.01, 0.01);
   nan_cov(1, 1) = std::nan("");
   EXPECT_EQ(position_sigma(nan_cov), HUGE_VAL);
-  EXPECT_NEAR(position_sigma(diag6(0.01, 0.01)), 0.1, 1e-12);
+  EXPECT_NEAR(position_sigma(diag6(0.1, 0.01)), 0.1, 1e-12);  // diag6 takes sigmas
 
   const LocalizerConfig cfg = make_config();
   RepeatLocalizer loc(cfg);

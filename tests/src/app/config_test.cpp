@@ -76,7 +76,7 @@ TEST(Config, CanSafetyKeysHaveRangesAndMustNotUndercutRelazysRamps) {
   expect_error("can:\n  profile_accel_mps2: 0.3\ntracker:\n  max_accel_mps2: 0.5\n",
                "robot.yaml:2: can.profile_accel_mps2: must be >= tracker.max_accel_mps2");
   expect_error("can:\n  period_ms: 20\nsafety:\n  stop_decel_mps2: 5\n",
-               "robot.yaml:1: can.profile_decel_mps2: must be >= safety.stop_decel_mps2");
+               "robot.yaml:2: can.profile_decel_mps2: must be >= safety.stop_decel_mps2");
 }
 
 TEST(Config, InputLogLimits) {
