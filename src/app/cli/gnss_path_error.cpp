@@ -9,8 +9,9 @@
 //   x, y   UTM easting, northing, m    (required)
 //   sigma  1-σ horizontal, m           (required; empty or nan: unknown)
 //   s      distance along the path, m  (teach: required, signed, the map vertex at s = 0;
-//                                       live: optional odometry distance travelled; without it the
-//                                       distance between consecutive fixes stands in)
+//                                       live: optional odometry distance travelled; without it
+//                                       the distance along a robust constant-velocity fit of all
+//                                       the live fixes stands in (see robust_live_distance))
 //   fix    fix type name (none, single, dgps, rtk_float, rtk_fixed, ppp, ...)  (optional)
 // The teach window is the fixes with |s| <= W/2, the live window the last W metres.
 //
@@ -27,6 +28,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -178,6 +180,40 @@ void print_number(double v) {
   }
 }
 
+// No odometry column: the live fixes' distance travelled from the fixes themselves, in a way
+// outliers cannot inflate. Summing fix-to-fix distances cannot do that: one fix 3 m off adds 6 m,
+// and the "last W metres" shrink to the fixes after it. Instead the newest kCapacity fixes (in
+// time order) get one RANSAC constant-velocity fit (the same fit as the path error's, without its
+// minimum-travel test), and each fix's s is the distance along that fit at its time,
+// s_i = |β| (t_i − t_first): inliers and outliers alike are placed by their time, not by their
+// position. Exact on a straight line at constant speed; on a curve it is the chord speed of the
+// inliers, which is what a 1 m window needs. When the fixes give no such fit (too scattered, too
+// few inliers, a gap) there is no distance to trust: an InputError asks for the `s` column. With
+// fewer fixes than a fit needs, s stays 0 and the path error reports too_few_points as usual.
+void robust_live_distance(std::vector<GnssPoint>& pts, const relazy::gnss::PathErrorConfig& cfg) {
+  std::stable_sort(pts.begin(), pts.end(),
+                   [](const GnssPoint& a, const GnssPoint& b) { return a.t < b.t; });
+  for (GnssPoint& p : pts) p.s = 0.0;
+  if (static_cast<int>(pts.size()) < std::max(cfg.min_points, 2)) return;
+  relazy::gnss::GnssWindow all;
+  const std::size_t cap = relazy::gnss::GnssWindow::kCapacity;
+  const std::size_t first = pts.size() > cap ? pts.size() - cap : 0;
+  for (std::size_t i = first; i < pts.size(); ++i) all.push_live(pts[i], 0.0);
+  relazy::gnss::PathErrorConfig c = cfg;
+  c.min_travel_m = 0.0;
+  c.max_extrapolation_s = std::numeric_limits<double>::infinity();
+  const relazy::gnss::WindowFit f =
+      relazy::gnss::fit_window(all, pts.back().t, relazy::gnss::DriveDirection::forward, c);
+  if (f.status != relazy::gnss::PathErrorStatus::ok) {
+    throw InputError(std::string("the live CSV has no 's' column and its fixes give no robust "
+                                 "distance travelled (constant-velocity fit: ") +
+                     relazy::gnss::to_string(f.status) +
+                     "); pass the odometry distance travelled as column 's'");
+  }
+  const double speed = std::hypot(f.beta_x, f.beta_y);
+  for (GnssPoint& p : pts) p.s = speed * (p.t - pts.front().t);
+}
+
 struct Options {
   std::string teach, live, lever;
   double t_map = 0.0, t_live = 0.0, width = 1.0;
@@ -199,19 +235,7 @@ int run(const Options& o) {
 
   relazy::gnss::GnssWindow tw, lw;
   tw.recall_teach(teach.points, o.width / 2.0);
-  if (!live.has_s) {
-    // No odometry: the distance between consecutive fixes (in time order) stands in for it.
-    std::stable_sort(live.points.begin(), live.points.end(),
-                     [](const GnssPoint& a, const GnssPoint& b) { return a.t < b.t; });
-    double s = 0.0;
-    for (std::size_t i = 0; i < live.points.size(); ++i) {
-      if (i > 0) {
-        s += std::hypot(live.points[i].x - live.points[i - 1].x,
-                        live.points[i].y - live.points[i - 1].y);
-      }
-      live.points[i].s = s;
-    }
-  }
+  if (!live.has_s) robust_live_distance(live.points, cfg);
   for (const GnssPoint& p : live.points) lw.push_live(p, o.width);
 
   using relazy::gnss::DriveDirection;

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <string>
 
 #include "tests/estimator/gnss/synthetic_drive.hpp"
@@ -131,6 +132,73 @@ TEST_F(PathErrorCli, NoGnssTermPrintsTheReasonAndExitsOne) {
   EXPECT_EQ(r.out,
             "{\"valid\":false,\"reason\":\"too_few_points\",\"x\":null,\"y\":null,\"yaw\":null,"
             "\"inliers_teach\":10,\"inliers_live\":0,\"cov\":null}\n");
+}
+
+// Without an `s` column the live distance travelled comes from a robust fit, so outliers cannot
+// shrink the live window: 20 % gross outliers (1-5 m), 60 windows, every one gives the true error
+// (before: fix-to-fix distances, 35 of 60 refused as too_few_points).
+TEST_F(PathErrorCli, LiveWindowWithoutSColumnIsNotShrunkByOutliers) {
+  test::Drive teach;
+  teach.heading0 = 0.3;
+  teach.t0 = 50.0;
+  test::FixModel clean;
+  write_csv(dir_ + "/teach.csv", test::teach_fixes(teach, 50.0, 0.5, clean, nullptr), true);
+  test::FixModel m;
+  m.noise = 0.0;
+  m.outlier_probability = 0.2;
+  std::mt19937_64 rng(7);
+  int valid = 0, windows_with_outliers = 0;
+  double sum2 = 0.0;
+  for (int w = 0; w < 60; ++w) {
+    test::Drive live = teach;
+    live.t0 = 200.0 + 10.0 * w;
+    live.p0 = teach.p0 + Eigen::Vector2d(-0.1, 0.2);  // 0.2 m beside the path, behind m
+    const double t_q = live.t0;
+    std::vector<GnssPoint> fixes = test::live_fixes(live, t_q, 1.0, m, &rng);
+    int outliers = 0;
+    for (const GnssPoint& p : fixes)
+      outliers += (Eigen::Vector2d(p.x, p.y) - live.position(p.t)).norm() > 0.5;
+    windows_with_outliers += outliers > 0;
+    write_csv(dir_ + "/live.csv", fixes, false);
+    const CliRun r = run("--teach " + dir_ + "/teach.csv --live " + dir_ +
+                         "/live.csv --t-map 50 --t-live " + std::to_string(t_q));
+    const auto t = test::true_path_error(teach.pose(50.0), live.pose(t_q));
+    if (r.exit_code != 0) {
+      ADD_FAILURE() << "window " << w << ": " << r.out;
+      continue;
+    }
+    ++valid;
+    const double ex = json_number(r.out, "x") - t.x, ey = json_number(r.out, "y") - t.y;
+    sum2 += ex * ex + ey * ey;
+    EXPECT_GE(json_number(r.out, "inliers_live"), 9.0) << "window " << w << ": " << r.out;
+  }
+  EXPECT_GE(windows_with_outliers, 50);  // the outliers are really there
+  EXPECT_EQ(valid, 60);
+  EXPECT_LT(std::sqrt(sum2 / std::max(valid, 1)), 1e-3);  // noise-free inliers: exact
+}
+
+// Live fixes that give no robust fit and no `s`: refused (exit 2), never a made-up distance.
+TEST_F(PathErrorCli, LiveWindowWithoutSAndNoConsensusAsksForS) {
+  test::Drive d;
+  d.t0 = 10.0;
+  test::FixModel clean;
+  write_csv(dir_ + "/teach.csv", test::teach_fixes(d, 10.0, 0.5, clean, nullptr), true);
+  std::vector<GnssPoint> scattered = test::live_fixes(d, 20.0, 1.0, clean, nullptr);
+  for (std::size_t i = 0; i < scattered.size(); ++i) {
+    scattered[i].x += 2.0 * std::cos(2.4 * static_cast<double>(i));
+    scattered[i].y += 2.0 * std::sin(2.4 * static_cast<double>(i));
+  }
+  write_csv(dir_ + "/live.csv", scattered, false);
+  const std::string cmd = kBinary + " gnss path-error --teach " + dir_ + "/teach.csv --live " +
+                          dir_ + "/live.csv --t-map 10 --t-live 20 2>&1 >/dev/null";
+  FILE* p = popen(cmd.c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  std::string err;
+  char buf[1024];
+  while (std::fgets(buf, sizeof buf, p) != nullptr) err += buf;
+  const int status = pclose(p);
+  EXPECT_EQ(WIFEXITED(status) ? WEXITSTATUS(status) : -1, 2);
+  EXPECT_NE(err.find("column 's'"), std::string::npos) << err;
 }
 
 TEST_F(PathErrorCli, BadInputExitsTwo) {
