@@ -14,6 +14,9 @@ gnss:
   baud: 115200
   min_fix: rtk_float
   window_width_m: 1.0
+  # odometry: the fixes aligned to the odometry-predicted antenna track (pose at the keyframe, no
+  # lag on curves); constant_velocity: the paper's regression (eqs. 3-5), for comparison.
+  window_model: odometry
   sigma: [0.04, 0.04, 1.0, 10.0, 10.0, 1.5]
 can:
   bus: socketcan:can0

@@ -15,6 +15,9 @@ gnss:
   baud: 115200
   min_fix: rtk_float
   window_width_m: 1.0
+  # odometry: the fixes aligned to the odometry-predicted antenna track (pose at the keyframe, no
+  # lag on curves); constant_velocity: the paper's regression (eqs. 3-5), for comparison.
+  window_model: odometry
   # GNSS gives position; its heading, from 1 m windows under a place-dependent multipath bias, is
   # weak: with yaw sigma 2 deg the GNSS-only night repeat weaved +-0.2 m (tools/experiment).
   sigma: [0.05, 0.05, 1.0, 10.0, 10.0, 10.0]

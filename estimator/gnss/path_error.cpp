@@ -319,28 +319,32 @@ WindowFit fit_window(const GnssWindow& window, double t_key, DriveDirection dire
 PathError compute_path_error(const GnssWindow& teach, double t_m, DriveDirection teach_direction,
                              const GnssWindow& live, double t_q, DriveDirection live_direction,
                              const PathErrorConfig& cfg) {
+  const WindowFit tf = fit_window(teach, t_m, teach_direction, cfg);
+  if (tf.status != PathErrorStatus::ok) return combine_window_fits(tf, WindowFit{});
+  return combine_window_fits(tf, fit_window(live, t_q, live_direction, cfg));
+}
+
+PathError combine_window_fits(const WindowFit& teach, const WindowFit& live) {
   PathError e;
-  e.teach = fit_window(teach, t_m, teach_direction, cfg);
-  if (e.teach.status != PathErrorStatus::ok) {
-    e.status = e.teach.status;
+  e.teach = teach;
+  e.live = live;
+  if (teach.status != PathErrorStatus::ok) {
+    e.status = teach.status;
     e.side = WindowSide::teach;
     return e;
   }
-  e.live = fit_window(live, t_q, live_direction, cfg);
-  if (e.live.status != PathErrorStatus::ok) {
-    e.status = e.live.status;
+  if (live.status != PathErrorStatus::ok) {
+    e.status = live.status;
     e.side = WindowSide::live;
     return e;
   }
-
   // eq. (7): r_q^{mq} = C_q0 (r_0^{m0} − r_0^{q0}); C_qm = C_q0 C_0m = Rz(θ_m − θ_q).
-  const Eigen::Matrix2d Cq0 = rot2(e.live.theta).transpose();
-  const Eigen::Vector2d d(e.teach.x - e.live.x, e.teach.y - e.live.y);
+  const Eigen::Matrix2d Cq0 = rot2(live.theta).transpose();
+  const Eigen::Vector2d d(teach.x - live.x, teach.y - live.y);
   const Eigen::Vector2d r = Cq0 * d;
   e.x = r.x();
   e.y = r.y();
-  e.yaw = wrap_angle(e.teach.theta - e.live.theta);
-
+  e.yaw = wrap_angle(teach.theta - live.theta);
   // eq. (8): planar T_qm (the paper writes its rotation with θ_qm = −yaw).
   const double c = std::cos(e.yaw), sn = std::sin(e.yaw);
   e.T_qm.setIdentity();
@@ -350,10 +354,9 @@ PathError compute_path_error(const GnssWindow& teach, double t_m, DriveDirection
   e.T_qm(1, 1) = c;
   e.T_qm(0, 3) = e.x;
   e.T_qm(1, 3) = e.y;
-
   // First-order propagation of the two (independent) windows' pose covariances.
   Eigen::Matrix2d dCq0;  // dC_q0/dθ_q
-  const double cq = std::cos(e.live.theta), sq = std::sin(e.live.theta);
+  const double cq = std::cos(live.theta), sq = std::sin(live.theta);
   dCq0 << -sq, cq, -cq, -sq;
   Eigen::Matrix3d Jm = Eigen::Matrix3d::Zero(), Jq = Eigen::Matrix3d::Zero();
   Jm.block<2, 2>(0, 0) = Cq0;
@@ -361,7 +364,7 @@ PathError compute_path_error(const GnssWindow& teach, double t_m, DriveDirection
   Jq.block<2, 2>(0, 0) = -Cq0;
   Jq.block<2, 1>(0, 2) = dCq0 * d;
   Jq(2, 2) = -1.0;
-  e.cov = Jm * e.teach.cov_pose * Jm.transpose() + Jq * e.live.cov_pose * Jq.transpose();
+  e.cov = Jm * teach.cov_pose * Jm.transpose() + Jq * live.cov_pose * Jq.transpose();
   e.status = PathErrorStatus::ok;
   e.side = WindowSide::none;
   return e;

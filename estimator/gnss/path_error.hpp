@@ -31,6 +31,11 @@
 
 namespace relazy::gnss {
 
+// How a window's fixes become the vehicle pose at the key time: the paper's constant-velocity
+// regression (fit_window, eqs. 3-5), or the fixes aligned to the odometry-predicted antenna track
+// (fit_window_odometry, motion_window.hpp), which has no lag on curves.
+enum class WindowModel : std::uint8_t { odometry = 0, constant_velocity };
+
 // Why there is no GNSS term (ok when there is one).
 enum class PathErrorStatus : std::uint8_t {
   ok = 0,
@@ -55,6 +60,7 @@ struct PathErrorConfig {
   // Window width W for whoever fills the windows (GnssWindow::recall_teach with W/2, push_live /
   // trim_live with W); compute_path_error() takes the windows as given.
   double width_m = 1.0;
+  WindowModel window_model = WindowModel::odometry;  // for whoever picks the fit (RepeatSession)
   int min_points = 4;           // usable fixes per window (and RANSAC inliers)
   double min_travel_m = 0.3;    // distance spanned by a window, odometry and fitted
   double min_speed_mps = 0.05;  // fitted speed, below which the heading is noise
@@ -67,6 +73,7 @@ struct PathErrorConfig {
   int ransac_max_iterations = 64;
   double ransac_confidence = 0.999;
   std::uint64_t ransac_seed = 0x9E3779B97F4A7C15ull;
+  double fit_dcs_k = 3.0;  // odometry model: DCS on the whitened inlier residuals after RANSAC
   Eigen::Matrix4d T_vehicle_antenna = Eigen::Matrix4d::Identity();
 };
 
@@ -102,7 +109,13 @@ struct PathError {
 WindowFit fit_window(const GnssWindow& window, double t_key, DriveDirection direction,
                      const PathErrorConfig& cfg);
 
-// The path-tracking error between map vertex m (teach time t_m) and live keyframe q (time t_q).
+// The path-tracking error from two fitted windows (eqs. 7-8), whichever window model fitted
+// them (the constant-velocity fit_window here, or fit_window_odometry in motion_window.hpp):
+// the teach window's failure first, then the live one's.
+PathError combine_window_fits(const WindowFit& teach, const WindowFit& live);
+
+// The path-tracking error between map vertex m (teach time t_m) and live keyframe q (time t_q),
+// both windows by the constant-velocity model.
 PathError compute_path_error(const GnssWindow& teach, double t_m, DriveDirection teach_direction,
                              const GnssWindow& live, double t_q, DriveDirection live_direction,
                              const PathErrorConfig& cfg);

@@ -161,6 +161,7 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
     s.get_positive("baud", g.baud);
     s.get_one_of("min_fix", g.min_fix, {"single", "dgps", "ppp", "rtk_float", "rtk_fixed"});
     s.get_positive("window_width_m", g.window_width_m);
+    s.get_one_of("window_model", g.window_model, {"odometry", "constant_velocity"});
     s.get_positive("min_points", g.min_points);
     s.get("min_speed_mps", g.min_speed_mps);
     s.get_positive("max_gap_s", g.max_gap_s);

@@ -52,6 +52,9 @@ struct GnssConfig {
   int baud = 115200;
   std::string min_fix = "rtk_float";  // weakest fix type used by the path-tracking error
   double window_width_m = 1.0;        // teach and live window length along the path
+  // How a window's fixes give the pose at the keyframe: aligned to the odometry-predicted antenna
+  // track (no lag on curves), or the paper's constant-velocity regression (eqs. 3-5).
+  std::string window_model = "odometry";  // odometry | constant_velocity
   int min_points = 4;
   double min_speed_mps = 0.05;
   double max_gap_s = 1.0;

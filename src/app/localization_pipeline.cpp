@@ -17,6 +17,12 @@ RepeatSessionConfig repeat_session_config(const RelazyConfig& cfg) {
   rc.T_vehicle_camera = cfg.robot.T_vehicle_camera.matrix();
   rc.vo.features.max_features = cfg.camera.max_features;
   rc.path_error.width_m = cfg.gnss.window_width_m;
+  rc.path_error.window_model = cfg.gnss.window_model == "constant_velocity"
+                                   ? gnss::WindowModel::constant_velocity
+                                   : gnss::WindowModel::odometry;
+  for (msg::FixType t : {msg::FixType::single, msg::FixType::dgps, msg::FixType::ppp,
+                         msg::FixType::rtk_float, msg::FixType::rtk_fixed})
+    if (cfg.gnss.min_fix == msg::to_string(t)) rc.path_error.min_fix = t;
   rc.path_error.min_points = cfg.gnss.min_points;
   rc.path_error.min_speed_mps = cfg.gnss.min_speed_mps;
   rc.path_error.max_time_gap_s = cfg.gnss.max_gap_s;

@@ -52,9 +52,12 @@ RepeatSession::RepeatSession(const RepeatSessionConfig& config, map::MapStore& s
       matches_(config.max_landmarks),
       teach_points_(gnss::GnssWindow::kCapacity * 4),
       vertex_t_(2 * config.teach_window_vertices + 1),
-      vertex_s_(2 * config.teach_window_vertices + 1) {
+      vertex_s_(2 * config.teach_window_vertices + 1),
+      teach_poses_(2 * config.teach_window_vertices + 1),
+      live_poses_(kOdoHistory) {
   if (teach_vertices_ == 0)
-    throw std::runtime_error(store.path() + ": run " + std::to_string(teach_run) + " has no vertices");
+    throw std::runtime_error(store.path() + ": run " + std::to_string(teach_run) +
+                             " has no vertices");
   if (2 * config.teach_window_vertices + 4 > config.cache_slots)
     throw std::runtime_error("repeat: cache_slots must exceed twice teach_window_vertices + 4");
   vision::VoConfig vo = config.vo;
@@ -90,7 +93,8 @@ double RepeatSession::live_distance_at(double t) const {
   // Newest first; linear interpolation between the two samples around t.
   const OdoSample* newer = nullptr;
   for (int i = 0; i < odo_count_; ++i) {
-    const OdoSample& o = odo_[static_cast<std::size_t>((odo_head_ - i + kOdoHistory) % kOdoHistory)];
+    const OdoSample& o =
+        odo_[static_cast<std::size_t>((odo_head_ - i + kOdoHistory) % kOdoHistory)];
     if (o.t <= t) {
       if (!newer || newer->t <= o.t) return o.s;
       const double a = (t - o.t) / (newer->t - o.t);
@@ -118,19 +122,35 @@ void RepeatSession::build_teach_window(std::uint32_t m, double* t_m) {
   const std::uint32_t first = m > w ? m - w : 0;
   const std::uint32_t last = std::min(teach_vertices_ - 1, m + w);
   cache_.prefetch(run_, first, last);
-  // Distance along the teach path of each vertex (cumulative edge lengths), s = 0 at `first`.
-  int nv = 0, np = 0;
+  // Distance along the teach path of each vertex (cumulative edge lengths), s = 0 at `first`;
+  // and each vertex's vehicle pose relative to m, T_{m,k} = T_{m,k-1} T_{k,k-1}⁻¹ (vehicle
+  // frames), for the odometry window model: valid from the first vertex whose chain to m is
+  // unbroken (pose_from) on.
+  int nv = 0, np = 0, pose_from = 0, m_index = -1;
   double s = 0.0, s_m = 0.0;
+  lie::Mat4 T_first_k = lie::Mat4::Identity();  // T_{first',k}, first' = pose_from's vertex
   for (std::uint32_t k = first; k <= last; ++k) {
     const map::CachedVertex* v = cache_.find({run_, k});
     if (!v) break;
     if (k > first && v->T_k_km1) s += v->T_k_km1->T.topRightCorner<3, 1>().norm();
+    if (k > first) {
+      if (v->T_k_km1) {
+        T_first_k = T_first_k * lie::se3_inverse(T_vc_ * v->T_k_km1->T * T_cv_);
+      } else if (m_index < 0) {
+        pose_from = nv;  // chain broken before m: start again here
+        T_first_k.setIdentity();
+      } else {
+        break;  // broken after m: the vertices beyond have no pose relative to m
+      }
+    }
     if (k == m) {
       s_m = s;
       *t_m = v->vertex.t_s;
+      m_index = nv;
     }
     vertex_t_[static_cast<std::size_t>(nv)] = v->vertex.t_s;
     vertex_s_[static_cast<std::size_t>(nv)] = s;
+    teach_poses_[static_cast<std::size_t>(nv)] = {v->vertex.t_s, T_first_k};
     ++nv;
     for (const map::GnssPoint& g : v->vertex.gnss) {
       if (np >= static_cast<int>(teach_points_.size())) break;
@@ -143,6 +163,44 @@ void RepeatSession::build_teach_window(std::uint32_t m, double* t_m) {
                              {vertex_s_.data(), static_cast<std::size_t>(nv)}, s_m);
   teach_window_.clear();
   teach_window_.recall_teach(pts, 0.5 * config_.path_error.width_m);
+  // Poses relative to m: T_{m,k} = T_{first',m}⁻¹ T_{first',k}, moved to the front of the buffer.
+  n_teach_poses_ = 0;
+  if (m_index >= pose_from) {
+    const lie::Mat4 T_m_first =
+        lie::se3_inverse(teach_poses_[static_cast<std::size_t>(m_index)].T_key_vehicle);
+    for (int i = pose_from; i < nv; ++i) {
+      gnss::PoseSample& p = teach_poses_[static_cast<std::size_t>(n_teach_poses_++)];
+      p = teach_poses_[static_cast<std::size_t>(i)];
+      p.T_key_vehicle = T_m_first * p.T_key_vehicle;
+    }
+  }
+}
+
+gnss::PathError RepeatSession::odometry_path_error(double t_m, double t_q) {
+  const gnss::PathErrorConfig& cfg = config_.path_error;
+  // A fix between two vertices (or frames) further apart than this has no trustworthy pose.
+  const double max_gap = cfg.max_time_gap_s;
+  const double max_extrapolation = 0.2;  // s beyond the first / last pose sample
+  gnss::predict_antenna_track(teach_window_, {teach_poses_.data(), std::size_t(n_teach_poses_)},
+                              cfg.T_vehicle_antenna, max_gap, max_extrapolation, teach_antenna_);
+  const gnss::WindowFit teach = gnss::fit_window_odometry(
+      teach_window_, {teach_antenna_.data(), std::size_t(teach_window_.size())}, t_m, cfg);
+  if (teach.status != gnss::PathErrorStatus::ok) return gnss::combine_window_fits(teach, {});
+  // Live: the frames' VO poses, oldest first, relative to keyframe q (the newest sample):
+  // T_{q,v(t)} = T_{world,q}⁻¹ T_{world,v(t)}.
+  const int n = odo_count_;
+  const lie::Mat4 T_q_world =
+      lie::se3_inverse(odo_[static_cast<std::size_t>(odo_head_)].T_world_vehicle);
+  for (int i = 0; i < n; ++i) {
+    const OdoSample& o =
+        odo_[static_cast<std::size_t>((odo_head_ - (n - 1 - i) + kOdoHistory) % kOdoHistory)];
+    live_poses_[static_cast<std::size_t>(i)] = {o.t, T_q_world * o.T_world_vehicle};
+  }
+  gnss::predict_antenna_track(live_window_, {live_poses_.data(), std::size_t(n)},
+                              cfg.T_vehicle_antenna, max_gap, max_extrapolation, live_antenna_);
+  return gnss::combine_window_fits(
+      teach, gnss::fit_window_odometry(
+                 live_window_, {live_antenna_.data(), std::size_t(live_window_.size())}, t_q, cfg));
 }
 
 void RepeatSession::localize_keyframe(const vision::VoResult& r, double t_q, KeyframeReport& rep) {
@@ -183,10 +241,14 @@ void RepeatSession::localize_keyframe(const vision::VoResult& r, double t_q, Key
   live_window_.trim_live(s_now_, config_.path_error.width_m);
   rep.teach_fixes = teach_window_.size();
   rep.live_fixes = live_window_.size();
-  rep.gnss = gnss::compute_path_error(
-      teach_window_, t_m, gnss::DriveDirection::forward, live_window_, t_q,
-      speed_sign_ < 0 ? gnss::DriveDirection::reverse : gnss::DriveDirection::forward,
-      config_.path_error);
+  if (config_.path_error.window_model == gnss::WindowModel::odometry) {
+    rep.gnss = odometry_path_error(t_m, t_q);
+  } else {
+    rep.gnss = gnss::compute_path_error(
+        teach_window_, t_m, gnss::DriveDirection::forward, live_window_, t_q,
+        speed_sign_ < 0 ? gnss::DriveDirection::reverse : gnss::DriveDirection::forward,
+        config_.path_error);
+  }
 
   localization::LocalizationInput in;
   in.T_qm_prior = chain_.T_qm();
@@ -215,12 +277,14 @@ msg::LocalizationEstimate RepeatSession::process(const vision::StereoInput& in, 
   if (std::abs(d.x()) > 0.02) speed_sign_ = d.x() < 0 ? -1.0 : 1.0;
   s_now_ = std::max(s_now_, s_frame);
   if (r.new_keyframe && r.keyframe) {
-    const lie::Vec3 e = lie::se3_inverse(T_vc_ * r.keyframe->T_k_km1.T * T_cv_).topRightCorner<3, 1>();
+    const lie::Vec3 e =
+        lie::se3_inverse(T_vc_ * r.keyframe->T_k_km1.T * T_cv_).topRightCorner<3, 1>();
     if (r.keyframe->has_edge) s_keyframe_ += e.norm();
     s_now_ = std::max(s_now_, s_keyframe_);
   }
   odo_head_ = (odo_head_ + 1) % kOdoHistory;
-  odo_[static_cast<std::size_t>(odo_head_)] = {in.t_s, s_now_};
+  odo_[static_cast<std::size_t>(odo_head_)] = {in.t_s, s_now_,
+                                               lie::se3_inverse(T_vc_ * r.T_c_world * T_cv_)};
   odo_count_ = std::min(odo_count_ + 1, kOdoHistory);
 
   const bool kf = r.new_keyframe && r.keyframe != nullptr;

@@ -13,7 +13,11 @@
 //      nearest vertex m (estimator/localization/localization_chain.hpp);
 //   2. vision: m's landmarks matched to q's (MapMatcher, prior-guided windows, RANSAC);
 //   3. GNSS: the teach fixes logged within ±width/2 of m along the teach edges and the live fixes
-//      of the last `width` metres of repeat odometry give T̂_qm (estimator/gnss/path_error);
+//      of the last `width` metres of repeat odometry give T̂_qm (estimator/gnss/path_error). With
+//      path_error.window_model = odometry (the default) each window's fixes are aligned to the
+//      antenna track its odometry predicts (motion_window.hpp): live, the repeat VO poses of the
+//      frames around each fix carried to keyframe q; teach, the teach edges chained to vertex m
+//      and interpolated at each fix's time. Position and heading are then those at t_q and t_m.
 //   4. J_prior + J_vision + J_GNSS minimised by RepeatLocalizer (Dogleg, DCS).
 // Between keyframes the estimate is the keyframe's T_qm composed with VO's frame-to-keyframe
 // motion, so the tracker sees a fresh estimate every frame.
@@ -31,6 +35,7 @@
 #include <vector>
 
 #include "estimator/gnss/gnss_window.hpp"
+#include "estimator/gnss/motion_window.hpp"
 #include "estimator/gnss/path_error.hpp"
 #include "estimator/gnss/utm.hpp"
 #include "estimator/localization/localization_chain.hpp"
@@ -51,11 +56,11 @@ struct RepeatSessionConfig {
   localization::MapMatcherConfig matcher;
   gnss::PathErrorConfig path_error;
   lie::Mat4 T_vehicle_camera = lie::Mat4::Identity();
-  std::uint32_t cache_slots = 48;     // teach vertices held in memory around m
-  std::uint32_t max_landmarks = 2000; // per vertex
+  std::uint32_t cache_slots = 48;      // teach vertices held in memory around m
+  std::uint32_t max_landmarks = 2000;  // per vertex
   std::uint32_t max_gnss_per_vertex = 64;
   std::uint32_t teach_window_vertices = 8;  // vertices either side of m searched for teach fixes
-  std::uint32_t start_vertex = 0;     // where the robot starts on the teach path
+  std::uint32_t start_vertex = 0;           // where the robot starts on the teach path
 };
 
 struct KeyframeReport {
@@ -100,6 +105,7 @@ class RepeatSession {
   bool teach_edge(std::uint32_t k, lie::TransformWithCovariance& out);  // T_{k+1,k}, vehicle
   void localize_keyframe(const vision::VoResult& r, double t_q, KeyframeReport& rep);
   void build_teach_window(std::uint32_t m, double* t_m);
+  gnss::PathError odometry_path_error(double t_m, double t_q);
   double live_distance_at(double t) const;
 
   RepeatSessionConfig config_;
@@ -123,17 +129,23 @@ class RepeatSession {
   std::vector<gnss::GnssPoint> teach_points_;
   std::vector<double> vertex_t_, vertex_s_;
   gnss::GnssWindow teach_window_, live_window_;
+  // Odometry model: pose samples in the key frame and each window point's predicted antenna.
+  std::vector<gnss::PoseSample> teach_poses_, live_poses_;
+  int n_teach_poses_ = 0;
+  std::array<Eigen::Vector2d, gnss::GnssWindow::kCapacity> teach_antenna_{}, live_antenna_{};
 
-  // Repeat odometry: distance travelled, sampled per frame, for the live GNSS window.
+  // Repeat odometry, sampled per frame: distance travelled (for the live GNSS window) and the
+  // vehicle pose in VO's world frame (for the motion-compensated live window).
   struct OdoSample {
     double t = 0.0, s = 0.0;
+    lie::Mat4 T_world_vehicle = lie::Mat4::Identity();
   };
   static constexpr int kOdoHistory = 256;
   std::array<OdoSample, kOdoHistory> odo_{};
   int odo_head_ = -1, odo_count_ = 0;
-  double s_keyframe_ = 0.0;    // distance travelled at the last live keyframe
+  double s_keyframe_ = 0.0;  // distance travelled at the last live keyframe
   double s_now_ = 0.0;
-  double speed_sign_ = 1.0;    // +1 forward, -1 reverse (vehicle x)
+  double speed_sign_ = 1.0;  // +1 forward, -1 reverse (vehicle x)
   lie::Mat4 T_q_c_prev_ = lie::Mat4::Identity();
   msg::LocalizationSource last_source_ = msg::LocalizationSource::dead_reckoning;
   bool last_safe_ = true;

@@ -4,6 +4,8 @@
 
 #include <Eigen/Geometry>
 
+#include "src/app/localization_pipeline.hpp"
+
 namespace relazy::app {
 
 TEST(Config, ExampleConfigsLoad) {
@@ -77,6 +79,19 @@ TEST(Config, CanSafetyKeysHaveRangesAndMustNotUndercutRelazysRamps) {
                "robot.yaml:2: can.profile_accel_mps2: must be >= tracker.max_accel_mps2");
   expect_error("can:\n  period_ms: 20\nsafety:\n  stop_decel_mps2: 5\n",
                "robot.yaml:2: can.profile_decel_mps2: must be >= safety.stop_decel_mps2");
+}
+
+TEST(Config, GnssWindowModelAndMinimumFixReachTheRepeatSession) {
+  const RelazyConfig d = parse_config("", "empty.yaml");
+  EXPECT_EQ(d.gnss.window_model, "odometry");
+  EXPECT_EQ(repeat_session_config(d).path_error.window_model, gnss::WindowModel::odometry);
+  const RelazyConfig c = parse_config(
+      "gnss:\n  window_model: constant_velocity\n  min_fix: dgps\n", "robot.yaml");
+  const RepeatSessionConfig rc = repeat_session_config(c);
+  EXPECT_EQ(rc.path_error.window_model, gnss::WindowModel::constant_velocity);
+  EXPECT_EQ(rc.path_error.min_fix, msg::FixType::dgps);  // was ignored: always rtk_float
+  expect_error("gnss:\n  window_model: spline\n",
+               "robot.yaml:2: gnss.window_model: must be one of: odometry, constant_velocity");
 }
 
 TEST(Config, InputLogLimits) {

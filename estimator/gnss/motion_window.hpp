@@ -1,0 +1,62 @@
+#pragma once
+// Motion-compensated GNSS windows (DESIGN.md section 4, "beyond the paper"): a window's fixes
+// aligned to the odometry-predicted antenna track, which gives the vehicle's position and heading
+// AT the keyframe time, with no lag on curves.
+//
+// In:  the window's fixes (GnssWindow, time order), and for each of them the antenna position
+//      the odometry predicts at the fix's time in the key vehicle frame (x, y, m): live side, the
+//      repeat odometry carried to keyframe q; teach side, the teach edges around vertex m
+//      (predict_antenna_track below builds it from pose samples and the lever arm).
+// Out: WindowFit (path_error.hpp) with the vehicle frame's UTM position and heading at the key
+//      time and their 3x3 covariance; or the reason there is none.
+//
+// Model: fix_i = p + R(θ) a_i + n_i, n_i ~ N(0, σ_i² I), with a_i the predicted antenna position
+// (lever arm included) and (p, θ) the key vehicle frame in UTM. Solved by
+//   1. RANSAC (seeded, deterministic): minimal sample two fixes, one from each half of the window,
+//      θ = ∠(f_j − f_i) − ∠(a_j − a_i); MSAC cost with the threshold inlier_sigma_multiple σ_i;
+//   2. σ-weighted 2-D Procrustes on the consensus (closed form: θ = atan2 of the weighted cross
+//      and dot sums of the centred tracks, p = f̄ − R ā), re-classified until stable;
+//   3. DCS-reweighted Procrustes (k = fit_dcs_k on the whitened residual) over the inliers.
+// Covariance: (Σ w_i J_iᵀ J_i)⁻¹, J_i = [I₂, R J a_i] (J the 90° rotation), with the final
+// weights, scaled by the reduced χ² (2m − 3 degrees of freedom) when it exceeds one. The
+// odometry's own error over a window (centimetres of drift over one metre would be large; VO and
+// wheels give millimetres) is not in it.
+//
+// On a straight line at constant speed this is exactly the paper's eqs. (3)-(5): the centred
+// antenna track is v (t_i − t̄) along x, so θ = atan2(Σw Δt Δy, Σw Δt Δx) = atan2(β_y, β_x) and
+// p = x̄ + β (t_key − t̄) − R lever (tests/estimator/gnss/motion_window_test.cpp). Reverse driving
+// needs no special case: the odometry says which way the antenna moved.
+//
+// Pure computation: no I/O, no allocation, fixed-size Eigen.
+#include <Eigen/Core>
+#include <span>
+
+#include "estimator/gnss/gnss_window.hpp"
+#include "estimator/gnss/path_error.hpp"
+
+namespace relazy::gnss {
+
+// The vehicle pose (in the key vehicle frame) at time t, from odometry.
+struct PoseSample {
+  double t = 0.0;
+  Eigen::Matrix4d T_key_vehicle = Eigen::Matrix4d::Identity();
+};
+
+// For each point of `window`, the antenna position at the point's time in the key frame (x, y),
+// interpolated on SE(3) between the two pose samples around it (`poses` ascending in time).
+// A point outside the samples' time span by more than max_extrapolation_s, or between two
+// samples more than max_gap_s apart, gets NaN (unusable). Returns the number of usable points.
+int predict_antenna_track(const GnssWindow& window, std::span<const PoseSample> poses,
+                          const Eigen::Matrix4d& T_vehicle_antenna, double max_gap_s,
+                          double max_extrapolation_s, std::span<Eigen::Vector2d> antenna_in_key);
+
+// Fits one window (antenna_in_key parallel to window's points; NaN entries are unusable) and
+// returns the key vehicle frame's UTM pose. Checks, in order: usable fixes of at least min_fix
+// quality (too_few_points / fix_quality_below_minimum), gaps between fixes (time_gap_too_large),
+// the predicted track's extent below min_travel_m (too_little_motion: no heading), the consensus
+// (all_outliers). Deterministic.
+WindowFit fit_window_odometry(const GnssWindow& window,
+                              std::span<const Eigen::Vector2d> antenna_in_key, double t_key,
+                              const PathErrorConfig& cfg);
+
+}  // namespace relazy::gnss

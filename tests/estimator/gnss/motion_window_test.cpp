@@ -1,0 +1,269 @@
+// Motion-compensated GNSS windows (estimator/gnss/motion_window.hpp) against the paper's
+// constant-velocity regression (path_error.hpp) and the synthetic drives' truth.
+#include "estimator/gnss/motion_window.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <vector>
+
+#include "tests/estimator/gnss/synthetic_drive.hpp"
+#include "tests/support/alloc_counter.hpp"
+
+namespace relazy::gnss {
+namespace {
+
+using test::Drive;
+using test::FixModel;
+
+constexpr double kDeg = M_PI / 180.0;
+
+Eigen::Matrix4d planar(const test::Pose2& p) {
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  T(0, 0) = std::cos(p.theta);
+  T(0, 1) = -std::sin(p.theta);
+  T(1, 0) = std::sin(p.theta);
+  T(1, 1) = std::cos(p.theta);
+  T(0, 3) = p.p.x();
+  T(1, 3) = p.p.y();
+  return T;
+}
+
+// Odometry of a drive: vehicle poses in the key vehicle frame (the drive's pose at t_key), sampled
+// at `rate_hz` over [t0, t1] (what repeat VO or the teach edges give, here exact).
+std::vector<PoseSample> odometry(const Drive& d, double t_key, double t0, double t1,
+                                 double rate_hz = 15.0) {
+  std::vector<PoseSample> out;
+  const Eigen::Matrix4d T_w_key_inv = planar(d.pose(t_key)).inverse();
+  for (double t = t0; t <= t1 + 1e-9; t += 1.0 / rate_hz)
+    out.push_back({t, T_w_key_inv * planar(d.pose(t))});
+  return out;
+}
+
+WindowFit odometry_fit(const GnssWindow& w, const Drive& d, double t_key,
+                       const PathErrorConfig& cfg) {
+  const std::vector<PoseSample> poses =
+      odometry(d, t_key, w[0].t - 0.2, std::max(w[w.size() - 1].t, t_key) + 0.2);
+  std::vector<Eigen::Vector2d> a(static_cast<std::size_t>(w.size()));
+  EXPECT_EQ(predict_antenna_track(w, poses, cfg.T_vehicle_antenna, 0.5, 0.5, a), w.size());
+  return fit_window_odometry(w, a, t_key, cfg);
+}
+
+// The paper's eqs. (3)-(5) and the odometry model on a straight line at constant speed: the same
+// heading for any noise (θ = atan2(Σ w Δt Δy, Σ w Δt Δx) in both), the same position when the
+// odometry speed equals the fitted speed (noise-free fixes), with a lever arm, forwards and in
+// reverse.
+TEST(MotionWindow, StraightLineAtConstantSpeedEqualsThePaperRegression) {
+  for (int direction : {1, -1}) {
+    for (double heading : {0.0, 0.7, -2.5}) {
+      Drive d;
+      d.heading0 = heading;
+      d.speed = 0.8;
+      d.t0 = 30.0;
+      d.direction = direction;
+      FixModel m;
+      m.lever = Eigen::Vector3d(0.4, -0.2, 0.8);
+      PathErrorConfig cfg;
+      cfg.T_vehicle_antenna.block<3, 1>(0, 3) = m.lever;
+      const DriveDirection dir = direction > 0 ? DriveDirection::forward : DriveDirection::reverse;
+      SCOPED_TRACE(testing::Message() << "direction " << direction << " heading " << heading);
+      // Noise-free: both exact.
+      const GnssWindow w =
+          test::live_window(test::live_fixes(d, 30.0, 1.0, m, nullptr), d.speed * 30.0, 1.0);
+      const WindowFit cv = fit_window(w, 30.0, dir, cfg);
+      const WindowFit od = odometry_fit(w, d, 30.0, cfg);
+      ASSERT_EQ(cv.status, PathErrorStatus::ok);
+      ASSERT_EQ(od.status, PathErrorStatus::ok);
+      const test::Pose2 truth = d.pose(30.0);
+      // (1e-9: the UTM coordinates' rounding, 5e5 m at 1e-16 relative, over 1 m windows)
+      EXPECT_NEAR(od.x, cv.x, 1e-8);
+      EXPECT_NEAR(od.y, cv.y, 1e-8);
+      EXPECT_NEAR(wrap_angle(od.theta - cv.theta), 0.0, 1e-9);
+      EXPECT_NEAR(od.x, truth.p.x(), 1e-8);
+      EXPECT_NEAR(od.y, truth.p.y(), 1e-8);
+      EXPECT_NEAR(wrap_angle(od.theta - truth.theta), 0.0, 1e-9);
+      // With noise (well inside the reported σ, so no fix is down-weighted): the same heading.
+      m.noise = 0.005;
+      m.sigma = 0.02;
+      std::mt19937_64 rng(11);
+      for (int trial = 0; trial < 20; ++trial) {
+        const GnssWindow wn =
+            test::live_window(test::live_fixes(d, 30.0, 1.0, m, &rng), d.speed * 30.0, 1.0);
+        const WindowFit cvn = fit_window(wn, 30.0, dir, cfg);
+        const WindowFit odn = odometry_fit(wn, d, 30.0, cfg);
+        ASSERT_EQ(cvn.status, PathErrorStatus::ok);
+        ASSERT_EQ(odn.status, PathErrorStatus::ok);
+        ASSERT_EQ(cvn.inliers, odn.inliers);
+        EXPECT_NEAR(wrap_angle(odn.theta - cvn.theta), 0.0, 1e-9);
+        // Position differs only by (|β| − v)(t_key − t̄) along the heading.
+        const double speed_cv = std::hypot(cvn.beta_x, cvn.beta_y);
+        const Eigen::Vector2d along(std::cos(cvn.theta), std::sin(cvn.theta));
+        const double travel = direction > 0 ? 1.0 : -1.0;
+        const Eigen::Vector2d expected = Eigen::Vector2d(cvn.x, cvn.y) -
+                                         travel * (speed_cv - d.speed) * (30.0 - cvn.t_bar) * along;
+        EXPECT_NEAR(odn.x, expected.x(), 1e-6);
+        EXPECT_NEAR(odn.y, expected.y(), 1e-6);
+      }
+    }
+  }
+}
+
+// Arcs of radius 5-50 m: the live window of the last metre, the teach window centred on the
+// vertex. The constant-velocity live heading is the antenna's chord direction, that of W/2 ago
+// turned forward by the lever arm's lead (an antenna a metres ahead of the axle moves in the
+// direction the vehicle will have a metres on): it lags by κ (W/2 − a), W/(2R) with the antenna
+// over the axle. The odometry model's heading is the heading at the keyframe (within 0.1°), and
+// so is the path-tracking error.
+TEST(MotionWindow, ArcsHaveNoHeadingLagWhileConstantVelocityLagsByHalfTheWindow) {
+  const double width = 1.0;
+  double worst_od = 0.0;
+  for (const Eigen::Vector3d& lever :
+       {Eigen::Vector3d(0.0, 0.0, 0.7), Eigen::Vector3d(0.3, 0.1, 0.7)}) {
+    for (double radius : {5.0, 8.0, 20.0, 50.0}) {
+      for (int turn : {1, -1}) {
+        Drive teach;
+        teach.heading0 = 0.4;
+        teach.speed = 1.0;
+        teach.curvature = turn / radius;
+        teach.t0 = 20.0;
+        // The live run: the same circle 0.1 m inside/outside, slower, keyframe 0.2 m past m.
+        Drive live = teach;
+        const double lateral = 0.1;
+        const double r_live = radius - turn * lateral;
+        const Eigen::Vector2d c =
+            teach.p0 + radius * turn * Eigen::Vector2d(-std::sin(0.4), std::cos(0.4));
+        const double h = 0.4 + turn * 0.2 / radius;
+        live.heading0 = h;
+        live.speed = 0.6;
+        live.curvature = turn / r_live;
+        live.t0 = 50.0;
+        live.p0 = c + r_live * turn * Eigen::Vector2d(std::sin(h), -std::cos(h));
+        FixModel m;
+        m.lever = lever;
+        PathErrorConfig cfg;
+        cfg.T_vehicle_antenna.block<3, 1>(0, 3) = m.lever;
+        const GnssWindow tw =
+            test::teach_window(test::teach_fixes(teach, 20.0, width / 2, m, nullptr), width / 2);
+        const GnssWindow lw = test::live_window(test::live_fixes(live, 50.0, width, m, nullptr),
+                                                live.speed * 50.0, width);
+        const auto truth = test::true_path_error(teach.pose(20.0), live.pose(50.0));
+        SCOPED_TRACE(testing::Message()
+                     << "R " << radius << " turn " << turn << " lever x " << lever.x());
+
+        const PathError cv = compute_path_error(tw, 20.0, DriveDirection::forward, lw, 50.0,
+                                                DriveDirection::forward, cfg);
+        ASSERT_TRUE(cv.valid());
+        const double lag = turn * (width / 2.0 - lever.x()) / r_live;
+        EXPECT_NEAR(cv.live.theta - live.pose(50.0).theta, -lag, 0.1 * std::abs(lag));
+        if (lever.x() == 0.0) {
+          EXPECT_NEAR(cv.yaw - truth.yaw, turn * width / (2.0 * r_live),
+                      0.1 * width / (2 * r_live));
+        }
+
+        const PathError od = combine_window_fits(odometry_fit(tw, teach, 20.0, cfg),
+                                                 odometry_fit(lw, live, 50.0, cfg));
+        ASSERT_TRUE(od.valid()) << to_string(od.status);
+        EXPECT_LT(std::abs(od.yaw - truth.yaw), 0.1 * kDeg);
+        EXPECT_LT(std::abs(wrap_angle(od.live.theta - live.pose(50.0).theta)), 0.1 * kDeg);
+        EXPECT_LT(std::abs(wrap_angle(od.teach.theta - teach.pose(20.0).theta)), 0.1 * kDeg);
+        EXPECT_NEAR(od.x, truth.x, 1e-3);
+        EXPECT_NEAR(od.y, truth.y, 1e-3);
+        worst_od = std::max(worst_od, std::abs(od.yaw - truth.yaw));
+      }
+    }
+  }
+  std::printf("arcs R 5-50 m: odometry-window yaw error <= %.2e deg\n", worst_od / kDeg);
+}
+
+// Outliers: RANSAC then DCS keep the fit on the inliers; with RTK-like noise the heading and
+// position errors are consistent with the fit's covariance (NEES of (x, y, θ) near 3).
+TEST(MotionWindow, OutliersAreRejectedAndCovarianceMatchesScatter) {
+  Drive d;
+  d.heading0 = 1.0;
+  d.speed = 0.7;
+  d.curvature = 1.0 / 8.0;
+  d.t0 = 40.0;
+  FixModel m;
+  m.noise = 0.02;
+  m.sigma = 0.02;
+  m.outlier_probability = 0.2;
+  PathErrorConfig cfg;
+  std::mt19937_64 rng(5);
+  const test::Pose2 truth = d.pose(40.0);
+  double nees = 0.0;
+  int n = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const GnssWindow w =
+        test::live_window(test::live_fixes(d, 40.0, 1.0, m, &rng), d.speed * 40.0, 1.0);
+    const WindowFit f = odometry_fit(w, d, 40.0, cfg);
+    if (f.status != PathErrorStatus::ok) continue;
+    const Eigen::Vector3d e(f.x - truth.p.x(), f.y - truth.p.y(),
+                            wrap_angle(f.theta - truth.theta));
+    ASSERT_LT(std::hypot(e.x(), e.y()), 0.1) << "trial " << trial;
+    nees += e.dot(f.cov_pose.ldlt().solve(e));
+    ++n;
+  }
+  EXPECT_GE(n, 390);
+  nees /= n;
+  std::printf("odometry window, 20%% outliers: mean NEES %.2f over %d windows\n", nees, n);
+  // With DCS and the χ² scaling the covariance is conservative, never optimistic.
+  EXPECT_GT(nees, 1.5);
+  EXPECT_LT(nees, 3.6);
+}
+
+TEST(MotionWindow, StationaryRobotIsTooLittleMotion) {
+  Drive d;
+  d.speed = 1e-4;
+  d.t0 = 10.0;
+  FixModel m;
+  PathErrorConfig cfg;
+  GnssWindow w;
+  for (double t = 8.0; t <= 10.0; t += 0.1) w.push_live(test::make_fix(d, t, 0.0, m, nullptr), 1.0);
+  EXPECT_EQ(odometry_fit(w, d, 10.0, cfg).status, PathErrorStatus::too_little_motion);
+}
+
+TEST(MotionWindow, FixesOutsideTheOdometryAreUnusable) {
+  Drive d;
+  d.t0 = 10.0;
+  FixModel m;
+  PathErrorConfig cfg;
+  const GnssWindow w =
+      test::live_window(test::live_fixes(d, 10.0, 1.0, m, nullptr), d.speed * 10.0, 1.0);
+  // Odometry only for the last 0.3 s: the older fixes have no predicted antenna position.
+  const std::vector<PoseSample> poses = odometry(d, 10.0, 9.7, 10.0);
+  std::vector<Eigen::Vector2d> a(static_cast<std::size_t>(w.size()));
+  const int usable = predict_antenna_track(w, poses, cfg.T_vehicle_antenna, 0.5, 0.05, a);
+  EXPECT_LT(usable, w.size());
+  EXPECT_GE(usable, 3);
+  for (int i = 0; i < w.size(); ++i)
+    EXPECT_EQ(a[static_cast<std::size_t>(i)].allFinite(), w[i].t >= 9.65) << w[i].t;
+  EXPECT_EQ(fit_window_odometry(w, a, 10.0, cfg).status, PathErrorStatus::too_little_motion);
+}
+
+TEST(MotionWindow, IsAllocationFree) {
+  Drive d;
+  d.t0 = 10.0;
+  d.curvature = 0.1;
+  FixModel m;
+  m.noise = 0.01;
+  std::mt19937_64 rng(3);
+  PathErrorConfig cfg;
+  const GnssWindow w =
+      test::live_window(test::live_fixes(d, 10.0, 1.0, m, &rng), d.speed * 10.0, 1.0);
+  const std::vector<PoseSample> poses = odometry(d, 10.0, 8.0, 10.2);
+  std::vector<Eigen::Vector2d> a(static_cast<std::size_t>(w.size()));
+  const relazy::test::AllocCounter allocations;
+  predict_antenna_track(w, poses, cfg.T_vehicle_antenna, 0.5, 0.5, a);
+  const WindowFit f1 = fit_window_odometry(w, a, 10.0, cfg);
+  const WindowFit f2 = fit_window_odometry(w, a, 10.0, cfg);
+  EXPECT_EQ(allocations.count(), 0u);
+  ASSERT_EQ(f1.status, PathErrorStatus::ok);
+  EXPECT_EQ(f1.x, f2.x);
+  EXPECT_EQ(f1.theta, f2.theta);
+}
+
+}  // namespace
+}  // namespace relazy::gnss
