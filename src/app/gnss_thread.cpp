@@ -30,10 +30,12 @@ void GnssThread::stop() {
   if (thread_.joinable()) thread_.join();
 }
 
-void GnssThread::push(const msg::GnssFix& fix) {
+void GnssThread::push(const msg::GnssFix& received) {
+  msg::GnssFix fix = received;
+  fix.t_mono = clock_.measurement_time(received);
   if (!out_.push(fix)) stats_.fixes_dropped.fetch_add(1, std::memory_order_relaxed);
   stats_.fixes.fetch_add(1, std::memory_order_relaxed);
-  latency_.record_ns(msg::mono_now_ns() - fix.t_mono);
+  latency_.record_ns(msg::mono_now_ns() - received.t_mono);
 }
 
 void GnssThread::poll_once() {

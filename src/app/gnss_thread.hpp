@@ -5,6 +5,9 @@
 // Out: one msg::GnssFix per receiver epoch, pushed into a fixed-capacity SPSC queue to the
 //      localization thread (a full queue refuses the new fix and counts it); counters and a
 //      latency histogram (last byte of an epoch received -> fix pushed), readable from any thread.
+//      The fix's t_mono is its measurement time: the receiver's epoch time mapped to
+//      CLOCK_MONOTONIC by hal::gnss::ReceiverClock (robust offset, tracks drift); the arrival of
+//      the epoch's last byte only when the receiver gives no time.
 //
 // The loop: poll-read the port (timeout read_timeout_ms), feed the bytes with their
 // CLOCK_MONOTONIC receive time to hal::gnss::GnssDecoder, push every fix it completes. When the
@@ -17,6 +20,7 @@
 #include <thread>
 
 #include "hal/gnss/gnss_decoder.hpp"
+#include "hal/gnss/receiver_clock.hpp"
 #include "hal/serial/serial_port.hpp"
 #include "src/app/config.hpp"
 #include "src/app/spsc_queue.hpp"
@@ -65,6 +69,8 @@ class GnssThread {
   const msg::LatencyHistogram& latency() const { return latency_; }
   // Decoder counters: read them only while the thread is stopped (they are not atomic).
   const hal::gnss::GnssDecoder& decoder() const { return decoder_; }
+  // Receiver time mapping: read only while the thread is stopped.
+  const hal::gnss::ReceiverClock& receiver_clock() const { return clock_; }
 
  private:
   void push(const msg::GnssFix& fix);
@@ -73,6 +79,7 @@ class GnssThread {
   GnssQueue& out_;
   hal::SerialPort port_;
   hal::gnss::GnssDecoder decoder_;
+  hal::gnss::ReceiverClock clock_;
   std::uint8_t buf_[4096];
   msg::MonoNs last_bytes_ns_ = 0;
   bool flushed_since_bytes_ = true;
