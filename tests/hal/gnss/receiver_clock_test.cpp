@@ -97,7 +97,9 @@ TEST(ReceiverClock, SecondsOfDayUnwrapAtMidnight) {
     const double truth = mono0 + 0.1 * k;
     f.t_mono = static_cast<msg::MonoNs>(std::llround((truth + 0.07 + 0.02 * (k % 3)) * 1e9));
     const double e = msg::ns_to_s(clock.measurement_time(f)) - truth;
-    if (k > 3) EXPECT_NEAR(e, 0.07, 1e-6) << k;
+    if (k > 3) {
+      EXPECT_NEAR(e, 0.07, 1e-6) << k;
+    }
   }
   EXPECT_EQ(clock.counters().restarts, 0u);
   EXPECT_EQ(clock.counters().suspect, 0u);
@@ -123,7 +125,9 @@ TEST(ReceiverClock, TimeJumpsAreConfirmedBeforeTheyAreBelieved) {
     msg::GnssFix f = rx.fix(k, 0.06);
     f.t_utc -= 3.0;
     const double t = msg::ns_to_s(clock.measurement_time(f));
-    if (k >= 54) EXPECT_NEAR(t, rx.true_mono(f.t_utc + 3.0) + 0.06, 1e-6) << k;
+    if (k >= 54) {
+      EXPECT_NEAR(t, rx.true_mono(f.t_utc + 3.0) + 0.06, 1e-6) << k;
+    }
   }
   EXPECT_EQ(clock.counters().restarts, 1u);
 }
