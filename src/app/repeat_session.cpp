@@ -178,11 +178,15 @@ void RepeatSession::build_teach_window(std::uint32_t m, double* t_m) {
 
 gnss::PathError RepeatSession::odometry_path_error(double t_m, double t_q) {
   const gnss::PathErrorConfig& cfg = config_.path_error;
-  // A fix between two vertices (or frames) further apart than this has no trustworthy pose.
+  // A fix between two frames further apart than the fixes may be has no trustworthy pose; teach
+  // vertices are 0.3-2 m apart (seconds at a slow teach), and the twist between two of them is
+  // the arc driven, so a fix between them is interpolated unless the teach stopped there.
   const double max_gap = cfg.max_time_gap_s;
+  const double max_vertex_gap = 10.0;
   const double max_extrapolation = 0.2;  // s beyond the first / last pose sample
   gnss::predict_antenna_track(teach_window_, {teach_poses_.data(), std::size_t(n_teach_poses_)},
-                              cfg.T_vehicle_antenna, max_gap, max_extrapolation, teach_antenna_);
+                              cfg.T_vehicle_antenna, max_vertex_gap, max_extrapolation,
+                              teach_antenna_);
   const gnss::WindowFit teach = gnss::fit_window_odometry(
       teach_window_, {teach_antenna_.data(), std::size_t(teach_window_.size())}, t_m, cfg);
   if (teach.status != gnss::PathErrorStatus::ok) return gnss::combine_window_fits(teach, {});
