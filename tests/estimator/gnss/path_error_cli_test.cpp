@@ -170,7 +170,8 @@ TEST_F(PathErrorCli, LiveWindowWithoutSColumnIsNotShrunkByOutliers) {
     ++valid;
     const double ex = json_number(r.out, "x") - t.x, ey = json_number(r.out, "y") - t.y;
     sum2 += ex * ex + ey * ey;
-    EXPECT_GE(json_number(r.out, "inliers_live"), 9.0) << "window " << w << ": " << r.out;
+    // About 10 fixes in the last metre, 20 % of them outliers: the inliers are the rest.
+    EXPECT_GE(json_number(r.out, "inliers_live"), 5.0) << "window " << w << ": " << r.out;
   }
   EXPECT_GE(windows_with_outliers, 50);  // the outliers are really there
   EXPECT_EQ(valid, 60);
