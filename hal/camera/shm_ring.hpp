@@ -30,13 +30,26 @@
 // Read frame k (reader): s1 <- seq (acquire); s1 must be 2k+2; copy; acquire fence; s2 <- seq;
 // s1 == s2 or the copy is torn (the writer lapped the reader) and is retried with a newer frame.
 //
+// Trust (the reader, shm:NAME[?owner=UID]): the object must be a regular file owned by the
+// expected writer (the reader's effective uid, or UID) and not writable by group or others
+// (fstat at open); the writer creates it 0640. The reader copies the geometry (slot count,
+// image size, slot stride) and calibration out of the header once, at open, checks them
+// (2..1024 slots, sides 1..65535, stride = ring_slot_stride(), ring_bytes() <= object size) and
+// never reads them from writer memory again, so every later read is bounded by the mapping.
+// A writer that shrinks the object: each read() fstat()s it first and refuses a ring smaller
+// than ring_bytes() (ReadStatus::error, then waits for a replacement ring); a shrink between that
+// check and the copy raises SIGBUS, which the reader's handler turns into zero pages and a
+// dropped frame (see shm_ring.cpp), never a crash.
+//
 // Worked example: a 4x2 ring of 3 slots has slot_stride = 64 + 2*8 = 80 rounded up to 128 bytes,
 // total size 256 + 3*128 = 640 bytes; frame 4 lives in slot 1 at offset 384 and, once published,
 // its seq is 10.
+#include <sys/types.h>
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <string_view>
 
 #include "hal/camera/stereo_calibration.hpp"
 #include "src/msg/time.hpp"
@@ -99,6 +112,17 @@ class ShmFrameRingWriter {
   void* base_ = nullptr;
   std::size_t bytes_ = 0;
   std::uint64_t next_ = 0;
+  std::uint32_t slots_ = 0, width_ = 0, height_ = 0;  // the geometry written, kept here
+  std::size_t slot_stride_ = 0;
 };
+
+// The part of a shm: URI after "shm:", i.e. NAME[?owner=UID]. `error` is empty when it parses;
+// owner defaults to the process's effective uid. No system call but geteuid().
+struct ShmSpec {
+  std::string name;
+  uid_t owner = 0;
+  std::string error;
+};
+ShmSpec parse_shm_spec(std::string_view spec);
 
 }  // namespace relazy::hal::camera

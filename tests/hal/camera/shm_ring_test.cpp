@@ -222,3 +222,228 @@ TEST(ShmRing, ForeignOrMissingObjectIsRefused) {
   EXPECT_NE(e.find("not a relazy frame ring"), std::string::npos) << e;
   ::shm_unlink(("/" + name).c_str());
 }
+
+// ---- a hostile or broken writer (issue 16): nothing it writes can crash or steer the reader
+
+namespace {
+
+// A read-write view of a ring, as a second writer process would have.
+struct RawRing {
+  int fd = -1;
+  std::uint8_t* p = nullptr;
+  std::size_t bytes = 0;
+  RawRing(const std::string& name, std::size_t n) : bytes(n) {
+    fd = ::shm_open(("/" + name).c_str(), O_RDWR, 0);
+    if (fd >= 0)
+      p = static_cast<std::uint8_t*>(::mmap(nullptr, n, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0));
+  }
+  ~RawRing() {
+    if (p && p != MAP_FAILED) ::munmap(p, bytes);
+    if (fd >= 0) ::close(fd);
+  }
+  template <class T>
+  void put(std::size_t at, T v) {
+    std::memcpy(p + at, &v, sizeof v);
+  }
+};
+
+std::string open_error(const std::string& uri) {
+  try {
+    open_stereo_source(uri);
+  } catch (const CameraError& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+// Runs `body` in a child process; returns its exit code, or 100 + the signal that killed it.
+template <class F>
+int in_child(F body) {
+  pid_t child = ::fork();
+  if (child == 0) {
+    int rc = 99;
+    try {
+      rc = body();
+    } catch (...) {
+      rc = 98;
+    }
+    _exit(rc);
+  }
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  return WIFSIGNALED(status) ? 100 + WTERMSIG(status) : WEXITSTATUS(status);
+}
+
+}  // namespace
+
+TEST(ShmRing, GeometryRewrittenAfterOpenIsNeverUsed) {
+  // The reader copies the header at open: a writer that then claims a billion slots, a zero
+  // stride and a 64k x 64k image (heap overflow, SIGFPE or out-of-mapping reads if trusted)
+  // changes nothing; frames are still read with the geometry of the open.
+  const std::string name = unique_name("regeom");
+  const int W = 32, H = 16;
+  ShmFrameRingWriter writer(name, small_calib(W, H), 4);
+  const int rc = in_child([&] {
+    SourceOptions opt;
+    opt.timeout_s = 1.0;
+    auto src = open_stereo_source("shm:" + name, opt);
+    RawRing raw(name, ring_bytes(4, W, H));
+    if (!raw.p || raw.p == MAP_FAILED) return 2;
+    raw.put<std::uint32_t>(16, 0);      // slot_count
+    raw.put<std::uint32_t>(20, 65535);  // width
+    raw.put<std::uint32_t>(24, 65535);  // height
+    raw.put<std::uint32_t>(28, 0);      // slot_stride
+    std::vector<std::uint8_t> l(W * H), r(W * H);
+    fill_frame(l, r, 0);
+    writer.publish(l.data(), r.data(), W, 0, 1.0);
+    relazy::msg::StereoFrame f;
+    if (src->read(f) != ReadStatus::ok) return 3;
+    if (f.width != W || f.height != H || f.sequence != 0) return 4;
+    if (!frame_is(src->pool().left(f.pool_slot), src->pool().right(f.pool_slot), 0)) return 5;
+    src->pool().release(f.pool_slot);
+    raw.put<std::uint32_t>(16, 1000000000);  // slot_count: frame k would be far past the end
+    for (std::uint64_t k = 1; k < 6; ++k) {
+      fill_frame(l, r, k);
+      writer.publish(l.data(), r.data(), W, 0, 1.0 + k);
+      if (src->read(f) != ReadStatus::ok) return 6;
+      if (f.sequence != k) return 7;
+      if (!frame_is(src->pool().left(f.pool_slot), src->pool().right(f.pool_slot), k)) return 8;
+      src->pool().release(f.pool_slot);
+    }
+    return 0;
+  });
+  EXPECT_EQ(rc, 0) << "reader exit code (100 + N: killed by signal N)";
+}
+
+TEST(ShmRing, HeaderGeometryOutsideItsBoundsIsRefusedAtOpen) {
+  const std::string name = unique_name("badgeom");
+  const int W = 16, H = 8;
+  struct Case {
+    const char* what;
+    std::size_t at;
+    std::uint32_t value;
+    const char* expect;
+  } cases[] = {
+      {"one slot", 16, 1, "1 slots"},          {"5000 slots", 16, 5000, "5000 slots"},
+      {"zero width", 20, 0, "image 0x8"},      {"width 70000", 20, 70000, "image 70000x8"},
+      {"stride 64", 28, 64, "slot stride 64"}, {"more slots than the object holds", 16, 5, "needs"},
+      {"version 2", 8, 2, "version 2"},
+  };
+  for (const Case& c : cases) {
+    ShmFrameRingWriter writer(name, small_calib(W, H), 4);
+    RawRing raw(name, ring_bytes(4, W, H));
+    ASSERT_TRUE(raw.p && raw.p != MAP_FAILED);
+    raw.put<std::uint32_t>(c.at, c.value);
+    const std::string e = open_error("shm:" + name);
+    EXPECT_NE(e.find(c.expect), std::string::npos) << c.what << ": " << e;
+  }
+}
+
+TEST(ShmRing, RingOfAnotherUserOrWritableByOthersIsRefused) {
+  const std::string name = unique_name("trust");
+  ShmFrameRingWriter writer(name, small_calib(16, 8), 4);
+  struct stat st {};
+  ASSERT_EQ(::stat(("/dev/shm/" + name).c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777, 0640u);  // what the writer creates
+  ASSERT_NE(open_error("shm:" + name).find("(no error)"), std::string::npos);
+  // Expected owner another uid than the object's (shm:NAME?owner=UID).
+  const unsigned other = ::geteuid() + 1;
+  std::string e = open_error("shm:" + name + "?owner=" + std::to_string(other));
+  EXPECT_NE(e.find("belongs to uid " + std::to_string(::geteuid()) +
+                   ", not the expected writer uid " + std::to_string(other)),
+            std::string::npos)
+      << e;
+  EXPECT_EQ(open_error("shm:" + name + "?owner=" + std::to_string(::geteuid())), "(no error)");
+  e = open_error("shm:" + name + "?owner=root");
+  EXPECT_NE(e.find("expected a numeric uid"), std::string::npos) << e;
+  for (mode_t mode : {0660, 0622, 0602}) {
+    ASSERT_EQ(::chmod(("/dev/shm/" + name).c_str(), mode), 0);
+    e = open_error("shm:" + name);
+    EXPECT_NE(e.find("writable by group or others"), std::string::npos) << mode << ": " << e;
+  }
+  ASSERT_EQ(::chmod(("/dev/shm/" + name).c_str(), 0600), 0);
+  EXPECT_EQ(open_error("shm:" + name), "(no error)");
+  if (::geteuid() == 0) {  // root can hand the object to another user: refused by default
+    ASSERT_EQ(::chown(("/dev/shm/" + name).c_str(), 65534, 65534), 0);
+    e = open_error("shm:" + name);
+    EXPECT_NE(e.find("belongs to uid 65534"), std::string::npos) << e;
+    EXPECT_EQ(open_error("shm:" + name + "?owner=65534"), "(no error)");
+  }
+}
+
+TEST(ShmRing, WriterTruncatingTheRingIsAnErrorNotSigbus) {
+  // Before: the reader touched the vanished pages and died of SIGBUS.
+  const std::string name = unique_name("shrink");
+  const int W = 32, H = 16;
+  const int rc = in_child([&] {
+    ShmFrameRingWriter writer(name, small_calib(W, H), 4);
+    SourceOptions opt;
+    opt.timeout_s = 0.2;
+    auto src = open_stereo_source("shm:" + name, opt);
+    std::vector<std::uint8_t> l(W * H), r(W * H);
+    fill_frame(l, r, 0);
+    writer.publish(l.data(), r.data(), W, 0, 1.0);
+    int fd = ::shm_open(("/" + name).c_str(), O_RDWR, 0);
+    if (fd < 0 || ::ftruncate(fd, 0) != 0) return 2;
+    relazy::msg::StereoFrame f;
+    if (src->read(f) != ReadStatus::error) return 3;
+    if (std::string(src->last_error()).find("shrank") == std::string::npos) return 4;
+    // Grown back, the same object stays refused (its frames were lost); a new ring is taken.
+    if (::ftruncate(fd, static_cast<off_t>(ring_bytes(4, W, H))) != 0) return 5;
+    ::close(fd);
+    if (src->read(f) != ReadStatus::error) return 6;
+    return 0;
+  });
+  EXPECT_EQ(rc, 0) << "reader exit code (100 + N: killed by signal N)";
+}
+
+TEST(ShmRing, TruncationRacingTheCopyIsSurvived) {
+  // A second process truncates the ring at a moment spread over the reader's copy of a 2 MB
+  // frame: the truncation lands before the size check (refused), during the copy (SIGBUS,
+  // recovered by the reader's handler: refused) or after it (read whole). The reader never dies.
+  const int W = 1024, H = 1024;
+  std::vector<std::uint8_t> l(W * H), r(W * H);
+  fill_frame(l, r, 3);
+  int whole = 0, before = 0, during = 0;
+  for (int i = 0; i < 20; ++i) {
+    const std::string name = unique_name("race") + "_" + std::to_string(i);
+    ShmFrameRingWriter writer(name, small_calib(W, H), 2);
+    writer.publish(l.data(), r.data(), W, 0, 1.0);
+    SourceOptions opt;
+    opt.timeout_s = 0.05;
+    auto src = open_stereo_source("shm:" + name, opt);
+    int go[2];
+    ASSERT_EQ(::pipe(go), 0);
+    pid_t child = ::fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+      int fd = ::shm_open(("/" + name).c_str(), O_RDWR, 0);
+      char c;
+      if (::read(go[0], &c, 1) != 1) _exit(2);
+      std::this_thread::sleep_for(std::chrono::microseconds(25 * (i % 20)));
+      _exit(fd >= 0 && ::ftruncate(fd, 4096) == 0 ? 0 : 1);
+    }
+    const char c = 1;
+    ASSERT_EQ(::write(go[1], &c, 1), 1);
+    relazy::msg::StereoFrame f;
+    const ReadStatus st = src->read(f);
+    int status = 0;
+    ASSERT_EQ(::waitpid(child, &status, 0), child);
+    ::close(go[0]);
+    ::close(go[1]);
+    if (st == ReadStatus::ok) {
+      EXPECT_TRUE(frame_is(src->pool().left(f.pool_slot), src->pool().right(f.pool_slot), 3));
+      ++whole;
+      src->pool().release(f.pool_slot);
+    } else {
+      ASSERT_EQ(st, ReadStatus::error);
+      const std::string e = src->last_error();
+      ++(e.find("under the reader") != std::string::npos ? during : before);
+    }
+  }
+  EXPECT_EQ(whole + before + during, 20);
+  std::printf(
+      "truncation race: %d frames read whole, %d refused by the size check, %d by the "
+      "SIGBUS handler during the copy\n",
+      whole, before, during);
+}
