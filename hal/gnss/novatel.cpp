@@ -7,6 +7,8 @@
 #include <cstring>
 #include <string_view>
 
+#include "hal/gnss/position_check.hpp"
+
 namespace relazy::hal::gnss {
 namespace {
 
@@ -159,6 +161,27 @@ DecodeStatus decode_ascii_body(std::uint16_t id, string_view (&f)[32], int n, No
 
 }  // namespace
 
+namespace {
+
+// A solution that claims a position (SOL_COMPUTED, a position type with a fix) must hold one a
+// receiver can report (position_check.hpp). BESTUTM's latitude and longitude follow from its
+// zone, easting and northing, so those are held to the UTM domain GeographicLib inverts.
+bool plausible(std::uint16_t id, const NovatelSolution& s) {
+  if (s.sol_status != 0 || fix_from_novatel_position_type(s.pos_type) == msg::FixType::none)
+    return true;  // no position claimed: none is used
+  const double sigma_h = s.sigma_1 > 0.0f && s.sigma_2 > 0.0f
+                             ? std::hypot(double(s.sigma_1), double(s.sigma_2))
+                             : Observation::kNaN;
+  if (id == kBestPos)
+    return !implausible_position(s.lat_deg, s.lon_deg, s.height_msl, sigma_h, s.sigma_h);
+  if (s.utm_zone < 1 || s.utm_zone > 60 || !(s.easting > 0 && s.easting < 1e6) ||
+      !(s.northing >= 0 && s.northing < 1e7))
+    return false;
+  return !implausible_position(0.0, 0.0, s.height_msl, sigma_h, s.sigma_h);
+}
+
+}  // namespace
+
 int gps_utc_leap_seconds(double gps_seconds) {
   // GPS seconds (since 1980-01-06) at which GPS - UTC became 1..18 s (IERS Bulletin C).
   static constexpr double kSteps[] = {46828800,   78364801,   109900802, 173059203, 252028804,
@@ -231,7 +254,8 @@ DecodeStatus decode_novatel(FrameType type, const std::uint8_t* frame, std::size
     h.week = get<std::uint16_t>(frame, shrt ? 6 : 14);
     h.ms = get<std::uint32_t>(frame, shrt ? 8 : 16);
     if (h.message_id != kBestPos && h.message_id != kBestUtm) return DecodeStatus::unsupported;
-    return decode_binary_body(h.message_id, frame + hlen, size - hlen - 4, s);
+    const DecodeStatus st = decode_binary_body(h.message_id, frame + hlen, size - hlen - 4, s);
+    return st == DecodeStatus::decoded && !plausible(h.message_id, s) ? DecodeStatus::invalid : st;
   }
   if ((type != FrameType::novatel_ascii && type != FrameType::novatel_ascii_short) || size < 11 ||
       frame[size - 9] != '*')
@@ -264,7 +288,8 @@ DecodeStatus decode_novatel(FrameType type, const std::uint8_t* frame, std::size
   h.ms = static_cast<std::uint32_t>(std::llround(seconds * 1000.0));
   string_view bf[32];
   const int nb = split(semi + 1, star, bf);
-  return decode_ascii_body(h.message_id, bf, nb, s);
+  const DecodeStatus st = decode_ascii_body(h.message_id, bf, nb, s);
+  return st == DecodeStatus::decoded && !plausible(h.message_id, s) ? DecodeStatus::invalid : st;
 }
 
 void novatel_observation(const NovatelHeader& h, const NovatelSolution& s, Observation& o) {

@@ -17,6 +17,10 @@
 // dead_reckoning; FIXEDPOS/FIXEDHEIGHT manual; NONE or sol status != SOL_COMPUTED none.
 // GPS time -> UTC with the leap-second table (18 s since 2017-01-01); date valid from time
 // status COARSE (100) on.
+// A solution that claims a position (SOL_COMPUTED with a fix type) is `invalid` unless that
+// position is plausible (position_check.hpp: latitude/longitude range or, for BESTUTM, zone 1..60,
+// easting 0..1000 km, northing 0..10000 km; height; lat/lon or northing/easting sigmas and the
+// height sigma finite and > 0), so NaN, infinity or "nan" text never reaches a fix.
 #include <cstddef>
 #include <cstdint>
 

@@ -3,6 +3,8 @@
 #include <cmath>
 #include <cstring>
 
+#include "hal/gnss/position_check.hpp"
+
 namespace relazy::hal::gnss {
 namespace {
 
@@ -78,6 +80,8 @@ DecodeStatus decode_nav_pvt(const std::uint8_t* p, std::size_t len, Observation&
     o.alt_msl_m = get<std::int32_t>(p, 36) * 1e-3;
     o.sigma_h_m = get<std::uint32_t>(p, 40) * 1e-3;
     o.sigma_v_m = get<std::uint32_t>(p, 44) * 1e-3;
+    if (implausible_position(o.lat_deg, o.lon_deg, o.alt_msl_m, o.sigma_h_m, o.sigma_v_m))
+      return DecodeStatus::invalid;
   }
   return DecodeStatus::decoded;
 }
@@ -92,6 +96,8 @@ DecodeStatus decode_nav_hpposllh(const std::uint8_t* p, std::size_t len, Observa
   o.alt_msl_m = get<std::int32_t>(p, 20) * 1e-3 + static_cast<std::int8_t>(p[27]) * 1e-4;
   o.sigma_h_m = get<std::uint32_t>(p, 28) * 1e-4;
   o.sigma_v_m = get<std::uint32_t>(p, 32) * 1e-4;
+  if (implausible_position(o.lat_deg, o.lon_deg, o.alt_msl_m, o.sigma_h_m, o.sigma_v_m))
+    return DecodeStatus::invalid;
   return DecodeStatus::decoded;
 }
 

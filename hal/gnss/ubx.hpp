@@ -11,6 +11,9 @@
 //     0.1 mm, invalidLlh flag. Carries no fix type.
 //   NAV-DOP (01 04): hDOP. NAV-EOE (01 61): end of the epoch's navigation messages.
 // Everything else is `unsupported`. All multi-byte fields are little-endian.
+// A NAV-PVT with a fix, or a NAV-HPPOSLLH without invalidLlh, whose position fails
+// implausible_position() (position_check.hpp: latitude/longitude range, height, sigmas > 0) is
+// `invalid`: the frame's checksum held, its content cannot be a receiver's.
 #include <cstddef>
 #include <cstdint>
 

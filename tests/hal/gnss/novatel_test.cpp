@@ -4,7 +4,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -199,6 +201,119 @@ TEST(Novatel, AsciiBestPosAndGpsUtcLeapSeconds) {
   EXPECT_EQ(gps_utc_leap_seconds(1419 * 604800.0), 14);
   EXPECT_EQ(gps_utc_leap_seconds(2237 * 604800.0), 18);
   EXPECT_EQ(gps_utc_leap_seconds(0.0), 0);
+}
+
+// A binary BESTPOS (long header, 72-byte body) with its CRC-32, as an OEM7 sends it.
+struct BestPos {
+  std::uint32_t sol_status = 0, pos_type = 50;  // SOL_COMPUTED, NARROW_INT
+  double lat = 51.11635910984, lon = -114.03833105168, hgt = 1063.8416;
+  float sig_lat = 0.0123f, sig_lon = 0.0098f, sig_hgt = 0.0250f;
+};
+
+Bytes bestpos_binary(const BestPos& v) {
+  Bytes f(28 + 72, 0);
+  auto put = [&](std::size_t at, auto x) { std::memcpy(f.data() + at, &x, sizeof x); };
+  f[0] = 0xAA, f[1] = 0x44, f[2] = 0x12, f[3] = 28;
+  put(4, std::uint16_t{42});
+  put(8, std::uint16_t{72});
+  f[13] = 180;  // FINESTEERING
+  put(14, std::uint16_t{2237});
+  put(16, std::uint32_t{336208000});
+  put(28 + 0, v.sol_status);
+  put(28 + 4, v.pos_type);
+  put(28 + 8, v.lat);
+  put(28 + 16, v.lon);
+  put(28 + 24, v.hgt);
+  put(28 + 40, v.sig_lat);
+  put(28 + 44, v.sig_lon);
+  put(28 + 48, v.sig_hgt);
+  f[28 + 64] = 13, f[28 + 65] = 12;
+  const std::uint32_t crc = novatel_crc32(f.data(), f.size());
+  for (int i = 0; i < 4; ++i) f.push_back(static_cast<std::uint8_t>(crc >> (8 * i)));
+  return f;
+}
+
+// The frame as the framer hands it over (so its CRC is proven right), decoded.
+DecodeStatus framed_decode(const Bytes& bytes, Observation& o) {
+  Framer fr;
+  fr.push(bytes.data(), bytes.size());
+  fr.finish();
+  Frame f;
+  if (!fr.next(f)) return DecodeStatus::unsupported;
+  EXPECT_TRUE(f.type == FrameType::novatel_binary || f.type == FrameType::novatel_ascii);
+  return decode_novatel(f.type, f.data, f.size, o);
+}
+
+TEST(Novatel, BinaryBestPosWithNonFiniteOrOutOfRangeFieldsIsInvalid) {
+  Observation o;
+  ASSERT_EQ(framed_decode(bestpos_binary({}), o), DecodeStatus::decoded);
+  EXPECT_NEAR(o.lat_deg, 51.11635910984, 1e-12);
+  EXPECT_NEAR(o.sigma_h_m, std::hypot(0.0123, 0.0098), 1e-6);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double inf = std::numeric_limits<double>::infinity();
+  struct Case {
+    const char* what;
+    BestPos v;
+  } cases[] = {
+      {"lat NaN", {.lat = nan}},
+      {"lat 91", {.lat = 91.0}},
+      {"lon -inf", {.lon = -inf}},
+      {"lon 180.5", {.lon = 180.5}},
+      {"height NaN", {.hgt = nan}},
+      {"height 1e9", {.hgt = 1e9}},
+      {"lat sigma NaN", {.sig_lat = std::numeric_limits<float>::quiet_NaN()}},
+      {"lon sigma -0.01", {.sig_lon = -0.01f}},
+      {"height sigma 0", {.sig_hgt = 0.0f}},
+      {"height sigma inf", {.sig_hgt = std::numeric_limits<float>::infinity()}},
+  };
+  for (const Case& c : cases)
+    EXPECT_EQ(framed_decode(bestpos_binary(c.v), o), DecodeStatus::invalid) << c.what;
+  // No solution computed: its position fields are not used, so NaN there is no error.
+  BestPos none;
+  none.sol_status = 1;  // INSUFFICIENT_OBS
+  none.lat = nan;
+  ASSERT_EQ(framed_decode(bestpos_binary(none), o), DecodeStatus::decoded);
+  EXPECT_EQ(o.fix, FixType::none);
+  EXPECT_FALSE(o.has_position());
+}
+
+TEST(Novatel, AsciiBestPosAndBestUtmWithNanOrOutOfRangeFieldsAreInvalid) {
+  auto ascii = [](const std::string& body) {
+    char crc[16];
+    std::snprintf(crc, sizeof crc, "*%08x",
+                  novatel_crc32(reinterpret_cast<const std::uint8_t*>(body.data()), body.size()));
+    const std::string log = "#" + body + crc + "\r\n";
+    return Bytes(log.begin(), log.end());
+  };
+  const std::string header =
+      "BESTPOSA,COM1,0,78.5,FINESTEERING,1419,336208.000,00000040,6145,2724;";
+  auto bestpos = [&](const std::string& lat, const std::string& hgt, const std::string& sig) {
+    return ascii(header + "SOL_COMPUTED,NARROW_INT," + lat + ",-114.03833105168," + hgt +
+                 ",-16.2712,WGS84," + sig +
+                 ",0.0098,0.0250,\"AAAA\",1.000,0.000,13,12,12,12,0,"
+                 "06,00,03");
+  };
+  Observation o;
+  ASSERT_EQ(framed_decode(bestpos("51.11635910984", "1063.8416", "0.0123"), o),
+            DecodeStatus::decoded);
+  EXPECT_NEAR(o.alt_msl_m, 1063.8416, 1e-9);
+  EXPECT_EQ(framed_decode(bestpos("nan", "1063.8416", "0.0123"), o), DecodeStatus::invalid);
+  EXPECT_EQ(framed_decode(bestpos("-90.5", "1063.8416", "0.0123"), o), DecodeStatus::invalid);
+  EXPECT_EQ(framed_decode(bestpos("51.1", "inf", "0.0123"), o), DecodeStatus::invalid);
+  EXPECT_EQ(framed_decode(bestpos("51.1", "1063.8416", "-0.0123"), o), DecodeStatus::invalid);
+  EXPECT_EQ(framed_decode(bestpos("51.1", "1063.8416", "nan"), o), DecodeStatus::invalid);
+  // BESTUTM: zone 11 U, northing/easting in range, then a NaN height and a zone 61.
+  auto bestutm = [&](const std::string& zone, const std::string& hgt) {
+    return ascii(
+        "BESTUTMA,COM1,0,73.0,FINESTEERING,1419,336021.000,00000000,eb16,2724;"
+        "SOL_COMPUTED,NARROW_INT," +
+        zone + ",U,5666936.4417,707279.3875," + hgt +
+        ",-16.2712,WGS84,0.0135,0.0084,0.0221,\"AAAA\",1.000,0.000,8,8,8,8,0,01,0,33");
+  };
+  ASSERT_EQ(framed_decode(bestutm("11", "1063.8401"), o), DecodeStatus::decoded);
+  EXPECT_NEAR(o.lat_deg, 51.1, 0.1);
+  EXPECT_EQ(framed_decode(bestutm("11", "nan"), o), DecodeStatus::invalid);
+  EXPECT_EQ(framed_decode(bestutm("61", "1063.8401"), o), DecodeStatus::invalid);
 }
 
 }  // namespace

@@ -44,7 +44,7 @@ struct Pvt {
   std::int32_t nano = 0;
   std::uint8_t fix_type = 3, flags = 0x01, num_sv = 20;
   std::int32_t lon = 0, lat = 0, hmsl = 0;
-  std::uint32_t hacc = 0, vacc = 0;
+  std::uint32_t hacc = 1500, vacc = 2500;  // mm: a single-point fix
   std::uint8_t flags3 = 0;
 };
 
@@ -185,6 +185,79 @@ TEST(Ubx, EoeEndsTheEpochAndOtherClassesAreUnsupported) {
   EXPECT_EQ(decode_ubx(mon.data(), mon.size(), x), DecodeStatus::unsupported);
   const Bytes short_pvt = frame(0x01, 0x07, Bytes(40, 0));
   EXPECT_EQ(decode_ubx(short_pvt.data(), short_pvt.size(), x), DecodeStatus::invalid);
+}
+
+// Checksum-valid frames whose content no receiver sends: each is refused (invalid), never a fix.
+TEST(Ubx, NavPvtWithAnImplausiblePositionIsInvalid) {
+  Pvt good;
+  good.lat = 471290927;
+  good.lon = 152120432;
+  good.hmsl = 826560;
+  good.hacc = 337;
+  good.vacc = 512;
+  ASSERT_TRUE(decoded(nav_pvt(good)).has_position());
+  struct Case {
+    const char* what;
+    Pvt v;
+  };
+  std::vector<Case> cases;
+  auto with = [&](const char* what, auto change) {
+    Pvt v = good;
+    change(v);
+    cases.push_back({what, v});
+  };
+  with("latitude 214.7 deg", [](Pvt& v) { v.lat = 0x7FFFFFFF; });
+  with("latitude -90.0000001 deg", [](Pvt& v) { v.lat = -900000001; });
+  with("longitude 180.0000001 deg", [](Pvt& v) { v.lon = 1800000001; });
+  with("height -2147 km", [](Pvt& v) { v.hmsl = -2147483647; });
+  with("height 50.001 km", [](Pvt& v) { v.hmsl = 50'001'000; });
+  with("hAcc 0", [](Pvt& v) { v.hacc = 0; });
+  with("vAcc 0", [](Pvt& v) { v.vacc = 0; });
+  for (const Case& c : cases) {
+    const Bytes f = nav_pvt(c.v);
+    // The checksum is right: the framer takes the frame, the decoder refuses its content.
+    Framer fr;
+    fr.push(f.data(), f.size());
+    Frame got;
+    ASSERT_TRUE(fr.next(got)) << c.what;
+    ASSERT_EQ(got.type, FrameType::ubx) << c.what;
+    Observation o;
+    EXPECT_EQ(decode_ubx(got.data, got.size, o), DecodeStatus::invalid) << c.what;
+  }
+  // The limits themselves are positions: 90 deg north, -180 deg, -1000 m and 50 km.
+  Pvt edge = good;
+  edge.lat = 900000000;
+  edge.lon = -1800000000;
+  edge.hmsl = -1'000'000;
+  EXPECT_TRUE(decoded(nav_pvt(edge)).has_position());
+  edge.hmsl = 50'000'000;
+  EXPECT_NEAR(decoded(nav_pvt(edge)).alt_msl_m, 50000.0, 1e-9);
+  // Without a fix NAV-PVT's position fields are not read, so garbage there is no error.
+  Pvt nofix = good;
+  nofix.fix_type = 0;
+  nofix.lat = 0x7FFFFFFF;
+  nofix.hacc = 0;
+  EXPECT_FALSE(decoded(nav_pvt(nofix)).has_position());
+}
+
+TEST(Ubx, NavHpposllhWithAnImplausiblePositionIsInvalid) {
+  Bytes p(36, 0);
+  put<std::int32_t>(p, 8, 152120432);
+  put<std::int32_t>(p, 12, 471290927);
+  put<std::int32_t>(p, 20, 826560);
+  put<std::uint32_t>(p, 28, 1234);
+  put<std::uint32_t>(p, 32, 2345);
+  ASSERT_TRUE(decoded(frame(0x01, 0x14, p)).has_position());
+  Observation o;
+  Bytes bad = p;
+  put<std::int32_t>(bad, 12, 900000000);  // 90 deg + 0.42e-7 deg high-precision part
+  bad[25] = 42;
+  Bytes f = frame(0x01, 0x14, bad);
+  EXPECT_EQ(decode_ubx(f.data(), f.size(), o), DecodeStatus::invalid);
+  bad = p;
+  put<std::uint32_t>(bad, 28, 0);  // hAcc 0: infinitely certain
+  f = frame(0x01, 0x14, bad);
+  EXPECT_EQ(decode_ubx(f.data(), f.size(), o), DecodeStatus::invalid);
 }
 
 }  // namespace
