@@ -1,5 +1,6 @@
 #include "hal/can/can_bus.hpp"
 
+#include <algorithm>
 #include <charconv>
 
 #include "hal/can/socketcan_bus.hpp"
@@ -92,46 +93,83 @@ bool CanBus::store_filters(std::span<const CanFilter> filters) {
   return true;
 }
 
-std::unique_ptr<CanBus> open_can_bus(std::string_view uri, std::string* error) {
-  auto fail = [&](const std::string& why) -> std::unique_ptr<CanBus> {
-    if (error) *error = "CAN bus '" + std::string(uri) + "': " + why;
-    return nullptr;
-  };
-  auto parse_port = [](std::string_view s, std::uint16_t& port) {
+std::string parse_can_uri(std::string_view uri, CanUri& out) {
+  out = CanUri{};
+  auto fail = [&](const std::string& why) { return "CAN bus '" + std::string(uri) + "': " + why; };
+  auto parse_port = [](std::string_view p, std::uint16_t& port) {
     unsigned v = 0;
-    const auto r = std::from_chars(s.data(), s.data() + s.size(), v);
-    if (r.ec != std::errc{} || r.ptr != s.data() + s.size() || v > 65535) return false;
+    const auto r = std::from_chars(p.data(), p.data() + p.size(), v);
+    if (p.empty() || r.ec != std::errc{} || r.ptr != p.data() + p.size() || v > 65535) return false;
     port = static_cast<std::uint16_t>(v);
     return true;
   };
-  std::string why;
   if (uri.starts_with("socketcan:")) {
-    const std::string_view iface = uri.substr(10);
-    if (iface.empty()) return fail("expected socketcan:IFACE (e.g. socketcan:can0)");
-    auto bus = SocketCanBus::open(std::string(iface), &why);
-    if (!bus) return fail(why);
-    return bus;
+    out.kind = CanUri::Kind::socketcan;
+    out.iface = std::string(uri.substr(10));
+    // IFNAMSIZ is 16 with the terminating NUL.
+    if (out.iface.empty() || out.iface.size() > 15 ||
+        out.iface.find_first_of("/: \t") != std::string::npos)
+      return fail("expected socketcan:IFACE (e.g. socketcan:can0)");
+    return {};
   }
   if (uri.starts_with("udp:")) {
-    // udp:LOCAL_PORT:PEER_HOST:PEER_PORT; PEER_HOST may be [v6] or a name without ':'.
-    const std::string_view rest = uri.substr(4);
-    const auto c1 = rest.find(':');
-    const auto c2 = rest.rfind(':');
-    if (c1 == std::string_view::npos || c2 == c1) {
-      return fail("expected udp:LOCAL_PORT:PEER_HOST:PEER_PORT");
+    // Fields split at ':', a [bracketed] host kept whole.
+    constexpr const char* kForm = "expected udp:[LOCAL_HOST:]LOCAL_PORT:PEER_HOST:PEER_PORT";
+    std::string_view f[5];
+    std::size_t n = 0;
+    std::string_view rest = uri.substr(4);
+    for (;;) {
+      std::size_t end = 0;
+      if (rest.starts_with('[')) {
+        end = rest.find(']');
+        if (end == std::string_view::npos) return fail(kForm);
+        ++end;
+        if (end != rest.size() && rest[end] != ':') return fail(kForm);
+      } else {
+        end = std::min(rest.find(':'), rest.size());
+      }
+      if (n == 5) return fail(kForm);
+      f[n++] = rest.substr(0, end);
+      if (end == rest.size()) break;
+      rest = rest.substr(end + 1);
     }
-    std::uint16_t local = 0, peer = 0;
-    if (!parse_port(rest.substr(0, c1), local)) return fail("bad LOCAL_PORT");
-    if (!parse_port(rest.substr(c2 + 1), peer) || peer == 0) return fail("bad PEER_PORT");
-    std::string host(rest.substr(c1 + 1, c2 - c1 - 1));
-    if (host.size() >= 2 && host.front() == '[' && host.back() == ']')
-      host = host.substr(1, host.size() - 2);
-    if (host.empty()) return fail("empty PEER_HOST");
-    auto bus = UdpCanBus::open(local, host, peer, &why);
-    if (!bus) return fail(why);
-    return bus;
+    if (n != 3 && n != 4) return fail(kForm);
+    auto host = [](std::string_view h) {
+      if (h.size() >= 2 && h.front() == '[' && h.back() == ']') h = h.substr(1, h.size() - 2);
+      return std::string(h);
+    };
+    const std::size_t k = n - 3;  // index of LOCAL_PORT
+    out.kind = CanUri::Kind::udp;
+    if (k == 1) {
+      out.local_host = host(f[0]);
+      if (out.local_host.empty()) return fail("empty LOCAL_HOST");
+    }
+    if (!parse_port(f[k], out.local_port))
+      return fail("bad LOCAL_PORT '" + std::string(f[k]) + "'");
+    out.peer_host = host(f[k + 1]);
+    if (out.peer_host.empty()) return fail("empty PEER_HOST");
+    if (!parse_port(f[k + 2], out.peer_port) || out.peer_port == 0)
+      return fail("bad PEER_PORT '" + std::string(f[k + 2]) + "'");
+    return {};
   }
-  return fail("unknown scheme (expected socketcan:IFACE or udp:LOCAL_PORT:PEER_HOST:PEER_PORT)");
+  return fail("unknown scheme (expected socketcan:IFACE or " +
+              std::string("udp:[LOCAL_HOST:]LOCAL_PORT:PEER_HOST:PEER_PORT)"));
+}
+
+std::unique_ptr<CanBus> open_can_bus(std::string_view uri, std::string* error) {
+  CanUri u;
+  if (std::string bad = parse_can_uri(uri, u); !bad.empty()) {
+    if (error) *error = bad;
+    return nullptr;
+  }
+  std::string why;
+  std::unique_ptr<CanBus> bus;
+  if (u.kind == CanUri::Kind::socketcan)
+    bus = SocketCanBus::open(u.iface, &why);
+  else
+    bus = UdpCanBus::open(u.local_host, u.local_port, u.peer_host, u.peer_port, &why);
+  if (!bus && error) *error = "CAN bus '" + std::string(uri) + "': " + why;
+  return bus;
 }
 
 }  // namespace relazy::hal::can

@@ -3,8 +3,13 @@
 //
 // Consumes/produces msg::CanFrame (linux/can.h id conventions). Backends:
 //   socketcan:IFACE                         AF_CAN raw socket (the robot, vcan for HIL tests)
-//   udp:LOCAL_PORT:PEER_HOST:PEER_PORT      cannelloni-compatible CAN-over-UDP (udp_can_bus.hpp)
-// open_can_bus() builds either from its URI string.
+//   udp:[LOCAL_HOST:]LOCAL_PORT:PEER_HOST:PEER_PORT
+//                                           cannelloni-compatible CAN-over-UDP (udp_can_bus.hpp);
+//                                           LOCAL_HOST is the address listened on (default: the
+//                                           loopback address for a loopback peer, else the local
+//                                           address that routes to the peer; 0.0.0.0 only when
+//                                           written)
+// open_can_bus() builds either from its URI string; parse_can_uri() only reads it.
 //
 // Real-time contract: send() and receive() never allocate, never throw and never block past
 // their deadline/timeout; failures are CanStatus values. Error frames (CAN_ERR_FLAG) are
@@ -93,8 +98,22 @@ class CanBus {
   std::size_t n_filters_ = 0;
 };
 
-// Builds a bus from "socketcan:IFACE" or "udp:LOCAL_PORT:PEER_HOST:PEER_PORT". On failure
-// returns nullptr and a message (naming the URI and the OS error) in *error.
+// A bus URI taken apart (no socket opened, no name resolved).
+struct CanUri {
+  enum class Kind : std::uint8_t { socketcan, udp };
+  Kind kind = Kind::socketcan;
+  std::string iface;       // socketcan
+  std::string local_host;  // udp: empty when the URI has none (see above)
+  std::uint16_t local_port = 0;
+  std::string peer_host;
+  std::uint16_t peer_port = 0;
+};
+// Parses "socketcan:IFACE" or "udp:[LOCAL_HOST:]LOCAL_PORT:PEER_HOST:PEER_PORT". Returns an
+// empty string, or what is wrong ("CAN bus 'URI': ...").
+std::string parse_can_uri(std::string_view uri, CanUri& out);
+
+// Builds a bus from its URI (parse_can_uri). On failure returns nullptr and a message (naming
+// the URI and the OS error) in *error.
 std::unique_ptr<CanBus> open_can_bus(std::string_view uri, std::string* error);
 
 // Valid classic CAN frame: len <= 8, id within 11 or 29 bits.

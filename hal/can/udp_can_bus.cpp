@@ -109,6 +109,33 @@ bool resolve(const std::string& host, std::uint16_t port, sockaddr_storage& out,
   return true;
 }
 
+// Where a bus listens when its URI names no LOCAL_HOST: on loopback for a loopback peer, else
+// on the one local address the kernel routes to the peer from (a connected probe socket tells
+// which), never on every interface: a datagram from another network could otherwise reach the
+// drives' master.
+bool default_local_address(const sockaddr_in& peer, sockaddr_in& local, std::string* error) {
+  local.sin_family = AF_INET;
+  if ((ntohl(peer.sin_addr.s_addr) >> 24) == 127) {
+    local.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    return true;
+  }
+  const int probe = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  socklen_t len = sizeof local;
+  const bool ok = probe >= 0 &&
+                  ::connect(probe, reinterpret_cast<const sockaddr*>(&peer), sizeof peer) == 0 &&
+                  ::getsockname(probe, reinterpret_cast<sockaddr*>(&local), &len) == 0 &&
+                  local.sin_addr.s_addr != htonl(INADDR_ANY);
+  const int e = errno;
+  if (probe >= 0) ::close(probe);
+  if (!ok && error) {
+    char addr[INET_ADDRSTRLEN] = "?";
+    ::inet_ntop(AF_INET, &peer.sin_addr, addr, sizeof addr);
+    *error = std::string("no local address routes to the peer ") + addr + " (" + std::strerror(e) +
+             "); name the one to listen on: udp:LOCAL_HOST:LOCAL_PORT:PEER_HOST:PEER_PORT";
+  }
+  return ok;
+}
+
 bool same_peer(const sockaddr_storage& a, const sockaddr_storage& b) {
   const auto& x = reinterpret_cast<const sockaddr_in&>(a);
   const auto& y = reinterpret_cast<const sockaddr_in&>(b);
@@ -120,29 +147,48 @@ bool same_peer(const sockaddr_storage& a, const sockaddr_storage& b) {
 
 std::unique_ptr<UdpCanBus> UdpCanBus::open(std::uint16_t local_port, const std::string& peer_host,
                                            std::uint16_t peer_port, std::string* error) {
+  return open("", local_port, peer_host, peer_port, error);
+}
+
+std::unique_ptr<UdpCanBus> UdpCanBus::open(const std::string& local_host, std::uint16_t local_port,
+                                           const std::string& peer_host, std::uint16_t peer_port,
+                                           std::string* error) {
   std::unique_ptr<UdpCanBus> bus(new UdpCanBus());
   if (!resolve(peer_host, peer_port, bus->peer_, bus->peer_len_, error)) return nullptr;
+  sockaddr_in local{};
+  local.sin_family = AF_INET;
+  if (!local_host.empty()) {
+    sockaddr_storage a{};
+    socklen_t len = 0;
+    if (!resolve(local_host, local_port, a, len, error)) {
+      if (error) *error = "LOCAL_HOST: " + *error;
+      return nullptr;
+    }
+    local = reinterpret_cast<const sockaddr_in&>(a);
+  } else if (!default_local_address(reinterpret_cast<const sockaddr_in&>(bus->peer_), local,
+                                    error)) {
+    return nullptr;
+  }
+  local.sin_port = htons(local_port);
   bus->fd_ = ::socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
   if (bus->fd_ < 0) {
     if (error) *error = std::string("socket(AF_INET, SOCK_DGRAM): ") + std::strerror(errno);
     return nullptr;
   }
-  sockaddr_in local{};
-  local.sin_family = AF_INET;
-  local.sin_port = htons(local_port);
-  // Listen where the peer is: loopback peers get a loopback-only socket.
-  const auto& peer_in = reinterpret_cast<const sockaddr_in&>(bus->peer_);
-  local.sin_addr.s_addr =
-      (ntohl(peer_in.sin_addr.s_addr) >> 24) == 127 ? htonl(INADDR_LOOPBACK) : htonl(INADDR_ANY);
+  char addr[INET_ADDRSTRLEN] = "?";
+  ::inet_ntop(AF_INET, &local.sin_addr, addr, sizeof addr);
   if (::bind(bus->fd_, reinterpret_cast<sockaddr*>(&local), sizeof local) != 0) {
-    if (error) *error = "bind UDP port " + std::to_string(local_port) + ": " + std::strerror(errno);
+    if (error)
+      *error = std::string("bind UDP ") + addr + ":" + std::to_string(local_port) + ": " +
+               std::strerror(errno);
     return nullptr;
   }
   socklen_t sl = sizeof local;
   ::getsockname(bus->fd_, reinterpret_cast<sockaddr*>(&local), &sl);
   bus->local_port_ = ntohs(local.sin_port);
-  bus->uri_ =
-      "udp:" + std::to_string(bus->local_port_) + ":" + peer_host + ":" + std::to_string(peer_port);
+  bus->local_addr_ = addr;
+  bus->uri_ = "udp:" + bus->local_addr_ + ":" + std::to_string(bus->local_port_) + ":" + peer_host +
+              ":" + std::to_string(peer_port);
   return bus;
 }
 
@@ -152,7 +198,8 @@ UdpCanBus::~UdpCanBus() {
 
 bool UdpCanBus::set_peer(const std::string& host, std::uint16_t port, std::string* error) {
   if (!resolve(host, port, peer_, peer_len_, error)) return false;
-  uri_ = "udp:" + std::to_string(local_port_) + ":" + host + ":" + std::to_string(port);
+  uri_ = "udp:" + local_addr_ + ":" + std::to_string(local_port_) + ":" + host + ":" +
+         std::to_string(port);
   return true;
 }
 

@@ -24,9 +24,9 @@
 //   ver op seq count | can_id=0x00000201 len=6 data
 //
 // relazy sends one frame per datagram (cannelloni accepts any count); it decodes datagrams of
-// any count. Datagrams from any address other than the peer are dropped (rx_foreign) as
-// cannelloni does; malformed datagrams are counted (rx_malformed) and their intact leading
-// frames kept.
+// any count. The socket listens on one address (open()); datagrams from any address or port
+// other than the peer's are dropped and counted (stats().rx_foreign) as cannelloni does; malformed
+// datagrams are counted (rx_malformed) and their intact leading frames kept.
 #include <netinet/in.h>
 
 #include <array>
@@ -61,7 +61,13 @@ DecodeResult decode(std::span<const std::uint8_t> datagram, std::span<CanFrame> 
 
 class UdpCanBus final : public CanBus {
  public:
-  // local_port 0 binds an ephemeral port (see local_port()); peer_host is resolved once here.
+  // Listens on local_host:local_port (port 0: an ephemeral one, see local_port()); an empty
+  // local_host means the loopback address for a loopback peer, else the local address the
+  // kernel routes to the peer from (error when there is none). "0.0.0.0" listens on every
+  // interface, only when asked for. Hosts are resolved once here (IPv4).
+  static std::unique_ptr<UdpCanBus> open(const std::string& local_host, std::uint16_t local_port,
+                                         const std::string& peer_host, std::uint16_t peer_port,
+                                         std::string* error);
   static std::unique_ptr<UdpCanBus> open(std::uint16_t local_port, const std::string& peer_host,
                                          std::uint16_t peer_port, std::string* error);
   ~UdpCanBus() override;
@@ -83,6 +89,7 @@ class UdpCanBus final : public CanBus {
 
   int fd_ = -1;
   std::uint16_t local_port_ = 0;
+  std::string local_addr_;  // dotted quad listened on
   sockaddr_storage peer_{};
   socklen_t peer_len_ = 0;
   std::uint8_t tx_seq_ = 0;

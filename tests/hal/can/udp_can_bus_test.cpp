@@ -250,5 +250,116 @@ TEST(CanBusFactory, ParsesUris) {
   EXPECT_FALSE(open_can_bus("socketcan:", &err));
 }
 
+// The address a bus listens on.
+sockaddr_in bound(const CanBus& b) {
+  sockaddr_in a{};
+  socklen_t len = sizeof a;
+  ::getsockname(b.fd(), reinterpret_cast<sockaddr*>(&a), &len);
+  return a;
+}
+
+TEST(CanBusFactory, ParsesTheLocalHostForm) {
+  CanUri u;
+  EXPECT_EQ(parse_can_uri("udp:20000:127.0.0.1:20001", u), "");  // today's form still works
+  EXPECT_EQ(u.kind, CanUri::Kind::udp);
+  EXPECT_EQ(u.local_host, "");
+  EXPECT_EQ(u.local_port, 20000);
+  EXPECT_EQ(u.peer_host, "127.0.0.1");
+  EXPECT_EQ(u.peer_port, 20001);
+  EXPECT_EQ(parse_can_uri("udp:10.0.0.2:20000:10.0.0.7:20001", u), "");
+  EXPECT_EQ(u.local_host, "10.0.0.2");
+  EXPECT_EQ(u.local_port, 20000);
+  EXPECT_EQ(u.peer_host, "10.0.0.7");
+  EXPECT_EQ(parse_can_uri("udp:[::1]:0:[::1]:7", u), "");
+  EXPECT_EQ(u.local_host, "::1");
+  EXPECT_EQ(u.peer_host, "::1");
+  EXPECT_EQ(parse_can_uri("socketcan:can0", u), "");
+  EXPECT_EQ(u.iface, "can0");
+  for (const char* bad :
+       {"udp:abc", "udp:1:2:3:4:5", "udp::1:h:2", "udp:1:h:0", "udp:h:x:h:2", "udp:[::1:0:h:2",
+        "socketcan:a/b", "socketcan:0123456789abcdef", "foo:bar"})
+    EXPECT_NE(parse_can_uri(bad, u), "") << bad;
+  EXPECT_NE(parse_can_uri("udp:abc", u).find("CAN bus 'udp:abc': expected udp:[LOCAL_HOST:]"),
+            std::string::npos)
+      << parse_can_uri("udp:abc", u);
+}
+
+TEST(UdpCanBus, ListensOnLoopbackForALoopbackPeerAndWhereToldOtherwise) {
+  std::string err;
+  auto lo = open_can_bus("udp:0:127.0.0.1:9", &err);
+  ASSERT_TRUE(lo) << err;
+  EXPECT_EQ(ntohl(bound(*lo).sin_addr.s_addr), INADDR_LOOPBACK);
+  auto named = open_can_bus("udp:127.0.0.1:0:127.0.0.1:9", &err);
+  ASSERT_TRUE(named) << err;
+  EXPECT_EQ(ntohl(bound(*named).sin_addr.s_addr), INADDR_LOOPBACK);
+  auto any = open_can_bus("udp:0.0.0.0:0:127.0.0.1:9", &err);  // only because it is written
+  ASSERT_TRUE(any) << err;
+  EXPECT_EQ(ntohl(bound(*any).sin_addr.s_addr), INADDR_ANY);
+  // An address this machine does not have cannot be listened on.
+  EXPECT_FALSE(open_can_bus("udp:198.51.100.77:0:127.0.0.1:9", &err));
+  EXPECT_NE(err.find("bind UDP 198.51.100.77:0"), std::string::npos) << err;
+}
+
+TEST(UdpCanBus, NonLoopbackPeerNeverListensOnEveryInterface) {
+  // Before: a non-loopback peer bound INADDR_ANY, so anybody on any network reached the
+  // drives' master. Now the bus listens on the one address that routes to the peer.
+  std::string err;
+  auto bus = open_can_bus("udp:0:192.0.2.1:9", &err);  // TEST-NET-1 (RFC 5737)
+  if (!bus) {
+    // A machine with no route to it: refused, saying how to name the address instead.
+    EXPECT_NE(err.find("no local address routes to the peer 192.0.2.1"), std::string::npos) << err;
+    GTEST_SKIP() << "no route to 192.0.2.1 here, so no address to bind: " << err;
+  }
+  const sockaddr_in a = bound(*bus);
+  EXPECT_NE(a.sin_addr.s_addr, htonl(INADDR_ANY));
+  EXPECT_NE(ntohl(a.sin_addr.s_addr) >> 24, 127u);
+  // The same address an independent probe gets from the kernel for that peer.
+  const int probe = ::socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in peer{};
+  peer.sin_family = AF_INET;
+  peer.sin_port = htons(9);
+  ::inet_pton(AF_INET, "192.0.2.1", &peer.sin_addr);
+  ASSERT_EQ(::connect(probe, reinterpret_cast<sockaddr*>(&peer), sizeof peer), 0);
+  sockaddr_in src{};
+  socklen_t len = sizeof src;
+  ::getsockname(probe, reinterpret_cast<sockaddr*>(&src), &len);
+  ::close(probe);
+  EXPECT_EQ(a.sin_addr.s_addr, src.sin_addr.s_addr);
+  // A datagram to the loopback address does not reach it.
+  const int stranger = ::socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  to.sin_port = a.sin_port;
+  const std::array<std::uint8_t, 10> valid = {0x02, 0, 0, 0, 1, 0, 0, 0x01, 0x23, 0};
+  ::sendto(stranger, valid.data(), valid.size(), 0, reinterpret_cast<sockaddr*>(&to), sizeof to);
+  ::close(stranger);
+  CanFrame r;
+  EXPECT_EQ(bus->receive(r, 100'000'000), CanStatus::timeout);
+  EXPECT_EQ(bus->stats().rx_foreign, 0u);  // never delivered to the socket at all
+}
+
+TEST(UdpCanBus, DatagramsFromThePeerHostButAnotherPortAreForeign) {
+  auto p = open_pair();
+  ASSERT_TRUE(p.a && p.b);
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  to.sin_port = htons(p.b->local_port());
+  const int impostor = ::socket(AF_INET, SOCK_DGRAM, 0);  // same host as the peer, other port
+  const std::array<std::uint8_t, 10> valid = {0x02, 0, 0, 0, 1, 0, 0, 0x01, 0x23, 0};
+  for (int i = 0; i < 3; ++i)
+    ASSERT_EQ(::sendto(impostor, valid.data(), valid.size(), 0, reinterpret_cast<sockaddr*>(&to),
+                       sizeof to),
+              10);
+  ::close(impostor);
+  ASSERT_EQ(p.a->send(frame(0x78, {1}), msg::mono_now_ns() + kGenerousNs), CanStatus::ok);
+  CanFrame r;
+  ASSERT_EQ(p.b->receive(r, kGenerousNs), CanStatus::ok);
+  EXPECT_EQ(r.can_id, 0x78u);
+  EXPECT_EQ(p.b->stats().rx_foreign, 3u);
+  EXPECT_EQ(p.b->stats().rx_frames, 1u);
+}
+
 }  // namespace
 }  // namespace relazy::hal::can
