@@ -357,6 +357,9 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     camera = hal::camera::open_stereo_source(cfg.camera.source, so);
     store = std::make_unique<map::MapStore>(
         map_path, teach ? map::MapStore::Mode::create : map::MapStore::Mode::read_write);
+    if (const std::string no = teach ? teach_map_refusal(*store, opt.append) : std::string();
+        !no.empty())
+      throw std::runtime_error(no);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "relazy: %s\n", e.what());
     return 2;

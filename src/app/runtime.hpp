@@ -46,6 +46,7 @@ struct RuntimeOptions {
   RunMode mode = RunMode::repeat;
   std::string map_path;         // empty: config.map.path
   std::uint32_t teach_run = 0;  // repeat: which teach run to follow
+  bool append = false;          // teach: add a run to a map that already holds runs
   bool drive = true;            // start the motor thread (needs can.bus and can.drives)
   bool auto_resume = false;     // release the power-up safety latch once the drives are enabled
   double duration_s = 0.0;      // stop after this long (0: until a signal or end of stream)

@@ -5,22 +5,27 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <stdexcept>
 
 namespace relazy::app {
+
+std::string teach_map_refusal(const map::MapStore& store, bool append) {
+  const std::uint32_t runs = store.summary().runs;
+  if (runs == 0 || append) return {};
+  return store.path() + " already holds " + std::to_string(runs) +
+         " run(s); teaching into it adds run " + std::to_string(runs) +
+         " beside them: pass --append to do that, or teach into a new map file";
+}
 
 TeachSession::TeachSession(const TeachSessionConfig& config, map::MapStore& store,
                            const vision::StereoCamera& camera)
     : config_(config), store_(store), utm_(store.utm_zone().zone, store.utm_zone().northp) {
-  map::RunInfo info;
-  info.kind = map::RunKind::teach;
-  info.started_unix_s =
+  info_.kind = map::RunKind::teach;
+  info_.started_unix_s =
       std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
-  info.source = config.source;
-  info.camera = {camera.fx,         camera.fy,    camera.cx,     camera.cy,
-                 camera.baseline_m, camera.width, camera.height, config.T_vehicle_camera};
-  if (!store_.begin_run(info, run_))
-    throw std::runtime_error(store_.path() + ": " + store_.last_error());
+  info_.source = config.source;
+  info_.camera = {camera.fx,         camera.fy,    camera.cx,     camera.cy,
+                  camera.baseline_m, camera.width, camera.height, config.T_vehicle_camera};
+  run_ = store_.summary().runs;  // the id begin_run() will give it
   vision::VoConfig vo = config.vo;
   vo.T_vehicle_camera = config.T_vehicle_camera;
   vo_ = std::make_unique<vision::VisualOdometry>(vo, camera);
@@ -73,6 +78,14 @@ bool TeachSession::process(const vision::StereoInput& in, vision::VoResult* resu
       return false;
     }
     edge = carrying_ ? lie::compose(kf.T_k_km1, carry_) : kf.T_k_km1;
+  }
+  if (first && !run_begun_) {  // the run comes into being with its first vertex
+    if (!store_.begin_run(info_, run_)) {
+      ++store_failures_;
+      error_ = store_.last_error();
+      return false;
+    }
+    run_begun_ = true;
   }
   vertex_.id = {run_, next_index_};
   vertex_.t_s = kf.t_s;

@@ -13,6 +13,8 @@
 //           map's one zone, set by the first fix). finish() logs the fixes given after the last
 //           keyframe with the last vertex. Nothing is made consistent with GNSS and nothing is
 //           optimised afterwards: the route can be repeated at once.
+// The run exists in the store only from its first vertex on: a teach that stops (or fails) before
+// its first keyframe leaves the map as it was, with no empty run.
 // Fails softly: a vertex the store refuses is counted and reported (last_error()); VO keeps
 // running, the refused keyframe's fixes wait for the next vertex, and the next vertex's privileged
 // edge spans the refused keyframe(s) (their edges composed), so the chain stays true.
@@ -41,9 +43,15 @@ struct TeachSessionConfig {
   std::uint32_t max_gnss_per_vertex = 64;
 };
 
+// Teaching into a map that already holds runs adds a route to it, and a later repeat could follow
+// either: it is done only on purpose. Returns an empty string when `store` may take a new teach
+// run (it holds none, or `append` was asked for), else the message refusing it.
+std::string teach_map_refusal(const map::MapStore& store, bool append);
+
 class TeachSession {
  public:
-  // Starts a new teach run in `store` (opened read_write or create). Throws std::runtime_error.
+  // Prepares a new teach run in `store` (opened read_write or create); the run is stored with its
+  // first vertex (a store that refuses it counts in store_failures(), as a refused vertex does).
   TeachSession(const TeachSessionConfig& config, map::MapStore& store,
                const vision::StereoCamera& camera);
   // Calls finish() when it was not called (errors then go to stderr).
@@ -61,6 +69,7 @@ class TeachSession {
   // count in gnss_dropped(). Later add_gnss/process calls continue the run.
   bool finish();
 
+  // The run's id (before the first vertex: the id it will get).
   std::uint32_t run() const { return run_; }
   std::uint32_t vertices() const { return next_index_; }
   // The vertex just stored (after process() returned true, until the next process()).
@@ -79,6 +88,8 @@ class TeachSession {
 
   TeachSessionConfig config_;
   map::MapStore& store_;
+  map::RunInfo info_;  // stored by begin_run() with the first vertex
+  bool run_begun_ = false;
   std::uint32_t run_ = 0;
   std::uint32_t next_index_ = 0;
   std::unique_ptr<vision::VisualOdometry> vo_;

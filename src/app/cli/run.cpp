@@ -3,6 +3,9 @@
 //
 //   relazy run --config /etc/relazy/robot.yaml --mode repeat [--map MAP.db] [--run N]
 //              [--record LOG]
+//   relazy run --config /etc/relazy/robot.yaml --mode teach [--map MAP.db] [--append]
+//
+// Teach refuses a map that already holds runs unless --append says to add one to it.
 //
 // --record LOG writes the run's inputs to LOG for `relazy replay` (src/app/input_log.hpp); without
 // it, runtime.log_dir of the configuration (when set) gets a new log per run.
@@ -21,18 +24,23 @@ void add_run(CLI::App& app) {
   static std::string config_path, mode = "repeat";
   static relazy::app::RuntimeOptions opt;
   static bool no_drive = false;
-  auto* cmd = app.add_subcommand("run", "Run relazy as the robot's navigation service (teach or repeat)");
+  auto* cmd =
+      app.add_subcommand("run", "Run relazy as the robot's navigation service (teach or repeat)");
   cmd->add_option("--config", config_path, "relazy YAML configuration")->required();
   cmd->add_option("--mode", mode, "teach | repeat")->check(CLI::IsMember({"teach", "repeat"}));
   cmd->add_option("--map", opt.map_path, "map file (default: map.path of the configuration)");
   cmd->add_option("--run", opt.teach_run, "repeat: the teach run to follow (default 0)");
+  cmd->add_flag("--append", opt.append,
+                "teach: add the new run to a map that already holds runs (without it such a map "
+                "is refused)");
   cmd->add_flag("--no-drive", no_drive, "do not start the motor thread (localize only)");
   cmd->add_flag("--auto-resume", opt.auto_resume,
                 "release the power-up safety latch once the drives are enabled (simulation)");
   cmd->add_option("--duration", opt.duration_s, "stop after this many seconds");
-  cmd->add_option("--record", opt.record_path,
-                  "record the inputs to this new input log for `relazy replay` (default: a new file "
-                  "in runtime.log_dir when set)");
+  cmd->add_option(
+      "--record", opt.record_path,
+      "record the inputs to this new input log for `relazy replay` (default: a new file "
+      "in runtime.log_dir when set)");
   cmd->callback([] {
     try {
       // Read once: the text parsed is the text recorded.

@@ -1,5 +1,5 @@
-// `relazy teach --camera SRC [--gnss FILE|DEVICE] --map MAP.db`: builds a teach map (DESIGN.md
-// section 1) offline or from a live camera. The map is built by TeachSession, as in
+// `relazy teach --camera SRC [--gnss FILE|DEVICE] --map MAP.db [--append]`: builds a teach map
+// (DESIGN.md section 1) offline or from a live camera. The map is built by TeachSession, as in
 // `relazy run --mode teach`: every VO keyframe becomes a vertex, committed at once in its own
 // transaction with its landmarks, its privileged edge T_{k,k-1} and the GNSS fixes logged since
 // the previous vertex; the fixes after the last keyframe are logged with the last vertex. No map
@@ -52,6 +52,7 @@ struct TeachOptions {
   std::string gnss, map;
   int baud = 115200;
   double gnss_time_offset = NAN;  // NaN: automatic
+  bool append = false;            // teach a new run into a map that holds runs
 };
 
 // A receiver's fixes from the GNSS thread, handed to teach in receive-time order: those received
@@ -120,9 +121,8 @@ int run_teach(const TeachOptions& opt) {
     std::fprintf(stderr, "relazy teach: %s\n", e.what());
     return 2;
   }
-  if (store->summary().runs != 0) {
-    std::fprintf(stderr, "relazy teach: %s already holds %u run(s); teach into a new map file\n",
-                 opt.map.c_str(), store->summary().runs);
+  if (const std::string no = app::teach_map_refusal(*store, opt.append); !no.empty()) {
+    std::fprintf(stderr, "relazy teach: %s\n", no.c_str());
     return 2;
   }
   app::TeachSessionConfig tc;
@@ -230,6 +230,9 @@ void add_teach(CLI::App& app) {
   auto* cmd = app.add_subcommand("teach", "Drive the route once: stereo VO builds the teach map");
   relazy::cli::add_vo_tool_options(cmd, opt->tool);
   cmd->add_option("--map", opt->map, "map file to create (SQLite)")->required();
+  cmd->add_flag("--append", opt->append,
+                "add the new run to a map that already holds runs (without it such a map is "
+                "refused)");
   cmd->add_option("--gnss", opt->gnss, "GNSS capture file (merged by receiver time) or device");
   cmd->add_option("--baud", opt->baud, "GNSS device baud rate");
   cmd->add_option("--gnss-time-offset", opt->gnss_time_offset,

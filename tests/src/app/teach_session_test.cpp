@@ -13,6 +13,59 @@
 namespace relazy::app {
 namespace {
 
+TEST(TeachSession, ARunExistsOnlyOnceItHasItsFirstVertex) {
+  // Issue 17: a teach that failed at start-up left an empty run 0, so the next teach became
+  // run 1 and a repeat of run 0 failed. The run is now stored with its first vertex.
+  RELAZY_REQUIRE_DATA("kitti/seq06_0-50/calib.txt");
+  const std::string dir = test::shared_data_path("kitti/seq06_0-50");
+  const std::string db = std::string(RELAZY_BINARY_DIR) + "/teach_session_first_vertex.db";
+  std::filesystem::remove(db);
+  auto src = hal::camera::open_stereo_source("kitti:" + dir);
+  const auto& c = src->calibration();
+  const vision::StereoCamera cam{c.fx, c.fy, c.cx, c.cy, c.baseline_m, c.width, c.height};
+  {
+    map::MapStore store(db, map::MapStore::Mode::create);
+    TeachSession teach({}, store, cam);  // a teach whose start-up then fails: no frame
+    EXPECT_EQ(teach.run(), 0u);
+  }
+  {
+    map::MapStore store(db, map::MapStore::Mode::read_only);
+    EXPECT_EQ(store.summary().runs, 0u);
+  }
+  {
+    map::MapStore store(db, map::MapStore::Mode::read_write);
+    TeachSession teach({}, store, cam);
+    msg::StereoFrame f;
+    ASSERT_EQ(src->read(f), hal::camera::ReadStatus::ok);
+    vision::StereoInput in;
+    in.left = &src->pool().left(f.pool_slot);
+    in.right = &src->pool().right(f.pool_slot);
+    in.t_s = f.t_sensor_s;
+    EXPECT_TRUE(teach.process(in));  // the first frame is the first keyframe
+    src->pool().release(f.pool_slot);
+    EXPECT_EQ(teach.run(), 0u);
+    EXPECT_EQ(store.summary().runs, 1u);
+  }
+  map::MapStore store(db, map::MapStore::Mode::read_only);
+  ASSERT_EQ(store.runs().size(), 1u);
+  EXPECT_EQ(store.runs()[0].id, 0u);
+  EXPECT_EQ(store.vertex_count(0), 1u);
+}
+
+TEST(TeachSession, AMapThatHoldsRunsIsTaughtIntoOnlyWithAppend) {
+  const std::string db = std::string(RELAZY_BINARY_DIR) + "/teach_session_append.db";
+  std::filesystem::remove(db);
+  map::MapStore store(db, map::MapStore::Mode::create);
+  EXPECT_EQ(teach_map_refusal(store, false), "");
+  map::RunInfo info;
+  std::uint32_t id = 0;
+  ASSERT_TRUE(store.begin_run(info, id));
+  const std::string no = teach_map_refusal(store, false);
+  EXPECT_NE(no.find(db + " already holds 1 run(s)"), std::string::npos) << no;
+  EXPECT_NE(no.find("--append"), std::string::npos) << no;
+  EXPECT_EQ(teach_map_refusal(store, true), "");
+}
+
 TEST(TeachSession, CommitsAVertexPerKeyframeWithTheFixesReceivedSinceTheLast) {
   RELAZY_REQUIRE_DATA("kitti/seq06_0-50/calib.txt");
   const std::string dir = test::shared_data_path("kitti/seq06_0-50");
