@@ -41,6 +41,8 @@ tracker:
   max_accel_mps2: 0.4
   max_lateral_error_m: 0.5
 safety:
+  # max_speed x estimate_timeout + the distance to stop at stop_decel must stay within this.
+  max_blind_distance_m: 2.0
   estimate_timeout_s: 0.5
   max_position_sigma_m: 0.5
   camera_freeze_frames: 10     # repeated frames (same time / same pixels while moving): stop

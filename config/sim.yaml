@@ -43,6 +43,8 @@ tracker:
   max_speed_mps: 1.0
   max_accel_mps2: 0.5
 safety:
+  # max_speed x estimate_timeout + the distance to stop at stop_decel must stay within this.
+  max_blind_distance_m: 2.0
   estimate_timeout_s: 1.0
   max_position_sigma_m: 0.5
   camera_freeze_frames: 10     # repeated frames (same time / same pixels while moving): stop

@@ -13,8 +13,10 @@
 //                one side-by-side stereo device (left half = left camera) or two devices, through
 //                OpenCV's V4L2 backend; the calibration file (relazy YAML, stereo_calibration.hpp)
 //                comes from ?calib= or SourceOptions::calibration_path.
-//   shm:NAME     the shared-memory frame ring written by another process (shm_ring.hpp); the
-//                calibration travels in the ring header.
+//   shm:NAME[?owner=UID]
+//                the shared-memory frame ring written by another process (shm_ring.hpp); the
+//                calibration travels in the ring header. The ring must belong to UID (default:
+//                relazy's own effective uid) and be writable by nobody else.
 //
 // Inputs: the URI and SourceOptions. Outputs: calibration() (the rectified pinhole pair) and, per
 // read(), a msg::StereoFrame naming the pool slot that holds the pair.
@@ -71,5 +73,13 @@ class StereoSource {
 // Opens a source by URI (see above). Throws CameraError.
 std::unique_ptr<StereoSource> open_stereo_source(std::string_view uri,
                                                  const SourceOptions& options = {});
+// Reads the URI as open_stereo_source() does, touching nothing: throws CameraError when it does
+// not parse (unknown scheme, no directory, a v4l2 source without a calibration file, a bad
+// shm:NAME[?owner=UID]).
+void parse_stereo_source(std::string_view uri, const SourceOptions& options = {});
+// parse_stereo_source(), then what open_stereo_source() would find on this machine short of
+// opening a device: the dataset layout read, the v4l2 devices present, the calibration file
+// loaded. A shm: ring is not looked for (its writer may start later). Throws CameraError.
+void check_stereo_source(std::string_view uri, const SourceOptions& options = {});
 
 }  // namespace relazy::hal::camera

@@ -2,13 +2,21 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <initializer_list>
+#include <limits>
 #include <set>
 #include <sstream>
 
 #include <Eigen/Geometry>
+
+#include "hal/camera/stereo_source.hpp"
+#include "hal/can/can_bus.hpp"
+#include "hal/serial/serial_port.hpp"
+#include "src/app/repeat_session.hpp"
 
 namespace relazy::app {
 namespace {
@@ -17,8 +25,9 @@ namespace {
 // reported, and formats every error as "file:line: path.key: what".
 class Section {
  public:
-  Section(const YAML::Node& node, std::string path, const std::string& file)
-      : node_(node), path_(std::move(path)), file_(file) {
+  Section(const YAML::Node& node, std::string path, const std::string& file,
+          std::map<std::string, int>& lines)
+      : node_(node), path_(std::move(path)), file_(file), lines_(lines) {
     if (node_ && !node_.IsNull() && !node_.IsMap()) fail(node_, "", "expected a mapping");
   }
 
@@ -37,7 +46,7 @@ class Section {
 
   Section sub(const char* key) {
     seen_.insert(key);
-    return Section(node_ && node_.IsMap() ? node_[key] : YAML::Node(), join(key), file_);
+    return Section(node_ && node_.IsMap() ? node_[key] : YAML::Node(), join(key), file_, lines_);
   }
 
   template <class T>
@@ -45,22 +54,44 @@ class Section {
     seen_.insert(key);
     if (!has(key)) return;  // absent: keep the default
     const YAML::Node n = node_[key];
-    try {
-      out = n.as<T>();
-    } catch (const YAML::Exception&) {
-      fail(n, key, std::string("expected ") + type_name<T>());
+    if (n.Mark().line >= 0) lines_[join(key)] = n.Mark().line + 1;
+    if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
+      // Integers exactly: "3.7", "1e12" or a value beyond the type is an error, never narrowed.
+      const std::string text = n.IsScalar() ? n.Scalar() : std::string();
+      const char* b = text.data();
+      const char* e = b + text.size();
+      if (b != e && *b == '+') ++b;
+      long long v = 0;
+      const auto r = std::from_chars(b, e, v);
+      if (text.empty() || r.ec != std::errc{} || r.ptr != e ||
+          v < static_cast<long long>(std::numeric_limits<T>::min()) ||
+          v > static_cast<long long>(std::numeric_limits<T>::max()))
+        fail(n, key, std::string("expected ") + type_name<T>());
+      out = static_cast<T>(v);
+    } else {
+      try {
+        out = n.as<T>();
+      } catch (const YAML::Exception&) {
+        fail(n, key, std::string("expected ") + type_name<T>());
+      }
     }
   }
 
-  void get_positive(const char* key, double& out) {
+  // A finite number in (lo, hi] (lo_open) or [lo, hi].
+  void get_range(const char* key, double& out, double lo, double hi, bool lo_open = true) {
     get(key, out);
-    if (!(out > 0.0) || !std::isfinite(out))
-      fail(node_[key] ? node_[key] : node_, key, "must be > 0");
+    const bool ok = std::isfinite(out) && (lo_open ? out > lo : out >= lo) && out <= hi;
+    if (!ok)
+      fail(at(key), key,
+           lo_open ? "must be > " + num(lo) + " and <= " + num(hi)
+                   : "must be " + num(lo) + ".." + num(hi));
   }
-  void get_positive(const char* key, int& out) {
+  void get_range(const char* key, int& out, int lo, int hi) {
     get(key, out);
-    if (out <= 0) fail(node_[key] ? node_[key] : node_, key, "must be > 0");
+    if (out < lo || out > hi) fail(at(key), key, "must be " + num(lo) + ".." + num(hi));
   }
+  // The node of `key` (for its line), or this section's when the key is absent.
+  YAML::Node at(const char* key) const { return node_ && node_[key] ? node_[key] : node_; }
 
   void get_one_of(const char* key, std::string& out, std::initializer_list<const char*> allowed) {
     get(key, out);
@@ -77,6 +108,7 @@ class Section {
     seen_.insert(key);
     if (!has(key)) return;
     const YAML::Node n = node_[key];
+    if (n.Mark().line >= 0) lines_[join(key)] = n.Mark().line + 1;
     if (!n.IsSequence() || n.size() != N)
       fail(n, key, "expected a list of " + std::to_string(N) + " numbers");
     for (std::size_t i = 0; i < N; ++i) {
@@ -85,6 +117,7 @@ class Section {
       } catch (const YAML::Exception&) {
         fail(n[i], key, "expected a number");
       }
+      if (!std::isfinite(out[i])) fail(n[i], key, "expected a finite number");
     }
   }
 
@@ -96,6 +129,12 @@ class Section {
 
   const YAML::Node& node() const { return node_; }
   std::string join(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
+
+  static std::string num(double v) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%g", v);
+    return b;
+  }
 
   [[noreturn]] void fail(const YAML::Node& at, const std::string& key,
                          const std::string& what) const {
@@ -122,24 +161,35 @@ class Section {
   YAML::Node node_;
   std::string path_;
   const std::string& file_;
+  std::map<std::string, int>& lines_;
   std::set<std::string> seen_;
 };
 
 void read_extrinsic(Section s, ExtrinsicConfig& e) {
   s.get_vec3("xyz", e.xyz);
   s.get_vec3("rpy_deg", e.rpy_deg);
+  if (e.xyz.cwiseAbs().maxCoeff() > 20.0)
+    s.fail(s.at("xyz"), "xyz", "each coordinate must be within +-20 m of the vehicle frame");
+  if (e.rpy_deg.cwiseAbs().maxCoeff() > 360.0)
+    s.fail(s.at("rpy_deg"), "rpy_deg", "each angle must be within +-360 deg");
 }
 
 void read_thread(Section s, ThreadConfig& t) {
-  s.get("priority", t.priority);
-  s.get("cpu", t.cpu);
-  if (t.priority < 0 || t.priority > 99) s.fail(s.node()["priority"], "priority", "must be 0..99");
+  s.get_range("priority", t.priority, 0, 99);
+  s.get_range("cpu", t.cpu, -1, 1023);
+}
+
+// A URI key parsed by the code that opens it (no file, device or network touched here).
+template <class Parse>
+void check_uri(Section& s, const char* key, const std::string& value, Parse parse) {
+  if (value.empty()) return;
+  if (std::string why = parse(value); !why.empty()) s.fail(s.at(key), key, why);
 }
 
 RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
   RelazyConfig c;
   c.source_file = file;
-  Section top(root, "", file);
+  Section top(root, "", file, c.key_lines);
   {
     Section s = top.sub("robot");
     s.get("name", c.robot.name);
@@ -150,165 +200,195 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
     Section s = top.sub("camera");
     s.get("source", c.camera.source);
     s.get("calibration", c.camera.calibration);
-    s.get_positive("pool_frames", c.camera.pool_frames);
-    s.get_positive("max_features", c.camera.max_features);
+    s.get_range("pool_frames", c.camera.pool_frames, 2, 64);
+    s.get_range("max_features", c.camera.max_features, 50,
+                static_cast<int>(RepeatSessionConfig{}.max_landmarks));
+    hal::camera::SourceOptions so;
+    so.calibration_path = c.camera.calibration;
+    check_uri(s, "source", c.camera.source, [&](const std::string& uri) -> std::string {
+      try {
+        hal::camera::parse_stereo_source(uri, so);
+      } catch (const hal::camera::CameraError& e) {
+        return e.what();
+      }
+      return {};
+    });
+    if (!c.camera.calibration.empty() && !c.camera.source.starts_with("v4l2:"))
+      s.fail(s.at("calibration"), "calibration",
+             "only a v4l2: source takes a calibration file (the others carry their own)");
   }
   {
     Section s = top.sub("gnss");
     auto& g = c.gnss;
     s.get("enabled", g.enabled);
     s.get("device", g.device);
-    s.get_positive("baud", g.baud);
+    s.get("baud", g.baud);
+    if (hal::baud_to_speed(g.baud) == 0)
+      s.fail(s.at("baud"), "baud",
+             "the serial port cannot set " + std::to_string(g.baud) +
+                 " baud (e.g. 9600, 38400, 115200, 230400, 460800, 921600)");
     s.get_one_of("min_fix", g.min_fix, {"single", "dgps", "ppp", "rtk_float", "rtk_fixed"});
-    s.get_positive("window_width_m", g.window_width_m);
+    s.get_range("window_width_m", g.window_width_m, 0.0, 20.0);
     s.get_one_of("window_model", g.window_model, {"odometry", "constant_velocity"});
-    s.get_positive("min_points", g.min_points);
-    s.get("min_speed_mps", g.min_speed_mps);
-    s.get_positive("max_gap_s", g.max_gap_s);
+    s.get_range("min_points", g.min_points, 2, 64);
+    s.get_range("min_speed_mps", g.min_speed_mps, 0.0, 5.0, /*lo_open=*/false);
+    s.get_range("max_gap_s", g.max_gap_s, 0.0, 30.0);
     s.get_array("sigma", g.sigma);
-    for (double v : g.sigma) {
-      if (!(v > 0.0)) s.fail(s.node()["sigma"], "sigma", "every sigma must be > 0");
+    for (std::size_t i = 0; i < g.sigma.size(); ++i) {
+      const double hi = i < 3 ? 100.0 : 180.0;
+      if (!(g.sigma[i] > 0.0) || g.sigma[i] > hi)
+        s.fail(s.at("sigma"), "sigma",
+               "every sigma must be > 0 and at most 100 m (x, y, z) or 180 deg (roll, pitch, yaw)");
     }
-    s.get_positive("dcs_k", g.dcs_k);
+    s.get_range("dcs_k", g.dcs_k, 0.0, 100.0);
   }
   {
     Section s = top.sub("can");
     auto& k = c.can;
     s.get("bus", k.bus);
+    check_uri(s, "bus", k.bus, [](const std::string& uri) {
+      hal::can::CanUri u;
+      return hal::can::parse_can_uri(uri, u);
+    });
     s.mark("drives");
     if (s.has("drives")) {
       const YAML::Node list = s.node()["drives"];
       if (!list.IsSequence()) s.fail(list, "drives", "expected a list");
+      if (list.size() > 16) s.fail(list, "drives", "at most 16 drives");
+      bool left = false, right = false;
       for (std::size_t i = 0; i < list.size(); ++i) {
-        Section d(list[i], s.join("drives[" + std::to_string(i) + "]"), file);
+        Section d(list[i], s.join("drives[" + std::to_string(i) + "]"), file, c.key_lines);
         DriveConfig dc;
-        d.get("node_id", dc.node_id);
-        if (dc.node_id < 1 || dc.node_id > 127)
-          d.fail(list[i]["node_id"], "node_id", "must be 1..127");
+        d.get_range("node_id", dc.node_id, 1, 127);
         d.get_one_of("side", dc.side, {"left", "right"});
         d.get("inverted", dc.inverted);
+        for (const DriveConfig& other : k.drives)
+          if (other.node_id == dc.node_id)
+            d.fail(list[i]["node_id"], "node_id",
+                   "node " + std::to_string(dc.node_id) + " is given twice");
+        (dc.side == "left" ? left : right) = true;
         k.drives.push_back(dc);
       }
+      if (!k.drives.empty() && !(left && right))
+        s.fail(list, "drives", "a skid-steer robot needs at least one left and one right drive");
     }
-    s.get_positive("period_ms", k.period_ms);
-    s.get_positive("heartbeat_ms", k.heartbeat_ms);
-    s.get_positive("drive_heartbeat_ms", k.drive_heartbeat_ms);
-    s.get_positive("gear_ratio", k.gear_ratio);
-    s.get_positive("wheel_radius_m", k.wheel_radius_m);
-    s.get_positive("velocity_units_per_rps", k.velocity_units_per_rps);
-    s.get_positive("track_width_m", k.track_width_m);
-    s.get_positive("profile_accel_mps2", k.profile_accel_mps2);
-    s.get_positive("profile_decel_mps2", k.profile_decel_mps2);
-    s.get_positive("feedback_timeout_ms", k.feedback_timeout_ms);
-    s.get_positive("max_send_failures", k.max_send_failures);
-    s.get_positive("max_rx_frames_per_cycle", k.max_rx_frames_per_cycle);
-    s.get_positive("flood_cycles", k.flood_cycles);
-    auto at_most = [&](const char* key, double value, double max) {
-      if (value > max)
-        s.fail(s.node()[key] ? s.node()[key] : s.node(), key,
-               "must be <= " + std::to_string(static_cast<long long>(max)));
-    };
-    at_most("profile_accel_mps2", k.profile_accel_mps2, 50);
-    at_most("profile_decel_mps2", k.profile_decel_mps2, 50);
-    at_most("feedback_timeout_ms", k.feedback_timeout_ms, 5000);
-    at_most("max_send_failures", k.max_send_failures, 1000);
-    at_most("max_rx_frames_per_cycle", k.max_rx_frames_per_cycle, 4096);
-    at_most("flood_cycles", k.flood_cycles, 1000);
+    s.get_range("period_ms", k.period_ms, 1.0, 100.0, /*lo_open=*/false);
+    s.get_range("heartbeat_ms", k.heartbeat_ms, 1, 10000);
+    s.get_range("drive_heartbeat_ms", k.drive_heartbeat_ms, 1, 10000);
+    if (k.heartbeat_ms < k.period_ms)
+      s.fail(s.at("heartbeat_ms"), "heartbeat_ms",
+             "must be >= period_ms: the motor loop sends the heartbeat");
+    s.get_range("gear_ratio", k.gear_ratio, 0.0, 1000.0);
+    s.get_range("wheel_radius_m", k.wheel_radius_m, 0.0, 5.0);
+    s.get_range("velocity_units_per_rps", k.velocity_units_per_rps, 0.0, 1e7);
+    s.get_range("track_width_m", k.track_width_m, 0.0, 10.0);
+    s.get_range("profile_accel_mps2", k.profile_accel_mps2, 0.0, 50.0);
+    s.get_range("profile_decel_mps2", k.profile_decel_mps2, 0.0, 50.0);
+    s.get_range("feedback_timeout_ms", k.feedback_timeout_ms, 1, 5000);
+    s.get_range("max_send_failures", k.max_send_failures, 1, 1000);
+    s.get_range("max_rx_frames_per_cycle", k.max_rx_frames_per_cycle, 1, 4096);
+    s.get_range("flood_cycles", k.flood_cycles, 1, 1000);
     if (k.feedback_timeout_ms < 2 * k.period_ms)
-      s.fail(s.node()["feedback_timeout_ms"] ? s.node()["feedback_timeout_ms"] : s.node(),
-             "feedback_timeout_ms", "must be at least two period_ms");
+      s.fail(s.at("feedback_timeout_ms"), "feedback_timeout_ms", "must be at least two period_ms");
   }
   {
     Section s = top.sub("tracker");
     auto& t = c.tracker;
-    s.get_positive("max_speed_mps", t.max_speed_mps);
-    s.get_positive("max_accel_mps2", t.max_accel_mps2);
-    s.get_positive("max_omega_rps", t.max_omega_rps);
-    s.get_positive("max_lateral_error_m", t.max_lateral_error_m);
-    s.get_positive("lookahead_m", t.lookahead_m);
+    s.get_range("max_speed_mps", t.max_speed_mps, 0.0, 5.0);
+    s.get_range("max_accel_mps2", t.max_accel_mps2, 0.0, 5.0);
+    s.get_range("max_omega_rps", t.max_omega_rps, 0.0, 5.0);
+    s.get_range("max_lateral_error_m", t.max_lateral_error_m, 0.0, 5.0);
+    s.get_range("preview_s", t.preview_s, 0.0, 2.0, /*lo_open=*/false);
+    if (s.has("lookahead_m"))
+      s.fail(s.at("lookahead_m"), "lookahead_m",
+             "no such setting: the path tracker is not pure pursuit and has no look-ahead "
+             "distance; its curvature feed-forward is taken tracker.preview_s ahead");
   }
   {
     Section s = top.sub("safety");
     auto& f = c.safety;
-    s.get_positive("estimate_timeout_s", f.estimate_timeout_s);
-    s.get_positive("max_position_sigma_m", f.max_position_sigma_m);
-    s.get_positive("stop_decel_mps2", f.stop_decel_mps2);
-    s.get_positive("camera_freeze_frames", f.camera_freeze_frames);
-    s.get_positive("slip_window_s", f.slip_window_s);
-    s.get_positive("max_slip_m", f.max_slip_m);
-    s.get_positive("max_slip_fraction", f.max_slip_fraction);
-    if (f.camera_freeze_frames > 1000)
-      s.fail(s.node()["camera_freeze_frames"], "camera_freeze_frames", "must be <= 1000");
-    if (f.slip_window_s > 20.0) s.fail(s.node()["slip_window_s"], "slip_window_s", "must be <= 20");
+    s.get_range("estimate_timeout_s", f.estimate_timeout_s, 0.0, 10.0);
+    s.get_range("max_position_sigma_m", f.max_position_sigma_m, 0.0, 5.0);
+    s.get_range("stop_decel_mps2", f.stop_decel_mps2, 0.0, 10.0);
+    s.get_range("max_blind_distance_m", f.max_blind_distance_m, 0.0, 20.0);
+    s.get_range("camera_freeze_frames", f.camera_freeze_frames, 1, 1000);
+    s.get_range("slip_window_s", f.slip_window_s, 0.0, 20.0);
+    s.get_range("max_slip_m", f.max_slip_m, 0.0, 20.0);
+    s.get_range("max_slip_fraction", f.max_slip_fraction, 0.0, 10.0);
     s.get("deadman_device", f.deadman_device);
-    s.get("deadman_button", f.deadman_button);
-    if (f.deadman_button < 0 || f.deadman_button > 31)
-      s.fail(s.node()["deadman_button"], "deadman_button", "must be 0..31");
+    s.get_range("deadman_button", f.deadman_button, 0, 31);
+    // Consistency with the tracker (see config.hpp).
+    const double v = c.tracker.max_speed_mps;
+    const double blind = v * f.estimate_timeout_s + v * v / (2.0 * f.stop_decel_mps2);
+    if (blind > f.max_blind_distance_m) {
+      char why[256];
+      std::snprintf(why, sizeof why,
+                    "%g s at tracker.max_speed_mps %g m/s plus the %g m to stop at "
+                    "stop_decel_mps2 %g is %.2f m on a lost estimate, beyond "
+                    "max_blind_distance_m %g m",
+                    f.estimate_timeout_s, v, v * v / (2.0 * f.stop_decel_mps2), f.stop_decel_mps2,
+                    blind, f.max_blind_distance_m);
+      s.fail(s.at("estimate_timeout_s"), "estimate_timeout_s", why);
+    }
+    if (f.max_position_sigma_m > c.tracker.max_lateral_error_m)
+      s.fail(s.at("max_position_sigma_m"), "max_position_sigma_m",
+             "must not exceed tracker.max_lateral_error_m: a less certain estimate cannot tell "
+             "on-path from off-path");
   }
   {
     Section s = top.sub("joystick");
     auto& j = c.joystick;
     s.get("device", j.device);
-    auto axis = [&](const char* key, int& out) {
-      s.get(key, out);
-      if (out < 0 || out > 15) s.fail(s.node()[key], key, "must be 0..15");
-    };
-    axis("axis_forward", j.axis_forward);
-    axis("axis_turn", j.axis_turn);
+    s.get_range("axis_forward", j.axis_forward, 0, 15);
+    s.get_range("axis_turn", j.axis_turn, 0, 15);
     s.get("invert_forward", j.invert_forward);
     s.get("invert_turn", j.invert_turn);
-    s.get("deadman_button", j.deadman_button);
-    if (j.deadman_button < -1 || j.deadman_button > 31)
-      s.fail(s.node()["deadman_button"], "deadman_button", "must be -1 (none) or 0..31");
-    s.get_positive("max_speed_mps", j.max_speed_mps);
-    s.get_positive("max_omega_rps", j.max_omega_rps);
-    s.get("deadzone", j.deadzone);
-    if (!(j.deadzone >= 0.0 && j.deadzone <= 0.5))
-      s.fail(s.node()["deadzone"], "deadzone", "must be 0..0.5");
-    s.get("event_timeout_s", j.event_timeout_s);
-    if (!(j.event_timeout_s >= 0.0 && j.event_timeout_s <= 60.0))
-      s.fail(s.node()["event_timeout_s"], "event_timeout_s", "must be 0 (off) .. 60");
+    s.get_range("deadman_button", j.deadman_button, -1, 31);  // -1: none
+    s.get_range("max_speed_mps", j.max_speed_mps, 0.0, 5.0);
+    s.get_range("max_omega_rps", j.max_omega_rps, 0.0, 5.0);
+    s.get_range("deadzone", j.deadzone, 0.0, 0.5, /*lo_open=*/false);
+    s.get_range("event_timeout_s", j.event_timeout_s, 0.0, 60.0, /*lo_open=*/false);
   }
   {
     // The drives' ramps are a backstop: slower than relazy's own they would lag every start and
     // lengthen every stop.
-    const YAML::Node& root = top.node();
-    const YAML::Node can = root && root.IsMap() ? root["can"] : YAML::Node();
-    auto at = [&](const char* key) {
-      return can && can.IsMap() && can[key] ? can[key] : (can ? can : root);
-    };
-    const Section where(YAML::Node(), "can", file);  // for the message only
+    const YAML::Node can = top.at("can");
+    auto where = [&](const char* key) { return can.IsMap() && can[key] ? can[key] : can; };
     if (c.can.profile_accel_mps2 < c.tracker.max_accel_mps2)
-      where.fail(at("profile_accel_mps2"), "profile_accel_mps2",
-                 "must be >= tracker.max_accel_mps2");
+      top.fail(where("profile_accel_mps2"), "can.profile_accel_mps2",
+               "must be >= tracker.max_accel_mps2");
     if (c.can.profile_decel_mps2 < c.safety.stop_decel_mps2)
-      where.fail(at("profile_decel_mps2"), "profile_decel_mps2",
-                 "must be >= safety.stop_decel_mps2");
+      top.fail(where("profile_decel_mps2"), "can.profile_decel_mps2",
+               "must be >= safety.stop_decel_mps2");
   }
   {
     Section s = top.sub("map");
     auto& m = c.map;
     s.get("path", m.path);
-    s.get_positive("cache_vertices", m.cache_vertices);
-    s.get_positive("keyframe_min_translation_m", m.keyframe_min_translation_m);
-    s.get_positive("keyframe_max_translation_m", m.keyframe_max_translation_m);
-    s.get_positive("keyframe_min_rotation_deg", m.keyframe_min_rotation_deg);
-    s.get_positive("keyframe_max_rotation_deg", m.keyframe_max_rotation_deg);
+    s.get_range("cache_vertices", m.cache_vertices, 20, 4096);
+    s.get_range("keyframe_min_translation_m", m.keyframe_min_translation_m, 0.3, 2.0, false);
+    s.get_range("keyframe_max_translation_m", m.keyframe_max_translation_m, 0.3, 2.0, false);
+    s.get_range("keyframe_min_rotation_deg", m.keyframe_min_rotation_deg, 3.0, 20.0, false);
+    s.get_range("keyframe_max_rotation_deg", m.keyframe_max_rotation_deg, 3.0, 20.0, false);
     if (m.keyframe_min_translation_m > m.keyframe_max_translation_m)
-      s.fail(s.node(), "keyframe_min_translation_m", "must not exceed keyframe_max_translation_m");
+      s.fail(s.at("keyframe_min_translation_m"), "keyframe_min_translation_m",
+             "must not exceed keyframe_max_translation_m");
+    if (m.keyframe_min_rotation_deg > m.keyframe_max_rotation_deg)
+      s.fail(s.at("keyframe_min_rotation_deg"), "keyframe_min_rotation_deg",
+             "must not exceed keyframe_max_rotation_deg");
   }
   {
     Section s = top.sub("runtime");
     s.get("mlockall", c.runtime.mlockall);
     s.get("log_dir", c.runtime.log_dir);
-    s.get_positive("log_max_mb", c.runtime.log_max_mb);
-    s.get_positive("log_dir_max_mb", c.runtime.log_dir_max_mb);
+    s.get_range("log_max_mb", c.runtime.log_max_mb, 0.0, 1e7);
+    s.get_range("log_dir_max_mb", c.runtime.log_dir_max_mb, 0.0, 1e7);
     if (c.runtime.log_max_mb > c.runtime.log_dir_max_mb)
-      s.fail(s.node(), "log_max_mb", "must not exceed log_dir_max_mb");
+      s.fail(s.at("log_max_mb"), "log_max_mb", "must not exceed log_dir_max_mb");
     s.get("control_socket", c.runtime.control_socket);
     // sockaddr_un::sun_path holds 108 bytes with the terminating NUL.
     if (c.runtime.control_socket.size() > 107)
-      s.fail(s.node()["control_socket"], "control_socket", "longer than 107 bytes");
+      s.fail(s.at("control_socket"), "control_socket", "longer than 107 bytes");
     s.get("control_group", c.runtime.control_group);
     Section th = s.sub("threads");
     read_thread(th.sub("camera"), c.runtime.camera);
@@ -341,6 +421,28 @@ RelazyConfig parse_config(const std::string& yaml_text, const std::string& name_
     throw ConfigError(name_for_errors + ":" + std::to_string(e.mark.line + 1) + ": " + e.msg);
   }
   return read_root(root, name_for_errors);
+}
+
+void check_config_inputs(const RelazyConfig& c) {
+  auto fail = [&](const std::string& key, const std::string& why) {
+    std::string where = c.source_file;
+    if (auto it = c.key_lines.find(key); it != c.key_lines.end())
+      where += ":" + std::to_string(it->second);
+    throw ConfigError(where + ": " + key + ": " + why);
+  };
+  if (!c.camera.source.empty()) {
+    hal::camera::SourceOptions so;
+    so.pool_slots = static_cast<std::uint16_t>(c.camera.pool_frames);
+    so.calibration_path = c.camera.calibration;
+    try {
+      hal::camera::check_stereo_source(c.camera.source, so);
+    } catch (const std::exception& e) {  // CameraError, or the calibration's YAML
+      const bool calib_key = !c.camera.calibration.empty() &&
+                             c.camera.source.find("?calib=") == std::string::npos &&
+                             std::string(e.what()).find(c.camera.calibration) != std::string::npos;
+      fail(calib_key ? "camera.calibration" : "camera.source", e.what());
+    }
+  }
 }
 
 RelazyConfig load_config(const std::string& path) {

@@ -4,10 +4,26 @@
 //
 // Loading is strict, because a typo on a robot is a crash later: an unknown key, a wrong type or
 // an out-of-range value is an error naming the file, line and key path
-// ("config/grizzly.yaml:14: gnss.baud: expected an integer"). Every buffer relazy preallocates is
-// sized from here. Nothing reads the YAML after start-up.
+// ("config/grizzly.yaml:14: gnss.baud: expected an integer"). Every key is used by the code it
+// names or refused; every number has a lower and an upper bound (below, after each key: the
+// range); integers are integers (3.7 or 1e12 for an integer key is an error, never narrowed);
+// keys that depend on each other are checked together (see "Consistency"). URIs (camera.source,
+// can.bus) are parsed by the code that opens them, and gnss.baud must be a rate the serial port
+// can set. Every buffer relazy preallocates is sized from here. Nothing reads the YAML after
+// start-up.
+//
+// Consistency (errors name the first key):
+//   safety.estimate_timeout_s: a robot at tracker.max_speed_mps that stops being told where it is
+//     drives max_speed * timeout before the estimate counts as stale, then v^2 / (2 *
+//     safety.stop_decel_mps2) to rest; the sum must stay within safety.max_blind_distance_m.
+//   safety.max_position_sigma_m <= tracker.max_lateral_error_m: an estimate less certain than the
+//     off-path limit cannot tell on-path from off-path.
+//   map.keyframe_min_* <= map.keyframe_max_*; runtime.log_max_mb <= runtime.log_dir_max_mb;
+//   can.heartbeat_ms >= can.period_ms (the motor loop sends the heartbeat); can.drives: node ids
+//   unique, and at least one left and one right drive when any is given.
 #include <array>
 #include <cstdint>
+#include <map>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -30,7 +46,7 @@ struct ExtrinsicConfig {
 
 struct ThreadConfig {
   int priority = 0;  // SCHED_FIFO priority 1..99; 0 keeps SCHED_OTHER
-  int cpu = -1;      // CPU affinity; -1 any
+  int cpu = -1;      // CPU affinity -1..1023; -1 any
 };
 
 struct RobotConfig {
@@ -41,45 +57,45 @@ struct RobotConfig {
 
 struct CameraConfig {
   std::string source;       // kitti:DIR, euroc:DIR, v4l2:/dev/videoN[,/dev/videoM], shm:NAME
-  std::string calibration;  // YAML calibration for v4l2 sources
-  int pool_frames = 8;      // preallocated stereo frames
-  int max_features = 2000;  // per image
+  std::string calibration;  // YAML calibration for v4l2 sources (only they take one)
+  int pool_frames = 8;      // preallocated stereo frames, 2..64
+  int max_features = 2000;  // per image, 50..2000 (a repeat loads vertices of up to 2000 landmarks)
 };
 
 struct GnssConfig {
   bool enabled = true;
-  std::string device;  // serial device or capture file; empty: no GNSS
-  int baud = 115200;
-  std::string min_fix = "rtk_float";  // weakest fix type used by the path-tracking error
-  double window_width_m = 1.0;        // teach and live window length along the path
+  std::string device;                 // serial device or capture file; empty: no GNSS
+  int baud = 115200;                  // a rate termios can set (hal/serial baud_to_speed)
+  std::string min_fix = "rtk_float";  // weakest fix type the path-tracking error uses
+  double window_width_m = 1.0;        // teach and live window length along the path, (0, 20] m
   // How a window's fixes give the pose at the keyframe: aligned to the odometry-predicted antenna
   // track (no lag on curves), or the paper's constant-velocity regression (eqs. 3-5).
   std::string window_model = "odometry";  // odometry | constant_velocity
-  int min_points = 4;
-  double min_speed_mps = 0.05;
-  double max_gap_s = 1.0;
-  // Sigma of the GNSS path-tracking error: x, y, z (m), roll, pitch, yaw (deg). Liberal on z,
-  // roll and pitch (a weak prior), as in the paper.
+  int min_points = 4;                 // 2..64
+  double min_speed_mps = 0.05;        // [0, 5]
+  double max_gap_s = 1.0;             // (0, 30]
+  // Sigma of the GNSS path-tracking error: x, y, z (m, (0, 100]), roll, pitch, yaw (deg,
+  // (0, 180]). Liberal on z, roll and pitch (a weak prior), as in the paper.
   std::array<double, 6> sigma = {0.05, 0.05, 1.0, 10.0, 10.0, 2.0};
-  double dcs_k = 2.0;
+  double dcs_k = 2.0;  // (0, 100]
 };
 
 struct DriveConfig {
-  int node_id = 1;
+  int node_id = 1;            // 1..127
   std::string side = "left";  // left | right
   bool inverted = false;      // motor mounted mirrored
 };
 
 struct CanConfig {
-  std::string bus = "socketcan:can0";  // or udp:LOCAL_PORT:PEER_HOST:PEER_PORT
-  std::vector<DriveConfig> drives;
-  double period_ms = 20.0;       // motor loop (50 Hz)
-  int heartbeat_ms = 100;        // relazy's heartbeat producer
-  int drive_heartbeat_ms = 100;  // drives' heartbeat producer
-  double gear_ratio = 1.0;       // motor revolutions per wheel revolution
-  double wheel_radius_m = 0.15;
-  double velocity_units_per_rps = 1.0;  // drive velocity units (0x60FF) per motor rev/s
-  double track_width_m = 0.5;           // effective (skid-steer) track width
+  std::string bus = "socketcan:can0";   // or udp:[LOCAL_HOST:]LOCAL_PORT:PEER_HOST:PEER_PORT
+  std::vector<DriveConfig> drives;      // at most 16
+  double period_ms = 20.0;              // motor loop (50 Hz), [1, 100]
+  int heartbeat_ms = 100;               // relazy's heartbeat producer, 1..10000 (0x1017 is u16)
+  int drive_heartbeat_ms = 100;         // drives' heartbeat producer, 1..10000
+  double gear_ratio = 1.0;              // motor revolutions per wheel revolution, (0, 1000]
+  double wheel_radius_m = 0.15;         // (0, 5]
+  double velocity_units_per_rps = 1.0;  // drive velocity units (0x60FF) per motor rev/s, (0, 1e7]
+  double track_width_m = 0.5;           // effective (skid-steer) track width, (0, 10]
   // The drives' own ramps (0x6083/0x6084, wheel surface): at least tracker.max_accel_mps2 and
   // safety.stop_decel_mps2, so relazy's ramps govern and these only catch a step.
   double profile_accel_mps2 = 2.0;
@@ -90,18 +106,21 @@ struct CanConfig {
   int flood_cycles = 25;             // cycles in a row at that bound that stop the robot
 };
 
+// (tracker.lookahead_m is refused: the path tracker is not pure pursuit and has no look-ahead
+// distance; the curvature it feeds forward is taken preview_s ahead.)
 struct TrackerConfig {
-  double max_speed_mps = 1.0;
-  double max_accel_mps2 = 0.5;
-  double max_omega_rps = 1.0;
-  double max_lateral_error_m = 0.5;  // beyond this: stop
-  double lookahead_m = 1.5;
+  double max_speed_mps = 1.0;        // (0, 5]
+  double max_accel_mps2 = 0.5;       // (0, 5]
+  double max_omega_rps = 1.0;        // (0, 5]
+  double max_lateral_error_m = 0.5;  // beyond this: stop, (0, 5]
+  double preview_s = 0.1;            // curvature feed-forward taken v * preview_s ahead, [0, 2]
 };
 
 struct SafetyConfig {
-  double estimate_timeout_s = 1.0;
-  double max_position_sigma_m = 0.5;  // dead-reckoning uncertainty that stops the robot
-  double stop_decel_mps2 = 1.0;
+  double estimate_timeout_s = 1.0;    // (0, 10]
+  double max_position_sigma_m = 0.5;  // dead-reckoning uncertainty that stops the robot, (0, 5]
+  double stop_decel_mps2 = 1.0;       // (0, 10]
+  double max_blind_distance_m = 2.0;  // travel on a lost estimate until at rest, (0, 20]
   // Localization health (src/app/frame_health.hpp): frames in a row repeated (same time, or the
   // same pixels while the wheels turn) that mean a frozen camera; VO against the wheels over
   // slip_window_s, tolerated up to max(max_slip_m, max_slip_fraction x wheel distance).
@@ -131,20 +150,22 @@ struct JoystickConfig {
   double event_timeout_s = 0.0;  // no event for this long: released (0: off; for pads that repeat)
 };
 
+// The keyframe rules of teach and repeat VO (estimator/vision/keyframe_rules.hpp), within the
+// ranges those rules allow: translations [0.3, 2] m, rotations [3, 20] deg.
 struct MapConfig {
   std::string path = "relazy-map.db";
-  int cache_vertices = 64;
+  int cache_vertices = 64;  // 20..4096 (a repeat needs twice its 8-vertex teach window + 4)
   double keyframe_min_translation_m = 0.3;
-  double keyframe_max_translation_m = 2.0;
+  double keyframe_max_translation_m = 1.0;
   double keyframe_min_rotation_deg = 3.0;
-  double keyframe_max_rotation_deg = 20.0;
+  double keyframe_max_rotation_deg = 10.0;
 };
 
 struct RuntimeConfig {
   bool mlockall = false;
   ThreadConfig camera, gnss, localization, motor;
   std::string log_dir;              // raw-input log for replay; empty: no log
-  double log_max_mb = 8192.0;       // one log stops recording at this size
+  double log_max_mb = 8192.0;       // one log stops recording at this size, (0, 1e7]
   double log_dir_max_mb = 32768.0;  // oldest relazy-*.rlog in log_dir deleted to stay under this
   // `relazy ctl` (stop | resume | status): a UNIX stream socket, mode 0660; peers must run as
   // relazy's uid, root, or a member of control_group. Empty: no control socket.
@@ -153,7 +174,8 @@ struct RuntimeConfig {
 };
 
 struct RelazyConfig {
-  std::string source_file;  // where it was loaded from
+  std::string source_file;               // where it was loaded from
+  std::map<std::string, int> key_lines;  // "camera.source" -> its line (1-based), for errors
   RobotConfig robot;
   CameraConfig camera;
   GnssConfig gnss;
@@ -165,8 +187,15 @@ struct RelazyConfig {
   RuntimeConfig runtime;
 };
 
-// Throws ConfigError with "file:line: key: what" on any problem.
+// Throws ConfigError with "file:line: key: what" on any problem. Touches no file but `path`.
 RelazyConfig load_config(const std::string& path);
 RelazyConfig parse_config(const std::string& yaml_text, const std::string& name_for_errors);
+
+// What `relazy run` would refuse on this machine before it starts, found by the code it opens
+// its inputs with: the camera source's dataset or devices and calibration file
+// (hal::camera::check_stereo_source). Throws ConfigError
+// ("file:line: camera.source: ..."). `relazy config check` and `relazy run` call it; replaying a
+// recorded configuration does not (its files may be on another machine).
+void check_config_inputs(const RelazyConfig& config);
 
 }  // namespace relazy::app

@@ -4,11 +4,36 @@
 
 namespace relazy::app {
 
+namespace {
+
+// map.keyframe_*: when teach and repeat VO make a keyframe (a teach vertex).
+vision::KeyframeRules keyframe_rules(const MapConfig& m) {
+  constexpr double kDeg = M_PI / 180.0;
+  vision::KeyframeRules r;
+  r.min_translation_m = m.keyframe_min_translation_m;
+  r.max_translation_m = m.keyframe_max_translation_m;
+  r.min_rotation_rad = m.keyframe_min_rotation_deg * kDeg;
+  r.max_rotation_rad = m.keyframe_max_rotation_deg * kDeg;
+  return r;
+}
+
+// gnss.min_fix (one of the names the configuration accepts).
+msg::FixType fix_type(const std::string& name) {
+  using msg::FixType;
+  for (FixType t :
+       {FixType::single, FixType::dgps, FixType::ppp, FixType::rtk_float, FixType::rtk_fixed})
+    if (name == msg::to_string(t)) return t;
+  throw ConfigError("gnss.min_fix: unknown fix type '" + name + "'");
+}
+
+}  // namespace
+
 TeachSessionConfig teach_session_config(const RelazyConfig& cfg) {
   TeachSessionConfig tc;
   tc.T_vehicle_camera = cfg.robot.T_vehicle_camera.matrix();
   tc.source = cfg.camera.source;
   tc.vo.features.max_features = cfg.camera.max_features;
+  tc.vo.keyframes = keyframe_rules(cfg.map);
   return tc;
 }
 
@@ -16,6 +41,8 @@ RepeatSessionConfig repeat_session_config(const RelazyConfig& cfg) {
   RepeatSessionConfig rc;
   rc.T_vehicle_camera = cfg.robot.T_vehicle_camera.matrix();
   rc.vo.features.max_features = cfg.camera.max_features;
+  rc.vo.keyframes = keyframe_rules(cfg.map);
+  rc.path_error.min_fix = fix_type(cfg.gnss.min_fix);
   rc.path_error.width_m = cfg.gnss.window_width_m;
   rc.path_error.window_model = cfg.gnss.window_model == "constant_velocity"
                                    ? gnss::WindowModel::constant_velocity

@@ -435,6 +435,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     mc.tracker.max_accel_mps2 = cfg.tracker.max_accel_mps2;
     mc.tracker.max_omega_rps = cfg.tracker.max_omega_rps;
     mc.tracker.max_lateral_m = cfg.tracker.max_lateral_error_m;
+    mc.tracker.preview_s = cfg.tracker.preview_s;
     mc.safety.estimate_timeout_s = cfg.safety.estimate_timeout_s;
     mc.safety.max_position_sigma_m = cfg.safety.max_position_sigma_m;
     mc.safety.stop_decel_mps2 = cfg.safety.stop_decel_mps2;

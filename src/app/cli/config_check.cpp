@@ -1,5 +1,9 @@
 // `relazy config check FILE`: validates a configuration the way the service will load it, so an
-// operator finds a typo before the robot does.
+// operator finds a typo before the robot does: the same parsing (every key, range and
+// consistency rule, URIs by the code that opens them, the baud rate the serial port can set) and
+// the same input checks `relazy run` makes before it starts (check_config_inputs: the camera's
+// dataset, devices and calibration file). What it accepts, `relazy run` does not refuse for its
+// configuration.
 #include <cstdio>
 #include <string>
 
@@ -16,6 +20,7 @@ void add_config(CLI::App& app) {
   check->callback([] {
     try {
       const relazy::app::RelazyConfig c = relazy::app::load_config(path);
+      relazy::app::check_config_inputs(c);
       std::printf("%s: ok (robot %s, camera %s, gnss %s, can %s with %zu drives, map %s)\n",
                   path.c_str(), c.robot.name.c_str(),
                   c.camera.source.empty() ? "-" : c.camera.source.c_str(),

@@ -51,6 +51,7 @@ void add_run(CLI::App& app) {
       opt.config_text = ss.str();
       opt.version = RELAZY_VERSION_STRING;
       const relazy::app::RelazyConfig cfg = relazy::app::parse_config(opt.config_text, config_path);
+      relazy::app::check_config_inputs(cfg);  // what `relazy config check` refuses, refused here
       opt.mode = mode == "teach" ? relazy::app::RunMode::teach : relazy::app::RunMode::repeat;
       opt.drive = !no_drive;
       relazy::cli::set_exit_code(relazy::app::run_runtime(cfg, opt));

@@ -1,10 +1,16 @@
 #include "src/app/config.hpp"
 
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <Eigen/Geometry>
 
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
 #include "src/app/localization_pipeline.hpp"
+#include "tests/support/process.hpp"
 
 namespace relazy::app {
 
@@ -45,7 +51,7 @@ TEST(Config, UnknownKeyNamesFileLineAndPath) {
 
 TEST(Config, WrongTypeAndRangeAreErrors) {
   expect_error("gnss:\n  baud: fast\n", "robot.yaml:2: gnss.baud: expected an integer");
-  expect_error("can:\n  period_ms: -5\n", "robot.yaml:2: can.period_ms: must be > 0");
+  expect_error("can:\n  period_ms: -5\n", "robot.yaml:2: can.period_ms: must be 1..100");
   expect_error("can:\n  drives:\n    - {node_id: 200, side: left}\n",
                "robot.yaml:3: can.drives[0].node_id: must be 1..127");
   expect_error("can:\n  drives:\n    - {node_id: 2, side: middle}\n",
@@ -151,6 +157,203 @@ TEST(Config, ExtrinsicMatchesAxisAngleComposition) {
   EXPECT_LT((t - Eigen::Vector3d(1, 2, 3)).norm(), 1e-12);
   const Eigen::Matrix3d C = T.block(0, 0, 3, 3);
   EXPECT_NEAR(C.determinant(), 1.0, 1e-12);
+}
+
+}  // namespace relazy::app
+
+namespace relazy::app {
+
+TEST(Config, IntegerKeysAreNeverNarrowed) {
+  // Before: yaml-cpp read 3.7 as 3, and a value beyond int wrapped or failed differently.
+  expect_error("camera:\n  pool_frames: 3.7\n",
+               "robot.yaml:2: camera.pool_frames: expected an integer");
+  expect_error("camera:\n  max_features: 1e12\n",
+               "robot.yaml:2: camera.max_features: expected an integer");
+  expect_error("can:\n  heartbeat_ms: 99999999999\n",
+               "robot.yaml:2: can.heartbeat_ms: expected an integer");
+  EXPECT_EQ(parse_config("camera:\n  pool_frames: +6\n", "robot.yaml").camera.pool_frames, 6);
+}
+
+TEST(Config, EveryNumberHasAnUpperBound) {
+  expect_error("tracker:\n  max_speed_mps: 100\n",
+               "robot.yaml:2: tracker.max_speed_mps: must be > 0 and <= 5");
+  expect_error("can:\n  heartbeat_ms: 70000\n", "robot.yaml:2: can.heartbeat_ms: must be 1..10000");
+  expect_error("map:\n  cache_vertices: 1000000\n",
+               "robot.yaml:2: map.cache_vertices: must be 20..4096");
+  expect_error("camera:\n  max_features: 5000\n",
+               "robot.yaml:2: camera.max_features: must be 50..2000");
+  expect_error("camera:\n  pool_frames: 70000\n",
+               "robot.yaml:2: camera.pool_frames: must be 2..64");
+  expect_error("gnss:\n  min_speed_mps: -1\n", "robot.yaml:2: gnss.min_speed_mps: must be 0..5");
+  expect_error("runtime:\n  threads:\n    motor: {cpu: 5000}\n",
+               "robot.yaml:3: runtime.threads.motor.cpu: must be -1..1023");
+  expect_error("gnss:\n  sigma: [0.05, 0.05, 1.0, 10.0, 10.0, 1000.0]\n",
+               "robot.yaml:2: gnss.sigma: every sigma must be > 0 and at most 100 m (x, y, z) or "
+               "180 deg (roll, pitch, yaw)");
+  expect_error("robot:\n  T_vehicle_camera: {xyz: [0.4, .nan, 0.8]}\n",
+               "robot.yaml:2: robot.T_vehicle_camera.xyz: expected a finite number");
+  expect_error("map:\n  keyframe_max_translation_m: 5\n",
+               "robot.yaml:2: map.keyframe_max_translation_m: must be 0.3..2");
+}
+
+TEST(Config, BaudTheSerialPortCannotSetIsRefused) {
+  expect_error("gnss:\n  baud: 12345\n",
+               "robot.yaml:2: gnss.baud: the serial port cannot set 12345 baud (e.g. 9600, 38400, "
+               "115200, 230400, 460800, 921600)");
+  EXPECT_EQ(parse_config("gnss:\n  baud: 460800\n", "robot.yaml").gnss.baud, 460800);
+}
+
+TEST(Config, UrisAreParsedByTheCodeThatOpensThem) {
+  expect_error("camera:\n  source: foo:bar\n",
+               "robot.yaml:2: camera.source: camera 'foo:bar': unknown source 'foo' (kitti, euroc, "
+               "v4l2 or shm)");
+  expect_error("camera:\n  source: shm:a/b\n",
+               "robot.yaml:2: camera.source: shm:a/b: shm:NAME needs a name without '/' (at most "
+               "200 characters)");
+  expect_error("camera:\n  source: v4l2:/dev/video0\n",
+               "robot.yaml:2: camera.source: v4l2:/dev/video0: a v4l2 source needs a calibration "
+               "file (?calib=FILE)");
+  expect_error("can:\n  bus: udp:abc\n",
+               "robot.yaml:2: can.bus: CAN bus 'udp:abc': expected "
+               "udp:[LOCAL_HOST:]LOCAL_PORT:PEER_HOST:PEER_PORT");
+  expect_error("camera:\n  source: kitti:/data\n  calibration: /etc/c.yaml\n",
+               "robot.yaml:3: camera.calibration: only a v4l2: source takes a calibration file "
+               "(the others carry their own)");
+  const RelazyConfig c = parse_config(
+      "camera:\n  source: shm:relazy-sim?owner=1000\ncan:\n  bus: "
+      "udp:10.0.0.2:20000:10.0.0.7:20001\n",
+      "robot.yaml");
+  EXPECT_EQ(c.can.bus, "udp:10.0.0.2:20000:10.0.0.7:20001");
+}
+
+TEST(Config, EstimateTimeoutMustLetTheRobotStopWithinTheBlindDistance) {
+  // 1 m/s for 5 s, then 0.5 m to stop at 1 m/s^2: 5.5 m driven on a lost estimate.
+  expect_error("safety:\n  estimate_timeout_s: 5\n",
+               "robot.yaml:2: safety.estimate_timeout_s: 5 s at tracker.max_speed_mps 1 m/s plus "
+               "the 0.5 m to stop at stop_decel_mps2 1 is 5.50 m on a lost estimate, beyond "
+               "max_blind_distance_m 2 m");
+  // The same timeout at 0.25 m/s: 1.25 + 0.03 m.
+  const RelazyConfig c =
+      parse_config("tracker:\n  max_speed_mps: 0.25\nsafety:\n  estimate_timeout_s: 5\n", "r.yaml");
+  EXPECT_EQ(c.safety.estimate_timeout_s, 5.0);
+  expect_error(
+      "safety:\n  max_blind_distance_m: 1.2\n",
+      "robot.yaml:2: safety.estimate_timeout_s: 1 s at tracker.max_speed_mps 1 m/s plus the "
+      "0.5 m to stop at stop_decel_mps2 1 is 1.50 m on a lost estimate, beyond "
+      "max_blind_distance_m 1.2 m");
+}
+
+TEST(Config, PositionSigmaLimitWithinTheOffPathLimit) {
+  expect_error("tracker:\n  max_lateral_error_m: 0.3\nsafety:\n  max_position_sigma_m: 0.4\n",
+               "robot.yaml:4: safety.max_position_sigma_m: must not exceed "
+               "tracker.max_lateral_error_m: a less certain estimate cannot tell on-path from "
+               "off-path");
+}
+
+TEST(Config, DrivesAreUniqueAndOnBothSides) {
+  expect_error("can:\n  drives:\n    - {node_id: 1, side: left}\n    - {node_id: 1, side: right}\n",
+               "robot.yaml:4: can.drives[1].node_id: node 1 is given twice");
+  expect_error("can:\n  drives:\n    - {node_id: 1, side: left}\n    - {node_id: 2, side: left}\n",
+               "robot.yaml:3: can.drives: a skid-steer robot needs at least one left and one right "
+               "drive");
+  expect_error("can:\n  period_ms: 50\n  heartbeat_ms: 20\n",
+               "robot.yaml:3: can.heartbeat_ms: must be >= period_ms: the motor loop sends the "
+               "heartbeat");
+}
+
+TEST(Config, LookaheadIsRefusedBecauseTheTrackerHasNone) {
+  expect_error("tracker:\n  lookahead_m: 1.5\n",
+               "robot.yaml:2: tracker.lookahead_m: no such setting: the path tracker is not pure "
+               "pursuit and has no look-ahead distance; its curvature feed-forward is taken "
+               "tracker.preview_s ahead");
+  EXPECT_EQ(parse_config("tracker:\n  preview_s: 0.3\n", "r.yaml").tracker.preview_s, 0.3);
+}
+
+TEST(Config, MinFixAndKeyframeRulesReachTheSessions) {
+  // Before: gnss.min_fix and map.keyframe_* were accepted and never used.
+  const RelazyConfig c = parse_config(
+      "gnss:\n  min_fix: dgps\nmap:\n  keyframe_min_translation_m: 0.5\n"
+      "  keyframe_max_translation_m: 1.5\n  keyframe_min_rotation_deg: 4\n"
+      "  keyframe_max_rotation_deg: 15\n",
+      "robot.yaml");
+  const RepeatSessionConfig rc = repeat_session_config(c);
+  EXPECT_EQ(rc.path_error.min_fix, msg::FixType::dgps);
+  const TeachSessionConfig tc = teach_session_config(c);
+  for (const vision::KeyframeRules& k : {rc.vo.keyframes, tc.vo.keyframes}) {
+    EXPECT_DOUBLE_EQ(k.min_translation_m, 0.5);
+    EXPECT_DOUBLE_EQ(k.max_translation_m, 1.5);
+    EXPECT_NEAR(k.min_rotation_rad, 4.0 * M_PI / 180.0, 1e-15);
+    EXPECT_NEAR(k.max_rotation_rad, 15.0 * M_PI / 180.0, 1e-15);
+  }
+  // The defaults are the VO's own, so configurations without the keys keep their keyframes.
+  const RelazyConfig d = parse_config("", "empty.yaml");
+  const vision::KeyframeRules vo_default;
+  const vision::KeyframeRules got = teach_session_config(d).vo.keyframes;
+  EXPECT_DOUBLE_EQ(got.max_translation_m, vo_default.max_translation_m);
+  EXPECT_DOUBLE_EQ(got.max_rotation_rad, vo_default.max_rotation_rad);
+  EXPECT_DOUBLE_EQ(got.min_translation_m, vo_default.min_translation_m);
+  EXPECT_DOUBLE_EQ(got.min_rotation_rad, vo_default.min_rotation_rad);
+  EXPECT_EQ(repeat_session_config(d).path_error.min_fix, msg::FixType::rtk_float);
+}
+
+TEST(Config, InputChecksNameTheKeyAndWhy) {
+  const std::string dir = std::string(RELAZY_BINARY_DIR) + "/config_test";
+  std::filesystem::create_directories(dir);
+  // A calibration file that does not exist (v4l2 on /dev/null, a character device as a camera).
+  RelazyConfig c = parse_config(
+      "camera:\n  source: v4l2:/dev/null\n  calibration: " + dir + "/absent.yaml\n", "r.yaml");
+  try {
+    check_config_inputs(c);
+    FAIL() << "a missing calibration file passed";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("r.yaml:3: camera.calibration: "), std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find("absent.yaml"), std::string::npos) << e.what();
+  }
+  // A dataset directory that is not there.
+  c = parse_config("camera:\n  source: kitti:" + dir + "/no-such-sequence\n", "r.yaml");
+  try {
+    check_config_inputs(c);
+    FAIL() << "a missing dataset passed";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("r.yaml:2: camera.source: "), std::string::npos)
+        << e.what();
+  }
+  // A v4l2 device that is not there.
+  c = parse_config("camera:\n  source: v4l2:" + dir + "/video9?calib=x.yaml\n", "r.yaml");
+  EXPECT_THROW(check_config_inputs(c), ConfigError);
+  // The shipped simulator configuration passes (its ring is the simulator's to create).
+  EXPECT_NO_THROW(
+      check_config_inputs(load_config(std::string(RELAZY_SOURCE_DIR) + "/config/sim.yaml")));
+}
+
+TEST(Config, RelazyConfigCheckRefusesWhatRelazyRunRefuses) {
+  // Issue 17 item 3, through the binary: each bad configuration is refused by `config check`
+  // naming the key, and by `run` with the same message, before anything starts.
+  const std::string relazy = std::string(RELAZY_BINARY_DIR) + "/relazy";
+  if (!std::filesystem::exists(relazy)) GTEST_SKIP() << relazy << " not built";
+  const std::string dir = std::string(RELAZY_BINARY_DIR) + "/config_test";
+  std::filesystem::create_directories(dir);
+  struct Case {
+    const char* yaml;
+    const char* expect;
+  } cases[] = {
+      {"camera:\n  source: foo:bar\n", "bad.yaml:2: camera.source: camera 'foo:bar'"},
+      {"can:\n  bus: udp:abc\n", "bad.yaml:2: can.bus: CAN bus 'udp:abc'"},
+      {"gnss:\n  baud: 12345\n", "bad.yaml:2: gnss.baud: the serial port cannot set 12345"},
+      {"camera:\n  source: v4l2:/dev/null\n  calibration: /nonexistent/xb3.yaml\n",
+       "bad.yaml:3: camera.calibration: "},
+  };
+  for (const Case& c : cases) {
+    std::ofstream(dir + "/bad.yaml") << c.yaml;
+    auto check = test::run_command("cd " + dir + " && " + relazy + " config check bad.yaml");
+    EXPECT_EQ(WEXITSTATUS(check.status), 2) << c.yaml << check.out;
+    EXPECT_NE(check.out.find(c.expect), std::string::npos) << check.out;
+    auto run = test::run_command("cd " + dir + " && " + relazy +
+                                 " run --config bad.yaml --mode repeat --no-drive --duration 1");
+    EXPECT_EQ(WEXITSTATUS(run.status), 2) << c.yaml << run.out;
+    EXPECT_NE(run.out.find(c.expect), std::string::npos) << run.out;
+  }
 }
 
 }  // namespace relazy::app
