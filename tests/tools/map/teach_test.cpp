@@ -406,5 +406,14 @@ TEST(RelazyTeach, RefusesBadInputsWithMessages) {
   r = run(kRelazy + " teach" + cam + " --map " + p + " --max-frames 3");
   EXPECT_EQ(WEXITSTATUS(r.status), 2);
   EXPECT_NE(r.out.find("already holds 1 run(s)"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("pass --append"), std::string::npos) << r.out;
+  // --append adds run 1 beside run 0.
+  r = run(kRelazy + " teach" + cam + " --map " + p + " --max-frames 3 --append");
+  ASSERT_EQ(r.status, 0) << r.out;
+  {
+    map::MapStore s(p, map::MapStore::Mode::read_only);
+    EXPECT_EQ(s.summary().runs, 2u);
+    EXPECT_EQ(s.vertex_count(1), s.vertex_count(0));
+  }
   test::remove_map(p);
 }
