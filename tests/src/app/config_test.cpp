@@ -76,9 +76,9 @@ TEST(Config, CanSafetyKeysHaveRangesAndMustNotUndercutRelazysRamps) {
   EXPECT_EQ(c.can.flood_cycles, 5);
   EXPECT_EQ(c.can.profile_decel_mps2, 1.5);
   expect_error("can:\n  max_send_failures: 0\n",
-               "robot.yaml:2: can.max_send_failures: must be > 0");
+               "robot.yaml:2: can.max_send_failures: must be 1..1000");
   expect_error("can:\n  max_rx_frames_per_cycle: 100000\n",
-               "robot.yaml:2: can.max_rx_frames_per_cycle: must be <= 4096");
+               "robot.yaml:2: can.max_rx_frames_per_cycle: must be 1..4096");
   expect_error("can:\n  feedback_timeout_ms: 30\n",
                "robot.yaml:2: can.feedback_timeout_ms: must be at least two period_ms");
   expect_error("can:\n  profile_accel_mps2: 0.3\ntracker:\n  max_accel_mps2: 0.5\n",
@@ -127,7 +127,7 @@ TEST(Config, JoystickDeadmanAndControlSocket) {
   expect_error("joystick:\n  axis_turn: 16\n", "robot.yaml:2: joystick.axis_turn: must be 0..15");
   expect_error("joystick:\n  deadzone: 0.7\n", "robot.yaml:2: joystick.deadzone: must be 0..0.5");
   expect_error("joystick:\n  deadman_button: 32\n",
-               "robot.yaml:2: joystick.deadman_button: must be -1 (none) or 0..31");
+               "robot.yaml:2: joystick.deadman_button: must be -1..31");
   expect_error("joystick:\n  buttons: 3\n", "robot.yaml:2: joystick.buttons: unknown key");
   expect_error("safety:\n  deadman_button: -1\n", "robot.yaml:2: safety.deadman_button: must be 0..31");
   expect_error("runtime:\n  control_socket: /" + std::string(120, 'x') + "\n",
