@@ -27,6 +27,7 @@
 #include "hal/can/can_bus.hpp"
 #include "src/app/camera_setup.hpp"
 #include "src/app/control_socket.hpp"
+#include "src/app/frame_stamp_gate.hpp"
 #include "src/app/gnss_thread.hpp"
 #include "src/app/input_recorder.hpp"
 #include "src/app/joystick_thread.hpp"
@@ -228,6 +229,7 @@ struct Threads {
   std::atomic<bool> running{true};
   std::atomic<bool> end_of_stream{false};
   std::atomic<std::uint64_t> frames{0}, pool_waits{0}, keyframes{0}, fixes_dropped{0}, skipped{0};
+  std::atomic<std::uint64_t> stamps_future{0}, stamps_not_increasing{0};  // frames refused
   std::atomic<std::uint32_t> vertex{0};
   std::atomic<msg::MonoNs> heartbeat{0};      // localization loop alive
   std::atomic<msg::MonoNs> estimate_sent{0};  // when the last estimate went to the motor thread
@@ -496,13 +498,22 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   std::thread camera_thread([&] {
     apply_thread_config(cfg.runtime.camera, "camera");
     msg::StereoFrame f;
+    FrameStampGate stamp_gate;
     // Runs until the motor thread has stopped the robot (not on the signal itself): while it
     // ramps down the estimates must stay fresh.
     while (t.running.load(std::memory_order_relaxed)) {
       const auto st = camera->read(f);
       if (st == hal::camera::ReadStatus::ok) {
-        // A full queue refuses the frame (counted by the queue): its pool slot goes back.
-        if (!frames.push(f)) camera->pool().release(f.pool_slot);
+        // The stamp is checked before anything is computed from it; a refused frame, and one a
+        // full queue refuses (counted by the queue), gives its pool slot back.
+        const auto verdict = stamp_gate.check(f.t_mono, live_camera ? msg::mono_now_ns() : 0);
+        if (verdict == FrameStampGate::Verdict::ok) {
+          if (!frames.push(f)) camera->pool().release(f.pool_slot);
+        } else {
+          camera->pool().release(f.pool_slot);
+          (verdict == FrameStampGate::Verdict::future ? t.stamps_future : t.stamps_not_increasing)
+              .fetch_add(1, std::memory_order_relaxed);
+        }
       } else if (st == hal::camera::ReadStatus::no_free_slot) {
         t.pool_waits.fetch_add(1, std::memory_order_relaxed);
         std::this_thread::sleep_for(std::chrono::milliseconds(2));
@@ -603,11 +614,14 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   auto print_stats = [&] {
     std::printf(
         "relazy %s: %llu frames (%llu skipped to stay current, %llu waits for a free pool "
-        "slot, %llu dropped by the source), %llu keyframes, vertex %u\n",
+        "slot, %llu dropped by the source, %llu refused for a future and %llu for a repeated or "
+        "reordered stamp), %llu keyframes, vertex %u\n",
         teach ? "teach" : "repeat", static_cast<unsigned long long>(t.frames.load()),
         static_cast<unsigned long long>(t.skipped.load()),
         static_cast<unsigned long long>(t.pool_waits.load()),
         static_cast<unsigned long long>(camera->frames_dropped()),
+        static_cast<unsigned long long>(t.stamps_future.load()),
+        static_cast<unsigned long long>(t.stamps_not_increasing.load()),
         static_cast<unsigned long long>(t.keyframes.load()), t.vertex.load());
     char line[200];
     if (repeat_session) {
