@@ -114,6 +114,10 @@ struct JoystickRig {
   msg::MonoNs t = 10 * kS;
 };
 
+// After a resume the supervisor ramps the command up from zero at tracker.max_accel_mps2
+// (0.5 m/s^2): 0.5 m/s is reached after 1 s; a little more so the last step is in.
+constexpr msg::MonoNs kRampUp = 1200 * kMs;
+
 TEST(MotorThreadJoystick, SticksDriveOnlyWithTheirDeadmanButtonHeld) {
   JoystickRig rig(false);
   rig.full_forward(false);
@@ -138,7 +142,7 @@ TEST(MotorThreadJoystick, AReaderThatStopsPublishingReadsAsReleased) {
   rig.full_forward(true);
   rig.run_for(1 * kS);
   rig.motor->request_resume();
-  rig.run_for(1 * kS);
+  rig.run_for(kRampUp);
   ASSERT_NEAR(rig.motor->last_command().v_mps, 0.5, 1e-9);
   rig.stick_alive = false;  // the joystick thread hangs: its last state says "full forward"
   int cycles = 0;
@@ -157,7 +161,7 @@ TEST(MotorThreadJoystick, DeadmanDeviceReleasedStopsWithARampAndHoldsUntilResume
   rig.deadman.buttons[4] = true;
   rig.run_for(1 * kS);
   rig.motor->request_resume();
-  rig.run_for(1 * kS);
+  rig.run_for(kRampUp);
   ASSERT_NEAR(rig.motor->last_command().v_mps, 0.5, 1e-9);
   rig.deadman.buttons[4] = false;
   int cycles = 0;
@@ -171,7 +175,7 @@ TEST(MotorThreadJoystick, DeadmanDeviceReleasedStopsWithARampAndHoldsUntilResume
   rig.run_for(1 * kS);
   EXPECT_EQ(rig.motor->last_command().v_mps, 0.0) << "must not restart by itself";
   rig.motor->request_resume();
-  rig.run_for(1 * kS);
+  rig.run_for(kRampUp + 300 * kMs);  // the ramp, then the drive's velocity loop
   EXPECT_NEAR(rig.left_mps(), 0.5, 0.02);
   // The dead-man's device unplugged reads as released too.
   rig.deadman.connected = false;
@@ -196,7 +200,7 @@ TEST(MotorThreadJoystick, RepeatHeldAtAStopTakesManualMovesWhileTheStickIsHeld) 
   EXPECT_EQ(rig.motor->stats().manual_overrides.load(), 1u);
   EXPECT_EQ(rig.motor->last_command().v_mps, 0.0) << "manual moves also wait for a resume";
   rig.motor->request_resume();
-  rig.run_for(1 * kS);
+  rig.run_for(kRampUp);
   EXPECT_EQ(rig.motor->stats().stop_reasons.load(), 0u);
   EXPECT_NEAR(rig.motor->last_command().v_mps, 0.5, 1e-9);
   EXPECT_NEAR(rig.left_mps(), 0.5, 0.02);
