@@ -30,7 +30,7 @@ TEST(FaultSchedule, ParsesEveryKindWithItsArgument) {
   EXPECT_DOUBLE_EQ(s.faults()[1].start_s, 12.5);
   EXPECT_DOUBLE_EQ(s.faults()[1].arg, 0.0);
   EXPECT_DOUBLE_EQ(s.faults()[2].duration_s, 1.5);
-  EXPECT_DOUBLE_EQ(s.faults()[3].arg, 400.0);  // default frames per step
+  EXPECT_DOUBLE_EQ(s.faults()[3].arg, 35.0);  // default: a saturated 1 Mbit/s bus
   EXPECT_DOUBLE_EQ(s.faults()[4].arg, 50.0);
   EXPECT_DOUBLE_EQ(s.faults()[7].arg, 30.0);  // default seconds into the future
   EXPECT_STREQ(to_string(s.faults()[5].kind), "gnss-unplug");

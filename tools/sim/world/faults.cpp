@@ -22,6 +22,11 @@ constexpr KindInfo kKinds[] = {
     {"camera-future", FaultKind::camera_future, false, false},
 };
 
+// A babbling node saturating a 1 Mbit/s CAN bus: ~7000 frames/s of 8 bytes (about 130 bits each
+// with stuffing), 35 per 5 ms plant step. A real bus cannot carry more; UDP could, but then the
+// flood would measure the simulator's own send loop instead of relazy.
+constexpr double kBusSaturatingFramesPerStep = 35.0;
+
 bool parse_number(const std::string& s, double& out) {
   if (s.empty()) return false;
   char* end = nullptr;
@@ -74,7 +79,7 @@ bool FaultSchedule::add(const std::string& spec, std::string* error) {
   } else if (!arg.empty()) {
     if (!parse_number(arg, f.arg) || f.arg <= 0.0) return fail("ARG must be a positive number");
   } else {
-    f.arg = f.kind == FaultKind::can_flood       ? 400.0
+    f.arg = f.kind == FaultKind::can_flood       ? kBusSaturatingFramesPerStep
             : f.kind == FaultKind::camera_future ? 30.0
                                                  : 0.0;
   }

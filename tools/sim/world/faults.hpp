@@ -9,7 +9,8 @@
 //                         in Fault until relazy's fault reset (a resume)
 //   tpdo-loss@T+D:N       drive N stops sending its TPDO (statusword, velocity) for D seconds,
 //                         heartbeat and everything else unchanged
-//   can-flood@T+D[:K]     K frames (default 400) of a foreign node per plant step for D seconds
+//   can-flood@T+D[:K]     K frames of a foreign node per plant step for D seconds (default 35:
+//                         a 1 Mbit/s bus saturated by one babbling node)
 //   gnss-unplug@T+D       the receiver sends nothing for D seconds
 //   camera-freeze@T+D     the camera keeps delivering its last image with new time stamps for D
 //                         seconds (a hung capture pipeline; what a frozen USB camera does)
