@@ -67,7 +67,13 @@ function(relazy_add_test_dirs)
     endif()
     # Each test runs in its own process (one ctest entry per test); tests read ../shared/data
     # through relazy::test::shared_data_dir() and skip with a message when it is absent.
+    # The hardware-in-the-loop tests run relazy and relazy-sim in real time: alone, so that the
+    # machine's two cores are not shared with another suite while they drive.
+    set(_serial FALSE)
+    if(_rel STREQUAL "hil")
+      set(_serial TRUE)
+    endif()
     gtest_discover_tests(${_name} DISCOVERY_TIMEOUT 60 WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-      PROPERTIES LABELS ${_rel})
+      PROPERTIES LABELS ${_rel} RUN_SERIAL ${_serial})
   endforeach()
 endfunction()

@@ -5,9 +5,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -76,5 +80,57 @@ inline std::vector<TruthSample> read_truth(const std::string& path) {
   }
   return out;
 }
+
+// Distance from p to the polyline `path`.
+inline double lateral(double px, double py, const std::vector<TruthSample>& path) {
+  double best = 1e9;
+  for (std::size_t i = 1; i < path.size(); ++i) {
+    const double ax = path[i - 1].x, ay = path[i - 1].y;
+    const double dx = path[i].x - ax, dy = path[i].y - ay;
+    const double L2 = dx * dx + dy * dy;
+    if (L2 < 1e-12) continue;
+    const double t = std::clamp(((px - ax) * dx + (py - ay) * dy) / L2, 0.0, 1.0);
+    best = std::min(best, std::hypot(px - ax - t * dx, py - ay - t * dy));
+  }
+  return best;
+}
+
+// The endpoints of one test process and config/sim.yaml rewritten to use them.
+struct Rig {
+  std::string dir, shm, pty, relazy_can, sim_can, config;
+
+  // `extra_yaml` is appended to the configuration (keys config/sim.yaml does not set).
+  Rig(const std::string& binary_dir, const std::string& source_dir, const std::string& name,
+      const std::string& extra_yaml = "") {
+    dir = binary_dir + "/" + name;
+    std::filesystem::remove_all(dir);
+    std::filesystem::create_directories(dir);
+    const int port = 21000 + static_cast<int>(getpid() % 4000) * 2;
+    shm = "shm:relazy-" + name + "-" + std::to_string(getpid());
+    pty = dir + "/gnss-pty";
+    relazy_can = "udp:" + std::to_string(port) + ":127.0.0.1:" + std::to_string(port + 1);
+    sim_can = "udp:" + std::to_string(port + 1) + ":127.0.0.1:" + std::to_string(port);
+    config = dir + "/sim.yaml";
+    std::ifstream in(source_dir + "/config/sim.yaml");
+    std::stringstream text;
+    text << in.rdbuf();
+    std::string yaml = text.str();
+    auto replace = [&](const std::string& from, const std::string& to) {
+      const auto at = yaml.find(from);
+      if (at == std::string::npos)
+        throw std::runtime_error("config/sim.yaml has no '" + from + "'");
+      yaml.replace(at, from.size(), to);
+    };
+    replace("source: shm:relazy-sim", "source: " + shm);
+    replace("device: /tmp/relazy-sim-gnss", "device: " + pty);
+    replace("bus: udp:20000:127.0.0.1:20001", "bus: " + relazy_can);
+    std::ofstream(config) << yaml << extra_yaml;
+  }
+
+  // relazy-sim's arguments for this rig's endpoints.
+  std::vector<std::string> sim_endpoints() const {
+    return {"--can", sim_can, "--gnss-link", pty, "--camera-shm", shm};
+  }
+};
 
 }  // namespace relazy::hil

@@ -18,99 +18,24 @@
 #include <vector>
 
 #include "estimator/map/map_store.hpp"
+#include "tests/hil/hil_process.hpp"
 
 namespace {
+
+using namespace relazy::hil;
 
 const std::string kBin = RELAZY_BINARY_DIR;
 const std::string kSrc = RELAZY_SOURCE_DIR;
 
-pid_t spawn(const std::vector<std::string>& args, const std::string& log) {
-  const pid_t pid = fork();
-  if (pid == 0) {
-    if (!freopen(log.c_str(), "w", stdout) || !freopen(log.c_str(), "a", stderr)) _exit(126);
-    std::vector<char*> argv;
-    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    if (chdir(kSrc.c_str()) != 0) _exit(125);
-    execv(argv[0], argv.data());
-    _exit(127);
-  }
-  return pid;
-}
-
-int wait_exit(pid_t pid, int timeout_s) {
-  for (int i = 0; i < timeout_s * 10; ++i) {
-    int st = 0;
-    if (waitpid(pid, &st, WNOHANG) == pid) return WIFEXITED(st) ? WEXITSTATUS(st) : 128;
-    usleep(100'000);
-  }
-  kill(pid, SIGKILL);
-  waitpid(pid, nullptr, 0);
-  return -1;
-}
-
-std::vector<std::pair<double, double>> read_truth(const std::string& path) {
-  std::vector<std::pair<double, double>> xy;
-  std::ifstream in(path);
-  std::string line;
-  std::getline(in, line);  // header t,x,y,yaw
-  while (std::getline(in, line)) {
-    std::stringstream ss(line);
-    double t, x, y;
-    char c;
-    if (ss >> t >> c >> x >> c >> y) xy.emplace_back(x, y);
-  }
-  return xy;
-}
-
-double lateral(const std::pair<double, double>& p,
-               const std::vector<std::pair<double, double>>& path) {
-  double best = 1e9;
-  for (std::size_t i = 1; i < path.size(); ++i) {
-    const double ax = path[i - 1].first, ay = path[i - 1].second;
-    const double dx = path[i].first - ax, dy = path[i].second - ay;
-    const double L2 = dx * dx + dy * dy;
-    if (L2 < 1e-12) continue;
-    const double t = std::clamp(((p.first - ax) * dx + (p.second - ay) * dy) / L2, 0.0, 1.0);
-    best = std::min(best, std::hypot(p.first - ax - t * dx, p.second - ay - t * dy));
-  }
-  return best;
-}
-
 TEST(Hil, TeachThenRepeatDrivesTheRouteWithCentimetreError) {
   if (!std::filesystem::exists(kBin + "/relazy-sim") || !std::filesystem::exists(kBin + "/relazy"))
     GTEST_SKIP() << "relazy or relazy-sim not built";
-  const std::string dir = kBin + "/hil";
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
+  const Rig rig(kBin, kSrc, "hil");
+  const std::string& dir = rig.dir;
+  const std::string& config = rig.config;
   const std::string scenario = kSrc + "/tools/sim/scenarios/indoor_outdoor.yaml";
   const std::string map = dir + "/map.db";
-  // config/sim.yaml with this test's endpoints.
-  const int port = 21000 + static_cast<int>(getpid() % 4000) * 2;
-  const std::string shm = "shm:relazy-hil-" + std::to_string(getpid());
-  const std::string pty = dir + "/gnss-pty";
-  const std::string relazy_can =
-      "udp:" + std::to_string(port) + ":127.0.0.1:" + std::to_string(port + 1);
-  const std::string sim_can =
-      "udp:" + std::to_string(port + 1) + ":127.0.0.1:" + std::to_string(port);
-  const std::string config = dir + "/sim.yaml";
-  {
-    std::ifstream in(kSrc + "/config/sim.yaml");
-    std::stringstream text;
-    text << in.rdbuf();
-    std::string yaml = text.str();
-    auto replace = [&](const std::string& from, const std::string& to) {
-      const auto at = yaml.find(from);
-      ASSERT_NE(at, std::string::npos) << "config/sim.yaml has no '" << from << "'";
-      yaml.replace(at, from.size(), to);
-    };
-    replace("source: shm:relazy-sim", "source: " + shm);
-    replace("device: /tmp/relazy-sim-gnss", "device: " + pty);
-    replace("bus: udp:20000:127.0.0.1:20001", "bus: " + relazy_can);
-    std::ofstream(config) << yaml;
-  }
-  const std::vector<std::string> endpoints = {"--can", sim_can,        "--gnss-link",
-                                              pty,     "--camera-shm", shm};
+  const std::vector<std::string> endpoints = rig.sim_endpoints();
   auto sim_args = [&](std::vector<std::string> args) {
     args.insert(args.end(), endpoints.begin(), endpoints.end());
     return args;
@@ -119,11 +44,11 @@ TEST(Hil, TeachThenRepeatDrivesTheRouteWithCentimetreError) {
   // Teach.
   pid_t sim = spawn(sim_args({kBin + "/relazy-sim", "--scenario", scenario, "--mode", "teach",
                               "--duration", "34", "--quiet", "--truth", dir + "/teach.csv"}),
-                    dir + "/sim-teach.log");
+                    dir + "/sim-teach.log", kSrc);
   usleep(2'000'000);
   pid_t rel = spawn({kBin + "/relazy", "run", "--config", config, "--mode", "teach", "--no-drive",
                      "--duration", "30", "--map", map},
-                    dir + "/relazy-teach.log");
+                    dir + "/relazy-teach.log", kSrc);
   ASSERT_EQ(wait_exit(rel, 90), 0) << "see " << dir << "/relazy-teach.log";
   wait_exit(sim, 30);
   {
@@ -144,11 +69,11 @@ TEST(Hil, TeachThenRepeatDrivesTheRouteWithCentimetreError) {
   // Repeat: relazy drives.
   sim = spawn(sim_args({kBin + "/relazy-sim", "--scenario", scenario, "--mode", "repeat",
                         "--duration", "50", "--quiet", "--truth", dir + "/repeat.csv"}),
-              dir + "/sim-repeat.log");
+              dir + "/sim-repeat.log", kSrc);
   usleep(2'000'000);
   rel = spawn({kBin + "/relazy", "run", "--config", config, "--mode", "repeat", "--auto-resume",
                "--duration", "42", "--map", map},
-              dir + "/relazy-repeat.log");
+              dir + "/relazy-repeat.log", kSrc);
   ASSERT_EQ(wait_exit(rel, 120), 0) << "see " << dir << "/relazy-repeat.log";
   kill(sim, SIGINT);
   wait_exit(sim, 30);
@@ -159,13 +84,11 @@ TEST(Hil, TeachThenRepeatDrivesTheRouteWithCentimetreError) {
   ASSERT_GT(repeat.size(), 100u);
   double taught = 0.0, driven = 0.0;
   for (std::size_t i = 1; i < teach.size(); ++i)
-    taught +=
-        std::hypot(teach[i].first - teach[i - 1].first, teach[i].second - teach[i - 1].second);
+    taught += std::hypot(teach[i].x - teach[i - 1].x, teach[i].y - teach[i - 1].y);
   std::vector<double> err;
   for (std::size_t i = 1; i < repeat.size(); ++i) {
-    driven +=
-        std::hypot(repeat[i].first - repeat[i - 1].first, repeat[i].second - repeat[i - 1].second);
-    if (i % 20 == 0) err.push_back(lateral(repeat[i], teach));
+    driven += std::hypot(repeat[i].x - repeat[i - 1].x, repeat[i].y - repeat[i - 1].y);
+    if (i % 20 == 0) err.push_back(lateral(repeat[i].x, repeat[i].y, teach));
   }
   ASSERT_FALSE(err.empty());
   const std::size_t from = err.size() / 4;  // after the start offset is pulled in
