@@ -93,6 +93,21 @@ bool make_fifo(int priority) {
   return pthread_setschedparam(pthread_self(), SCHED_FIFO, &p) == 0;
 }
 
+// Absolute-deadline periodic sleep on CLOCK_MONOTONIC, as the motor thread sleeps.
+struct Period {
+  explicit Period(long period_ns) : ns(period_ns) { clock_gettime(CLOCK_MONOTONIC, &next); }
+  void sleep() {
+    next.tv_nsec += ns;
+    if (next.tv_nsec >= 1'000'000'000) {
+      next.tv_nsec -= 1'000'000'000;
+      ++next.tv_sec;
+    }
+    clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
+  }
+  long ns;
+  timespec next{};
+};
+
 struct Pair {
   std::uint64_t a;
   std::uint64_t b;  // always == ~a: a torn read would break it
@@ -161,17 +176,10 @@ TEST(Mailbox, HigherPriorityReaderOnTheWritersCoreNeverWaits) {
   std::uint64_t reads = 0, consistent = 0;
   std::thread reader([&] {
     if (!make_fifo(20)) fifo_refused = true;
-    // 2000 reads, 0.2 ms apart (a motor loop 100x faster than the robot's), each preempting
-    // the writer wherever it is.
-    timespec next{};
-    clock_gettime(CLOCK_MONOTONIC, &next);
+    // 2000 reads, each preempting the writer wherever it is.
+    Period next(200'000);  // 0.2 ms: a motor loop 100x faster than the robot's
     for (int k = 0; k < 2000; ++k) {
-      next.tv_nsec += 200'000;
-      if (next.tv_nsec >= 1'000'000'000) {
-        next.tv_nsec -= 1'000'000'000;
-        ++next.tv_sec;
-      }
-      clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
+      next.sleep();
       Pair p{};
       ++reads;
       if (box.read(p)) {
@@ -201,15 +209,9 @@ TEST(SpscQueue, HigherPriorityConsumerOnTheProducersCoreNeverWaits) {
   bool ordered = true;
   std::thread consumer([&] {
     if (!make_fifo(20)) fifo_refused = true;
-    timespec next{};
-    clock_gettime(CLOCK_MONOTONIC, &next);
+    Period next(200'000);  // 0.2 ms: a motor loop 100x faster than the robot's
     for (int k = 0; k < 2000; ++k) {
-      next.tv_nsec += 200'000;
-      if (next.tv_nsec >= 1'000'000'000) {
-        next.tv_nsec -= 1'000'000'000;
-        ++next.tv_sec;
-      }
-      clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
+      next.sleep();
       ++polls;
       std::uint64_t v = 0;
       for (int n = 0; n < 64 && q.pop(v); ++n) {  // bounded per poll, like a motor cycle
