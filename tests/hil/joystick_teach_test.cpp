@@ -141,10 +141,11 @@ TEST(HilJoystick, PersonTeachesWithTheJoystickAndOperatesWithRelazyCtl) {
   std::string status;
   for (int i = 0; i < 300; ++i) {
     status = ctl("status");
-    if (st == 0 && status.find("all enabled") != std::string::npos) break;
+    // ", all enabled": "not all enabled" contains "all enabled" too.
+    if (st == 0 && status.find(", all enabled") != std::string::npos) break;
     sleep_s(0.1);
   }
-  ASSERT_NE(status.find("all enabled"), std::string::npos) << status << "\nsee " << dir;
+  ASSERT_NE(status.find(", all enabled"), std::string::npos) << status << "\nsee " << dir;
   EXPECT_NE(status.find("mode teach"), std::string::npos) << status;
   EXPECT_NE(status.find("operator-stop"), std::string::npos) << "power-up latch: " << status;
   struct stat sock_st {};
