@@ -321,12 +321,20 @@ TEST(Cia402OverVcan, ADrivesLostHeartbeatIsAFaultAndStopsTheOthers) {
   })) << robot.describe(drives);
   robot.stop();
   drives.stop();
-  EXPECT_EQ(robot.motor().master().drive(1).fault, control::DriveFault::heartbeat_lost);
-  // consumer_factor heartbeat periods (1.5 s) plus up to one of ours, plus the emulated CPU's
-  // stalls (up to a second allowed).
+  // A drive that loses power goes silent: its TPDO stops too, so feedback-lost (no TPDO1 for
+  // feedback_timeout while enabled) comes before the missed heartbeat (consumer_factor
+  // periods); either is the fault. Plus up to one period of ours and the emulated CPU's stalls
+  // (up to a second allowed).
+  const auto fault = robot.motor().master().drive(1).fault;
+  EXPECT_TRUE(fault == control::DriveFault::feedback_lost ||
+              fault == control::DriveFault::heartbeat_lost)
+      << control::to_string(fault);
   const auto mc = master_config();
   const double missed_s = mc.consumer_factor * mc.drive_heartbeat_ms * 1e-3;
-  EXPECT_GE(detect_s, missed_s - mc.drive_heartbeat_ms * 1e-3);
+  const double first_s = fault == control::DriveFault::feedback_lost
+                             ? static_cast<double>(mc.feedback_timeout_ns) * 1e-9
+                             : missed_s - mc.drive_heartbeat_ms * 1e-3;
+  EXPECT_GE(detect_s, first_s - static_cast<double>(mc.period_ns) * 1e-9);
   EXPECT_LT(detect_s, missed_s + 1.0);
   EXPECT_EQ(drives.drive(0).target_units(), 0);
 }
