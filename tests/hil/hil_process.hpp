@@ -15,6 +15,8 @@
 #include <string>
 #include <vector>
 
+#include "tests/support/process.hpp"
+
 namespace relazy::hil {
 
 struct TruthSample {
@@ -50,20 +52,12 @@ inline int wait_exit(pid_t pid, int timeout_s) {
   return -1;
 }
 
-// Runs a command to completion; its stdout and stderr, and the exit status in `status`.
+// Runs a command to completion (tests/support/process.hpp); its stdout and stderr, and the exit
+// code in `status` (-1 when it did not exit).
 inline std::string run_command(const std::string& cmd, int& status) {
-  std::string out;
-  FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) {
-    status = -1;
-    return out;
-  }
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  const int st = ::pclose(p);
-  status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return out;
+  const test::CommandResult r = test::run_command(cmd);
+  status = WIFEXITED(r.status) ? WEXITSTATUS(r.status) : -1;
+  return r.out;
 }
 
 // relazy-sim --truth CSV: t,x,y,yaw at the plant rate.

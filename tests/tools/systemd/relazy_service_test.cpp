@@ -2,6 +2,7 @@
 // --offline=true` rates its exposure 4.0 or lower ("OK"), so the hardening the README promises is
 // the unit that `make install` ships.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -11,6 +12,8 @@
 #include <regex>
 #include <sstream>
 #include <string>
+
+#include "tests/support/process.hpp"
 
 namespace {
 
@@ -23,18 +26,9 @@ bool have_systemd_analyze() {
 }
 
 std::string run(const std::string& cmd, int& status) {
-  std::string out;
-  FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) {
-    status = -1;
-    return out;
-  }
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  const int st = ::pclose(p);
-  status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return out;
+  const relazy::test::CommandResult r = relazy::test::run_command(cmd);
+  status = WIFEXITED(r.status) ? WEXITSTATUS(r.status) : -1;
+  return r.out;
 }
 
 TEST(RelazyService, VerifyPasses) {
