@@ -85,6 +85,27 @@ void MotorThread::flush() {
   master_.clear_outbox();
 }
 
+void MotorThread::decide_resume(msg::MonoNs now) {
+  namespace sr = control::stop_reason;
+  // While drives re-enable after a fault reset these are expected, and clear by themselves.
+  constexpr std::uint32_t kReenabling =
+      sr::kDriveFault | sr::kDrivesNotReady | sr::kFeedbackLost | sr::kHeartbeatLost;
+  std::uint32_t refused = 0;
+  if (safety_.resume()) {
+    refused = 0;
+  } else if ((safety_.active() & ~kReenabling) != 0 || now >= resume_until_) {
+    // Refused: a resume the operator was told failed must not take effect later, when the
+    // reason happens to clear (a localization arriving, the dead-man pressed): that needs a
+    // new resume.
+    refused = safety_.active() != 0 ? safety_.active() : safety_.latched();
+  } else {
+    return;  // drives still re-enabling: try again next cycle
+  }
+  resume_pending_ = false;
+  stats_.resume_refused.store(refused, std::memory_order_relaxed);
+  stats_.resume_decisions.fetch_add(1, std::memory_order_release);
+}
+
 void MotorThread::cycle(msg::MonoNs now) {
   const double dt = last_cycle_
                         ? std::clamp(static_cast<double>(now - last_cycle_) * 1e-9, 1e-4, 0.2)
@@ -218,12 +239,14 @@ void MotorThread::cycle(msg::MonoNs now) {
     master_shut_down_ = true;
   }
   if (resume_.exchange(false, std::memory_order_acq_rel)) {
-    // An explicit resume also clears latched drive faults (the master re-enables the drives);
-    // the supervisor releases once nothing is active any more, within resume_window.
-    if (master_.any_fault()) master_.reset_faults(now);
-    resume_until_ = now + kResumeWindowNs;
+    // An explicit resume also clears latched drive faults (the master re-enables the drives,
+    // which takes a few heartbeats); otherwise it is decided now.
+    const bool reenable = master_.any_fault();
+    if (reenable) master_.reset_faults(now);
+    resume_pending_ = true;
+    resume_until_ = reenable ? now + kResumeWindowNs : now;
   }
-  if (resume_until_ && (safety_.resume() || now > resume_until_)) resume_until_ = 0;
+  if (resume_pending_) decide_resume(now);
   stats_.stop_reasons.store(safety_.latched(), std::memory_order_relaxed);
 
   master_.set_wheel_speeds(

@@ -97,6 +97,12 @@ struct MotorThreadStats {
   std::atomic<std::uint64_t> manual_overrides{0};  // repeat: joystick took over while held
   std::atomic<bool> drives_enabled{false};
   std::atomic<bool> drive_fault{false};
+  // Each resume request is decided once: resume_decisions counts the decisions, and
+  // resume_refused holds the reasons that refused the latest one (0: it was accepted). The
+  // reasons are stored before the count (release), so a reader that sees the count change
+  // (acquire) reads this decision's reasons.
+  std::atomic<std::uint64_t> resume_decisions{0};
+  std::atomic<std::uint32_t> resume_refused{0};
 };
 
 class MotorThread {
@@ -173,7 +179,12 @@ class MotorThread {
   msg::DriveCommand last_cmd_{};
   msg::MonoNs last_cycle_ = 0;
   bool measure_latency_ = false;
-  static constexpr std::int64_t kResumeWindowNs = 3'000'000'000;  // drives re-enabling
+  void decide_resume(msg::MonoNs now);
+  // A resume that reset latched drive faults waits this long for the drives to re-enable; while
+  // it waits, only the re-enabling drives' own reasons may be active (anything else refuses it
+  // at once). A resume with no fault to reset is decided in the cycle it arrives.
+  static constexpr std::int64_t kResumeWindowNs = 3'000'000'000;
+  bool resume_pending_ = false;
   msg::MonoNs resume_until_ = 0;
   MotorThreadStats stats_;
   msg::LatencyHistogram jitter_, cycle_time_, est_to_can_;

@@ -323,25 +323,38 @@ std::string status_text(const RelazyConfig& c, bool teach, const Threads& t,
   return s;
 }
 
-// `relazy ctl resume`: ask, then report whether the motor thread accepted it (it does once no
-// stop reason is active, within its resume window).
+// `relazy ctl resume`: ask, then wait for the motor thread's decision (at once, or once the
+// drives re-enabled after a fault reset: its resume window) and report it as it stands.
 std::string resume_and_wait(MotorThread& motor) {
+  const MotorThreadStats& s = motor.stats();
+  const std::uint64_t before = s.resume_decisions.load(std::memory_order_acquire);
   motor.request_resume();
-  std::uint32_t r = motor.stats().stop_reasons.load();
-  for (int i = 0; i < 30 && r != 0; ++i) {
+  // The window plus a few cycles; a motor thread that decides nothing in that time is stuck.
+  for (int i = 0; i < 80 && s.resume_decisions.load(std::memory_order_acquire) == before; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    r = motor.stats().stop_reasons.load();
-  }
-  if (r == 0) return "resumed\n";
+  if (s.resume_decisions.load(std::memory_order_acquire) == before)
+    return "resume requested; the motor thread has not decided it (is it running?)\n";
+  const std::uint32_t refused = s.resume_refused.load(std::memory_order_relaxed);
+  if (refused == 0) return "resumed\n";
   char reasons[160];
-  control::format_stop_reasons(r, reasons, sizeof reasons);
-  return std::string("resume requested; still stopped: ") + reasons + "\n";
+  control::format_stop_reasons(refused, reasons, sizeof reasons);
+  return std::string("resume refused; still stopped: ") + reasons +
+         " (clear the cause, then resume again)\n";
 }
 
 }  // namespace
 
 int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   install_signal_handlers();
+  const msg::MonoNs t_launch = msg::mono_now_ns();
+  const msg::MonoNs nan_hook_from =
+      t_launch + static_cast<msg::MonoNs>(opt.nan_estimate_from_s * 1e9);
+  const msg::MonoNs nan_hook_to =
+      opt.nan_estimate_to_s > 0 ? t_launch + static_cast<msg::MonoNs>(opt.nan_estimate_to_s * 1e9)
+                                : 0;
+  if (nan_hook_to > 0)
+    std::fprintf(stderr, "relazy: TEST HOOK: estimates from %.1f s to %.1f s are made NaN\n",
+                 opt.nan_estimate_from_s, opt.nan_estimate_to_s);
   // Maps, input logs and the control socket: owner read-write, group read, others nothing.
   ::umask(027);
   if (cfg.runtime.mlockall && mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
@@ -589,7 +602,15 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
           t.vertex.store(out.vertex, std::memory_order_relaxed);
         }
       } else {
-        publish_estimate(estimates, out.estimate);
+        const msg::MonoNs t_pub = msg::mono_now_ns();
+        if (nan_hook_to > 0 && t_pub >= nan_hook_from && t_pub < nan_hook_to) {
+          msg::LocalizationEstimate e = out.estimate;  // test hook: see RuntimeOptions
+          e.T_qm(0, 3) = std::numeric_limits<double>::quiet_NaN();
+          e.safe = true;
+          publish_estimate(estimates, e);
+        } else {
+          publish_estimate(estimates, out.estimate);
+        }
         t.estimate_sent.store(msg::mono_now_ns(), std::memory_order_relaxed);
         t.keyframes.fetch_add(out.keyframe ? 1 : 0, std::memory_order_relaxed);
         t.vertex.store(out.vertex, std::memory_order_relaxed);
@@ -639,11 +660,12 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
           static_cast<unsigned long long>(ms.waits.load()), ms.max_wait_ns.load() * 1e-6);
     }
     if (gnss) {
-      std::printf("  gnss: %llu fixes, %llu dropped, %llu disconnects\n",
+      std::printf("  gnss: %llu fixes, %llu dropped, %llu disconnects, %llu opens\n",
                   static_cast<unsigned long long>(gnss->stats().fixes.load()),
                   static_cast<unsigned long long>(gnss->stats().fixes_dropped.load() +
                                                   t.fixes_dropped.load()),
-                  static_cast<unsigned long long>(gnss->stats().disconnects.load()));
+                  static_cast<unsigned long long>(gnss->stats().disconnects.load()),
+                  static_cast<unsigned long long>(gnss->stats().opens.load()));
     }
     if (motor) motor->print_stats(stdout);
     if (recorder) recorder->print_stats(stdout);
@@ -655,6 +677,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   bool resumed = false;
   msg::MonoNs last_resume_ns = t_start;
   std::uint32_t reported_reasons = 0;
+  std::uint64_t reported_resumes = 0;
   int exit_code = 0;
   while (!stop_requested()) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -673,6 +696,17 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
         std::fprintf(stderr, "relazy: %s%s\n", r ? "stopped: " : "driving (resumed)",
                      r ? reasons : "");
         reported_reasons = r;
+      }
+    }
+    if (motor) {  // every resume decision (SIGUSR2, relazy ctl, --auto-resume), for the journal
+      const MotorThreadStats& st = motor->stats();
+      const std::uint64_t n = st.resume_decisions.load(std::memory_order_acquire);
+      if (n != reported_resumes) {
+        const std::uint32_t refused = st.resume_refused.load(std::memory_order_relaxed);
+        char reasons[160];
+        control::format_stop_reasons(refused, reasons, sizeof reasons);
+        if (refused != 0) std::fprintf(stderr, "relazy: resume refused: %s\n", reasons);
+        reported_resumes = n;
       }
     }
     if (take_resume_request() && motor) motor->request_resume();

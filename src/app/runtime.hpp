@@ -54,6 +54,12 @@ struct RuntimeOptions {
                                 // when that is set, else no recording
   std::string config_text;      // the configuration as loaded (recorded); empty: re-read the file
   std::string version;          // relazy's version (recorded)
+  // Test hook (hardware-in-the-loop tests only; the service never sets it): every estimate the
+  // localization thread publishes from nan_estimate_from_s to nan_estimate_to_s after start-up
+  // gets a NaN in T_qm while still claiming `safe`, so the test proves that the motor thread,
+  // not the localizer's own flag, stops the robot. Both 0: off.
+  double nan_estimate_from_s = 0.0;
+  double nan_estimate_to_s = 0.0;
 };
 
 // Keeps runtime.log_dir within its budget: deletes the oldest relazy-*.rlog files of `dir` until

@@ -1,9 +1,10 @@
 // Hardware-in-the-loop fault injection (issue 16): relazy drives the simulated robot along a
 // taught route while relazy-sim does to it what robot hardware does — a drive that boots late,
 // a drive fault, lost drive feedback (TPDO), a CAN flood, a frozen camera, a frame stamped in the
-// future. After each, the robot must come to a ramped stop within the distance its stop
-// condition states (README, "Safety: stop conditions"), stay stopped, and drive on after the
-// operator's explicit resume (SIGUSR2). Measured from the simulator's ground truth, not from
+// future, the GNSS receiver's cable pulled — and relazy's own test hook makes its estimates NaN
+// while they claim to be safe. After each, the robot must come to a ramped stop within the distance
+// its stop condition states (README, "Safety: stop conditions"), stay stopped, and drive on after
+// the operator's explicit resume (SIGUSR2). Measured from the simulator's ground truth, not from
 // what relazy says about itself.
 #include <gtest/gtest.h>
 
@@ -67,6 +68,7 @@ struct Injected {
   double resume_t;      // when the operator resumes (SIGUSR2)
   bool drive_reaction;  // the drives' own deceleration stops the robot (not relazy's ramp)
   bool stops = true;    // false: a stated degraded mode, relazy drives on
+  bool in_sim = true;   // false: relazy's test hook (--test-nan-estimate), not relazy-sim's
 };
 
 TEST(HilSafety, EveryInjectedFaultEndsInARampedStopAndResumeDrivesOn) {
@@ -81,13 +83,14 @@ TEST(HilSafety, EveryInjectedFaultEndsInARampedStopAndResumeDrivesOn) {
     return args;
   };
 
-  // Teach 40 s of the route (the simulator's autopilot drives, relazy only maps).
+  // Teach 56 s of the route (the simulator's autopilot drives, relazy only maps), into the
+  // building: the repeat below spends about 35 s stopped.
   pid_t sim = spawn(sim_args({kBin + "/relazy-sim", "--scenario", scenario, "--mode", "teach",
-                              "--duration", "44", "--quiet", "--truth", rig.dir + "/teach.csv"}),
+                              "--duration", "60", "--quiet", "--truth", rig.dir + "/teach.csv"}),
                     rig.dir + "/sim-teach.log", kSrc);
   usleep(2'000'000);
   pid_t rel = spawn({kBin + "/relazy", "run", "--config", rig.config, "--mode", "teach",
-                     "--no-drive", "--duration", "40", "--map", map},
+                     "--no-drive", "--duration", "56", "--map", map},
                     rig.dir + "/relazy-teach.log", kSrc);
   ASSERT_EQ(wait_exit(rel, 100), 0) << "see " << rig.dir << "/relazy-teach.log";
   wait_exit(sim, 30);
@@ -106,6 +109,13 @@ TEST(HilSafety, EveryInjectedFaultEndsInARampedStopAndResumeDrivesOn) {
       // and the robot drives on; a camera whose every stamp is wrong gives no estimate at all,
       // which is estimate-stale (the camera-freeze case above covers a camera that stops).
       {"camera-future@63", 63.0, 67.0, false, false},
+      // Estimates with a NaN that still claim to be safe (relazy's hook, in relazy's clock, which
+      // starts about 2 s after the simulator's): the motor thread refuses them, whatever the
+      // localizer's flag says, and tracks again after the resume.
+      {"nan-estimate", 72.0, 78.0, false, true, false},
+      // The receiver's cable pulled for 5 s (inside the building, where vision localizes): the
+      // port hangs up, relazy reopens it when it is back, and drives on meanwhile.
+      {"gnss-unplug@84+5", 84.0, 90.0, false, false},
   };
   std::vector<std::string> args = {kBin + "/relazy-sim",
                                    "--scenario",
@@ -113,13 +123,14 @@ TEST(HilSafety, EveryInjectedFaultEndsInARampedStopAndResumeDrivesOn) {
                                    "--mode",
                                    "repeat",
                                    "--duration",
-                                   "76",
+                                   "96",
                                    "--quiet",
                                    "--truth",
                                    rig.dir + "/repeat.csv",
                                    "--fault",
                                    "drive-boot-late@8:1"};
   for (const Injected& f : faults) {
+    if (!f.in_sim) continue;
     args.push_back("--fault");
     args.push_back(f.fault);
   }
@@ -127,7 +138,7 @@ TEST(HilSafety, EveryInjectedFaultEndsInARampedStopAndResumeDrivesOn) {
   const double sim_start = wall_s();
   usleep(2'000'000);
   rel = spawn({kBin + "/relazy", "run", "--config", rig.config, "--mode", "repeat", "--auto-resume",
-               "--duration", "73", "--map", map},
+               "--duration", "93", "--map", map, "--test-nan-estimate", "70+3"},
               rig.dir + "/relazy-repeat.log", kSrc);
   for (const Injected& f : faults) {
     const double wait = sim_start + f.resume_t - wall_s();
@@ -186,6 +197,15 @@ TEST(HilSafety, EveryInjectedFaultEndsInARampedStopAndResumeDrivesOn) {
   text << log.rdbuf();
   EXPECT_NE(text.str().find("1 refused for a future"), std::string::npos)
       << "the future-stamped frame was not counted as refused (see relazy-repeat.log)";
+  unsigned long long fixes = 0, dropped = 0, disconnects = 0, opens = 0;
+  const std::size_t g = text.str().find("  gnss: ");
+  ASSERT_NE(g, std::string::npos) << "no GNSS statistics in relazy-repeat.log";
+  ASSERT_EQ(std::sscanf(text.str().c_str() + g,
+                        "  gnss: %llu fixes, %llu dropped, %llu disconnects, %llu opens", &fixes,
+                        &dropped, &disconnects, &opens),
+            4);
+  EXPECT_GE(disconnects, 1u) << "the pulled cable was not noticed";
+  EXPECT_GE(opens, 2u) << "the receiver was not reopened after it came back";
 }
 
 }  // namespace

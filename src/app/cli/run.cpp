@@ -9,6 +9,7 @@
 //
 // --record LOG writes the run's inputs to LOG for `relazy replay` (src/app/input_log.hpp); without
 // it, runtime.log_dir of the configuration (when set) gets a new log per run.
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -37,6 +38,10 @@ void add_run(CLI::App& app) {
   cmd->add_flag("--auto-resume", opt.auto_resume,
                 "release the power-up safety latch once the drives are enabled (simulation)");
   cmd->add_option("--duration", opt.duration_s, "stop after this many seconds");
+  static std::string nan_hook;
+  cmd->add_option("--test-nan-estimate", nan_hook,
+                  "TEST HOOK (hardware-in-the-loop tests): START+DURATION seconds after start-up "
+                  "every published estimate gets a NaN while claiming to be safe");
   cmd->add_option(
       "--record", opt.record_path,
       "record the inputs to this new input log for `relazy replay` (default: a new file "
@@ -54,6 +59,16 @@ void add_run(CLI::App& app) {
       relazy::app::check_config_inputs(cfg);  // what `relazy config check` refuses, refused here
       opt.mode = mode == "teach" ? relazy::app::RunMode::teach : relazy::app::RunMode::repeat;
       opt.drive = !no_drive;
+      if (!nan_hook.empty()) {
+        double from = 0.0, dur = 0.0;
+        char tail = 0;
+        if (std::sscanf(nan_hook.c_str(), "%lf+%lf%c", &from, &dur, &tail) != 2 || from < 0 ||
+            dur <= 0 || !std::isfinite(from + dur))
+          throw relazy::app::ConfigError("--test-nan-estimate: expected START+DURATION (s), got '" +
+                                         nan_hook + "'");
+        opt.nan_estimate_from_s = from;
+        opt.nan_estimate_to_s = from + dur;
+      }
       relazy::cli::set_exit_code(relazy::app::run_runtime(cfg, opt));
     } catch (const relazy::app::ConfigError& e) {
       std::fprintf(stderr, "%s\n", e.what());

@@ -271,6 +271,7 @@ TEST(MotorThread, BusOffAndDriveFaultStopTheRobot) {
   EXPECT_LT(std::abs(rig.wheel_mps(0)), 1e-3);
   rig.motor->request_resume();  // clears the drive fault, re-enables, then releases
   rig.run_for(4 * kS);
+  EXPECT_EQ(rig.motor->stats().resume_refused.load(), 0u) << "it waited for the re-enable";
   EXPECT_FALSE(rig.motor->master().any_fault());
   EXPECT_GT(rig.wheel_mps(0), 0.5);
   EXPECT_GT(rig.wheel_mps(1), 0.5);
@@ -488,6 +489,29 @@ TEST(MotorThread, ARepeatDoesNotStartBeforeVisionOrGnssMatched) {
   rig.source = msg::LocalizationSource::dead_reckoning;  // matched once: dead reckoning is fine
   rig.motor->request_resume();
   rig.run_for(3 * kS);
+  EXPECT_EQ(rig.motor->safety().latched(), 0u);
+  EXPECT_GT(rig.wheel_mps(0), 0.5);
+}
+
+// A resume refused while a reason was active (here: not localized) used to take effect when the
+// reason cleared within the 3 s resume window, after the operator had been told it failed.
+TEST(MotorThread, ARefusedResumeDoesNotTakeEffectWhenTheReasonClearsLater) {
+  Rig rig(test::Route({{60, 0}}));
+  rig.source = msg::LocalizationSource::dead_reckoning;
+  rig.run_for(1 * kS);
+  const auto& stats = rig.motor->stats();
+  rig.motor->request_resume();
+  rig.run_for(100 * kMs);
+  ASSERT_EQ(stats.resume_decisions.load(), 1u) << "decided in the cycle it arrived";
+  EXPECT_TRUE(stats.resume_refused.load() & control::stop_reason::kNotLocalized);
+  rig.source = msg::LocalizationSource::vision;  // localized 0.1 s later, inside the old window
+  rig.run_for(4 * kS);
+  EXPECT_NE(rig.motor->safety().latched(), 0u) << "the refused resume took effect later";
+  EXPECT_NEAR(rig.x, 0.05, 1e-6);
+  rig.motor->request_resume();  // asked again, now with nothing active
+  rig.run_for(3 * kS);
+  EXPECT_EQ(stats.resume_decisions.load(), 2u);
+  EXPECT_EQ(stats.resume_refused.load(), 0u);
   EXPECT_EQ(rig.motor->safety().latched(), 0u);
   EXPECT_GT(rig.wheel_mps(0), 0.5);
 }

@@ -2,7 +2,11 @@
 // and the faults as the simulator applies them to what relazy would see.
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
+#include <poll.h>
 #include <unistd.h>
+
+#include <filesystem>
 
 #include <string>
 
@@ -72,7 +76,7 @@ TEST(FaultSchedule, WindowsAreHalfOpenAndPerDrive) {
 
 // The simulator as fast as it runs: an unplugged receiver puts no byte on the line for its
 // window, and the line carries epochs again afterwards.
-TEST(SimulatorFaults, UnpluggedReceiverIsSilentForItsWindow) {
+TEST(SimulatorFaults, SilentReceiverSendsNothingForItsWindow) {
   const Scenario sc = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
   SimOptions o;
   o.mode = SimMode::teach;
@@ -82,7 +86,7 @@ TEST(SimulatorFaults, UnpluggedReceiverIsSilentForItsWindow) {
   o.gnss_link = "none";
   o.camera_shm = "none";
   o.verbose = false;
-  ASSERT_TRUE(o.faults.add("gnss-unplug@3+4", nullptr));
+  ASSERT_TRUE(o.faults.add("gnss-silent@3+4", nullptr));
   Simulator sim(sc, o);
   std::uint64_t at_3_5 = 0, at_6_9 = 0;
   while (!sim.done()) {
@@ -97,6 +101,45 @@ TEST(SimulatorFaults, UnpluggedReceiverIsSilentForItsWindow) {
   EXPECT_EQ(at_6_9, at_3_5);
   EXPECT_GT(at_end, at_6_9 + 500) << "the receiver did not come back after its window";
   EXPECT_GT(sim.stats().gnss_epochs, 80u);  // it kept computing epochs: only the line was cut
+}
+
+// A pulled USB cable: the reader's open port hangs up and the device path goes away; plugged
+// back, a new pty appears at the same path and carries fixes again.
+TEST(SimulatorFaults, UnpluggedReceiverHangsUpItsPortAndComesBackAtTheSamePath) {
+  const Scenario sc = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
+  char dir[] = "/tmp/relazy-unplug-XXXXXX";
+  ASSERT_NE(mkdtemp(dir), nullptr);
+  const std::string link = std::string(dir) + "/gnss";
+  SimOptions o;
+  o.mode = SimMode::teach;
+  o.realtime_factor = 0.0;
+  o.duration_s = 9.0;
+  o.can_uri = "none";
+  o.gnss_link = link;
+  o.camera_shm = "none";
+  o.verbose = false;
+  ASSERT_TRUE(o.faults.add("gnss-unplug@3+4", nullptr));
+  Simulator sim(sc, o);
+  while (sim.time() < 2.0) sim.step();
+  const int fd = open(link.c_str(), O_RDONLY | O_NOCTTY | O_NONBLOCK);
+  ASSERT_GE(fd, 0);
+  while (sim.time() < 3.5) sim.step();
+  EXPECT_FALSE(std::filesystem::exists(std::filesystem::symlink_status(link)))
+      << "the device path stayed while unplugged";
+  pollfd p{fd, POLLIN, 0};
+  ASSERT_EQ(poll(&p, 1, 0), 1);
+  EXPECT_TRUE(p.revents & POLLHUP) << "the open port did not hang up";
+  close(fd);
+  while (sim.time() < 7.5) sim.step();
+  ASSERT_TRUE(std::filesystem::is_symlink(link)) << "not plugged back";
+  const int fd2 = open(link.c_str(), O_RDONLY | O_NOCTTY | O_NONBLOCK);
+  ASSERT_GE(fd2, 0);
+  while (sim.time() < 8.9) sim.step();
+  char buf[4096];
+  EXPECT_GT(read(fd2, buf, sizeof buf), 0) << "no fixes after plugging back";
+  close(fd2);
+  EXPECT_EQ(sim.stats().gnss_unplugs, 1u);
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -114,7 +114,7 @@ int main(int argc, char** argv) {
                  "inject a fault, KIND@START[+DURATION][:ARG] in run seconds (repeatable): "
                  "drive-boot-late@T:N, drive-fault@T:N, tpdo-loss@T+D:N (N: 0 left, 1 right "
                  "drive), can-flood@T+D[:FRAMES_PER_STEP, default 35 = a saturated 1 Mbit/s bus], "
-                 "gnss-unplug@T+D, camera-freeze@T+D, "
+                 "gnss-silent@T+D, gnss-unplug@T+D, camera-freeze@T+D, "
                  "camera-future@T[:SECONDS]");
   bool quiet = false;
   app.add_flag("--quiet", quiet, "no progress lines on stderr");

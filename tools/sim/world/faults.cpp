@@ -17,6 +17,7 @@ constexpr KindInfo kKinds[] = {
     {"drive-fault", FaultKind::drive_fault, false, true},
     {"tpdo-loss", FaultKind::tpdo_loss, true, true},
     {"can-flood", FaultKind::can_flood, true, false},
+    {"gnss-silent", FaultKind::gnss_silent, true, false},
     {"gnss-unplug", FaultKind::gnss_unplug, true, false},
     {"camera-freeze", FaultKind::camera_freeze, true, false},
     {"camera-future", FaultKind::camera_future, false, false},

@@ -11,7 +11,10 @@
 //                         heartbeat and everything else unchanged
 //   can-flood@T+D[:K]     K frames of a foreign node per plant step for D seconds (default 35:
 //                         a 1 Mbit/s bus saturated by one babbling node)
-//   gnss-unplug@T+D       the receiver sends nothing for D seconds
+//   gnss-silent@T+D       the receiver sends nothing for D seconds (its port stays)
+//   gnss-unplug@T+D       the receiver's USB cable is pulled for D seconds: the pseudo-terminal
+//                         closes (a reader gets a hangup, as from a vanished /dev/ttyUSB0) and
+//                         its path disappears; a new one appears at the same path afterwards
 //   camera-freeze@T+D     the camera keeps delivering its last image with new time stamps for D
 //                         seconds (a hung capture pipeline; what a frozen USB camera does)
 //   camera-future@T       one frame stamped ARG seconds (default 30) in the future
@@ -28,6 +31,7 @@ enum class FaultKind : std::uint8_t {
   drive_fault,
   tpdo_loss,
   can_flood,
+  gnss_silent,
   gnss_unplug,
   camera_freeze,
   camera_future,

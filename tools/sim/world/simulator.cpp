@@ -164,8 +164,19 @@ void Simulator::step() {
     ++next_gnss_;
   }
   const bool unplugged = opt_.faults.active(FaultKind::gnss_unplug, t_);
-  gnss_line_.poll(t_, [this, unplugged](const char* bytes, std::size_t n) {
-    if (unplugged) return;  // the receiver is silent: nothing reaches the pty
+  const bool silent = unplugged || opt_.faults.active(FaultKind::gnss_silent, t_);
+  if (opt_.gnss_link != "none" && unplugged == (pty_ != nullptr)) {
+    // The cable: pulled, the pty closes and its path goes (relazy's reader gets a hangup);
+    // plugged back, a new pty appears at the same path (a new /dev/pts number, as USB gives).
+    if (unplugged) {
+      pty_.reset();
+      ++stats_.gnss_unplugs;
+    } else {
+      pty_ = std::make_unique<PtyLink>(opt_.gnss_link);
+    }
+  }
+  gnss_line_.poll(t_, [this, silent](const char* bytes, std::size_t n) {
+    if (silent) return;  // nothing reaches the pty
     if (pty_) pty_->write(bytes, n);
     if (gnss_log_) std::fwrite(bytes, 1, n, gnss_log_);
     stats_.gnss_bytes += n;

@@ -81,6 +81,7 @@ struct SimStats {
   std::uint64_t can_frames_rx = 0;
   std::uint64_t gnss_epochs = 0, gnss_no_fix = 0, gnss_float = 0, gnss_fixed = 0;
   std::uint64_t gnss_bytes = 0;                       // NMEA bytes out of the serial line so far
+  std::uint64_t gnss_unplugs = 0;  // gnss-unplug windows begun (the pty closed)
   std::uint64_t gnss_outage = 0, gnss_wrong_fix = 0;  // no fix outdoors; wrong fixes reported fixed
   std::uint64_t faults_applied = 0;     // fault events fired (boot, drive fault, future frame)
   std::uint64_t flood_frames_sent = 0;  // can-flood frames put on the bus
