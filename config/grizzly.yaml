@@ -63,6 +63,18 @@ joystick:
 map:
   path: /var/lib/relazy/map.db
   cache_vertices: 64
+dead_reckoning:
+  # VO lost: wheel odometry with a slip model, sigma per sqrt(metre) and sqrt(radian turned),
+  # zero growth at a standstill. Calibrate on the site's ground: drive 20-30 m lost (lens cap)
+  # and compare the dead-reckoned pose with RTK; grass and gravel slip more than paving.
+  sigma_longitudinal_m_per_sqrt_m: 0.03
+  sigma_lateral_m_per_sqrt_m: 0.01
+  sigma_vertical_m_per_sqrt_m: 0.01
+  sigma_yaw_rad_per_sqrt_rad: 0.05     # skid-steer yaw slip while turning (4-wheel skid: large)
+  sigma_yaw_rad_per_sqrt_m: 0.002      # heading picked up driving straight
+  sigma_tilt_rad_per_sqrt_m: 0.003     # uneven ground
+  no_wheels_sigma_translation_m_per_sqrt_s: 0.5   # no wheel odometry: per sqrt(second)
+  no_wheels_sigma_rotation_rad_per_sqrt_s: 0.1
 runtime:
   mlockall: true
   control_socket: /run/relazy/control.sock   # relazy ctl; /run/relazy is the unit's RuntimeDirectory

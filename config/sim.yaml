@@ -53,6 +53,18 @@ safety:
   max_slip_fraction: 0.5
 map:
   path: /tmp/relazy-sim-map.db
+dead_reckoning:
+  # VO lost (dark, blank wall): the motion is wheel odometry, its sigma grows per sqrt(metre)
+  # driven and sqrt(radian) turned (independent slip per stretch of ground), not at a standstill.
+  # Drive 30 m straight: lateral sigma = sqrt(lat^2 L + yaw_m^2 L^3 / 3) = 0.20 m.
+  sigma_longitudinal_m_per_sqrt_m: 0.03
+  sigma_lateral_m_per_sqrt_m: 0.01
+  sigma_vertical_m_per_sqrt_m: 0.005
+  sigma_yaw_rad_per_sqrt_rad: 0.03     # skid-steer yaw slip while turning
+  sigma_yaw_rad_per_sqrt_m: 0.002      # heading picked up driving straight
+  sigma_tilt_rad_per_sqrt_m: 0.001
+  no_wheels_sigma_translation_m_per_sqrt_s: 0.5   # no wheel odometry: per sqrt(second)
+  no_wheels_sigma_rotation_rad_per_sqrt_s: 0.1
 runtime:
   mlockall: false
   # The motor loop at real-time priority, so a busy machine (VO on both cores) cannot starve the

@@ -86,6 +86,7 @@ VisualOdometry::VisualOdometry(const VoConfig& config, const StereoCamera& camer
   inlier_.resize(n);
   chi2_.resize(n);
   cur_track_id_.resize(n);
+  Ad_cv_ = lie::se3_adjoint(lie::se3_inverse(config_.T_vehicle_camera));
 }
 
 VisualOdometry::~VisualOdometry() = default;
@@ -277,6 +278,7 @@ VoResult VisualOdometry::process(const StereoInput& in) {
     has_velocity_ = false;
     prev_t_s_ = in.t_s;
     T_prev_k_ = lie::Mat4::Identity();
+    cov_prev_k_.setZero();
     ++frame_index_;
     return res;
   }
@@ -353,14 +355,18 @@ VoResult VisualOdometry::process(const StereoInput& in) {
           ref.track_id[static_cast<std::size_t>(mt.landmark)];
     }
   } else {
-    // Lost: dead-reckon on the prior with a covariance that says so.
+    // Lost: dead-reckon on the prior. T_ck = T_{c,prev} T_{prev,k}: the step's covariance from
+    // the slip model (wheels) or the time model, plus the previous frame's carried through the
+    // step (Σ = Σ_step + Ad(T_{c,prev}) Σ_{prev,k} Ad(T_{c,prev})ᵀ).
+    const lie::Mat4 T_c_prev = T_ck_pred * lie::se3_inverse(T_prev_k_);
+    const double step_dt = std::max(dt, 0.0);
+    const lie::Mat6 step_v = used_wheel ? wheel_step_covariance(config_.dead_reckoning,
+                                                                std::abs(in.wheel->v_mps) * step_dt,
+                                                                in.wheel->omega_rps * step_dt)
+                                        : time_step_covariance(config_.dead_reckoning, step_dt);
+    const lie::Mat6 A = lie::se3_adjoint(T_c_prev);
     T_ck.T = T_ck_pred;
-    const double s = std::max(dt, 0.05);
-    T_ck.cov.setZero();
-    T_ck.cov.topLeftCorner<3, 3>().diagonal().setConstant(
-        std::pow(config_.lost_sigma_translation_m * s, 2));
-    T_ck.cov.bottomRightCorner<3, 3>().diagonal().setConstant(
-        std::pow(config_.lost_sigma_rotation_rad * s, 2));
+    T_ck.cov = Ad_cv_ * step_v * Ad_cv_.transpose() + A * cov_prev_k_ * A.transpose();
   }
   res.T_ck = T_ck;
   res.status = ok ? VoStatus::kTracking : VoStatus::kLost;
@@ -380,6 +386,7 @@ VoResult VisualOdometry::process(const StereoInput& in) {
   res.T_c_world = T_ck.T * T_k_world_ref;
   if (reason == KeyframeReason::kNone) {
     T_prev_k_ = T_ck.T;
+    cov_prev_k_ = T_ck.cov;
     ++frame_index_;
     return res;
   }
@@ -414,6 +421,7 @@ VoResult VisualOdometry::process(const StereoInput& in) {
     }
   }
   T_prev_k_ = lie::Mat4::Identity();
+  cov_prev_k_.setZero();
   ++frame_index_;
   return res;
 }

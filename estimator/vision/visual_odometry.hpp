@@ -23,8 +23,11 @@
 // `window_keyframes` keyframes (the oldest held fixed) refines the newest keyframe's pose.
 //
 // Failure: when too few landmarks survive (lost tracking, a blank image) the status is kLost:
-// the frame becomes a new keyframe whose edge is the motion prior with the lost_covariance
-// (dead reckoning), never a made-up pose. A wrongly sized or typed image gives kBadInput.
+// T_ck is the motion prior (dead reckoning: wheel odometry when valid, else constant velocity),
+// never a made-up pose, and its covariance grows by the config's SlipModel (dead_reckoning.hpp):
+// per metre driven and radian turned with wheel odometry (not at all at a standstill), per
+// second without. The frame becomes a new keyframe. A wrongly sized or typed image gives
+// kBadInput.
 //
 // Memory: all buffers are sized in the constructor (features, landmarks, keyframe window,
 // solver workspaces). After the first frames, process() allocates only inside OpenCV's cv::FAST
@@ -38,6 +41,7 @@
 #include <opencv2/core.hpp>
 
 #include "estimator/lie/se3.hpp"
+#include "estimator/vision/dead_reckoning.hpp"
 #include "estimator/vision/features.hpp"
 #include "estimator/vision/keyframe_rules.hpp"
 #include "estimator/vision/pose_refinement.hpp"
@@ -73,9 +77,9 @@ struct VoConfig {
   // Wheel odometry prior: the camera's pose in the vehicle frame (x forward, z up).
   lie::Mat4 T_vehicle_camera =
       (lie::Mat4() << 0, 0, 1, 0, -1, 0, 0, 0, 0, -1, 0, 0, 0, 0, 0, 1).finished();
-  // Covariance of the prior-only edge when tracking is lost (per second of dead reckoning).
-  double lost_sigma_translation_m = 0.5;
-  double lost_sigma_rotation_rad = 0.1;
+  // Covariance of the dead-reckoned motion while tracking is lost (dead_reckoning.hpp): per metre
+  // and radian of wheel odometry, per second without it.
+  SlipModel dead_reckoning;
   std::uint64_t ransac_seed = 0x1e1a2ULL;
   // Stage timings: CLOCK_MONOTONIC latency (default), or this thread's CPU time (benchmarks on a
   // shared machine, where wall time includes waiting for the CPU).
@@ -196,6 +200,8 @@ class VisualOdometry {
   bool has_velocity_ = false;
   double prev_t_s_ = 0.0;
   lie::Mat4 T_prev_k_ = lie::Mat4::Identity();  // previous frame relative to the keyframe
+  lie::Mat6 cov_prev_k_ = lie::Mat6::Zero();    // its covariance (left perturbation, in prev)
+  lie::Mat6 Ad_cv_ = lie::Mat6::Identity();     // Ad(T_vehicle_camera⁻¹): vehicle to camera
   lie::Vec6 velocity_ = lie::Vec6::Zero();      // log(T_{c,c-1}) / dt, in the camera frame
 
   VoTimings timings_;

@@ -378,6 +378,20 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
              "must not exceed keyframe_max_rotation_deg");
   }
   {
+    Section s = top.sub("dead_reckoning");
+    auto& d = c.dead_reckoning;
+    s.get_range("sigma_longitudinal_m_per_sqrt_m", d.sigma_longitudinal_m_per_sqrt_m, 0.0, 1.0);
+    s.get_range("sigma_lateral_m_per_sqrt_m", d.sigma_lateral_m_per_sqrt_m, 0.0, 1.0);
+    s.get_range("sigma_vertical_m_per_sqrt_m", d.sigma_vertical_m_per_sqrt_m, 0.0, 1.0, false);
+    s.get_range("sigma_yaw_rad_per_sqrt_rad", d.sigma_yaw_rad_per_sqrt_rad, 0.0, 1.0);
+    s.get_range("sigma_yaw_rad_per_sqrt_m", d.sigma_yaw_rad_per_sqrt_m, 0.0, 0.5);
+    s.get_range("sigma_tilt_rad_per_sqrt_m", d.sigma_tilt_rad_per_sqrt_m, 0.0, 0.5, false);
+    s.get_range("no_wheels_sigma_translation_m_per_sqrt_s",
+                d.no_wheels_sigma_translation_m_per_sqrt_s, 0.0, 10.0);
+    s.get_range("no_wheels_sigma_rotation_rad_per_sqrt_s",
+                d.no_wheels_sigma_rotation_rad_per_sqrt_s, 0.0, 5.0);
+  }
+  {
     Section s = top.sub("runtime");
     s.get("mlockall", c.runtime.mlockall);
     s.get("log_dir", c.runtime.log_dir);

@@ -150,6 +150,21 @@ struct JoystickConfig {
   double event_timeout_s = 0.0;  // no event for this long: released (0: off; for pads that repeat)
 };
 
+// Dead reckoning while VO is lost (estimator/vision/dead_reckoning.hpp): the slip model that gives
+// the wheel-odometry motion its covariance. Independent slip per stretch of ground makes variances
+// add, so each σ is per √metre driven or √radian turned; zero growth at a standstill. Without
+// wheel odometry the (constant-velocity) prior grows per √second, moving or not.
+struct DeadReckoningConfig {
+  double sigma_longitudinal_m_per_sqrt_m = 0.03;  // (0, 1]
+  double sigma_lateral_m_per_sqrt_m = 0.01;       // (0, 1]
+  double sigma_vertical_m_per_sqrt_m = 0.005;     // [0, 1]
+  double sigma_yaw_rad_per_sqrt_rad = 0.03;       // skid-steer yaw slip, (0, 1]
+  double sigma_yaw_rad_per_sqrt_m = 0.002;        // heading picked up driving straight, (0, 0.5]
+  double sigma_tilt_rad_per_sqrt_m = 0.001;       // roll and pitch, [0, 0.5]
+  double no_wheels_sigma_translation_m_per_sqrt_s = 0.5;  // (0, 10]
+  double no_wheels_sigma_rotation_rad_per_sqrt_s = 0.1;   // (0, 5]
+};
+
 // The keyframe rules of teach and repeat VO (estimator/vision/keyframe_rules.hpp), within the
 // ranges those rules allow: translations [0.3, 2] m, rotations [3, 20] deg.
 struct MapConfig {
@@ -184,6 +199,7 @@ struct RelazyConfig {
   SafetyConfig safety;
   JoystickConfig joystick;
   MapConfig map;
+  DeadReckoningConfig dead_reckoning;
   RuntimeConfig runtime;
 };
 

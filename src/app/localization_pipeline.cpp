@@ -17,6 +17,19 @@ vision::KeyframeRules keyframe_rules(const MapConfig& m) {
   return r;
 }
 
+vision::SlipModel slip_model(const DeadReckoningConfig& d) {
+  vision::SlipModel m;
+  m.sigma_longitudinal_m_per_sqrt_m = d.sigma_longitudinal_m_per_sqrt_m;
+  m.sigma_lateral_m_per_sqrt_m = d.sigma_lateral_m_per_sqrt_m;
+  m.sigma_vertical_m_per_sqrt_m = d.sigma_vertical_m_per_sqrt_m;
+  m.sigma_yaw_rad_per_sqrt_rad = d.sigma_yaw_rad_per_sqrt_rad;
+  m.sigma_yaw_rad_per_sqrt_m = d.sigma_yaw_rad_per_sqrt_m;
+  m.sigma_tilt_rad_per_sqrt_m = d.sigma_tilt_rad_per_sqrt_m;
+  m.no_wheels_sigma_translation_m_per_sqrt_s = d.no_wheels_sigma_translation_m_per_sqrt_s;
+  m.no_wheels_sigma_rotation_rad_per_sqrt_s = d.no_wheels_sigma_rotation_rad_per_sqrt_s;
+  return m;
+}
+
 // gnss.min_fix (one of the names the configuration accepts).
 msg::FixType fix_type(const std::string& name) {
   using msg::FixType;
@@ -34,6 +47,7 @@ TeachSessionConfig teach_session_config(const RelazyConfig& cfg) {
   tc.source = cfg.camera.source;
   tc.vo.features.max_features = cfg.camera.max_features;
   tc.vo.keyframes = keyframe_rules(cfg.map);
+  tc.vo.dead_reckoning = slip_model(cfg.dead_reckoning);
   return tc;
 }
 
@@ -42,6 +56,7 @@ RepeatSessionConfig repeat_session_config(const RelazyConfig& cfg) {
   rc.T_vehicle_camera = cfg.robot.T_vehicle_camera.matrix();
   rc.vo.features.max_features = cfg.camera.max_features;
   rc.vo.keyframes = keyframe_rules(cfg.map);
+  rc.vo.dead_reckoning = slip_model(cfg.dead_reckoning);
   rc.path_error.min_fix = fix_type(cfg.gnss.min_fix);
   rc.path_error.width_m = cfg.gnss.window_width_m;
   rc.path_error.window_model = cfg.gnss.window_model == "constant_velocity"

@@ -296,6 +296,37 @@ TEST(Config, MinFixAndKeyframeRulesReachTheSessions) {
   EXPECT_EQ(repeat_session_config(d).path_error.min_fix, msg::FixType::rtk_float);
 }
 
+TEST(Config, DeadReckoningSlipModelReachesBothSessionsWithRanges) {
+  const RelazyConfig c = parse_config(
+      "dead_reckoning:\n  sigma_longitudinal_m_per_sqrt_m: 0.05\n"
+      "  sigma_lateral_m_per_sqrt_m: 0.02\n  sigma_vertical_m_per_sqrt_m: 0\n"
+      "  sigma_yaw_rad_per_sqrt_rad: 0.04\n  sigma_yaw_rad_per_sqrt_m: 0.003\n"
+      "  sigma_tilt_rad_per_sqrt_m: 0.002\n  no_wheels_sigma_translation_m_per_sqrt_s: 0.4\n"
+      "  no_wheels_sigma_rotation_rad_per_sqrt_s: 0.2\n",
+      "robot.yaml");
+  for (const vision::SlipModel& m :
+       {repeat_session_config(c).vo.dead_reckoning, teach_session_config(c).vo.dead_reckoning}) {
+    EXPECT_DOUBLE_EQ(m.sigma_longitudinal_m_per_sqrt_m, 0.05);
+    EXPECT_DOUBLE_EQ(m.sigma_lateral_m_per_sqrt_m, 0.02);
+    EXPECT_DOUBLE_EQ(m.sigma_vertical_m_per_sqrt_m, 0.0);
+    EXPECT_DOUBLE_EQ(m.sigma_yaw_rad_per_sqrt_rad, 0.04);
+    EXPECT_DOUBLE_EQ(m.sigma_yaw_rad_per_sqrt_m, 0.003);
+    EXPECT_DOUBLE_EQ(m.sigma_tilt_rad_per_sqrt_m, 0.002);
+    EXPECT_DOUBLE_EQ(m.no_wheels_sigma_translation_m_per_sqrt_s, 0.4);
+    EXPECT_DOUBLE_EQ(m.no_wheels_sigma_rotation_rad_per_sqrt_s, 0.2);
+  }
+  // The defaults are the VO's own.
+  const vision::SlipModel vo_default;
+  const vision::SlipModel got = repeat_session_config(parse_config("", "e.yaml")).vo.dead_reckoning;
+  EXPECT_DOUBLE_EQ(got.sigma_yaw_rad_per_sqrt_m, vo_default.sigma_yaw_rad_per_sqrt_m);
+  EXPECT_DOUBLE_EQ(got.sigma_longitudinal_m_per_sqrt_m, vo_default.sigma_longitudinal_m_per_sqrt_m);
+  // A slip model that claims perfect wheels is refused; so are unknown keys.
+  expect_error("dead_reckoning:\n  sigma_lateral_m_per_sqrt_m: 0\n",
+               "robot.yaml:2: dead_reckoning.sigma_lateral_m_per_sqrt_m: must be > 0 and <= 1");
+  expect_error("dead_reckoning:\n  sigma_yaw_per_m: 0.1\n",
+               "robot.yaml:2: dead_reckoning.sigma_yaw_per_m: unknown key");
+}
+
 TEST(Config, InputChecksNameTheKeyAndWhy) {
   const std::string dir = std::string(RELAZY_BINARY_DIR) + "/config_test";
   std::filesystem::create_directories(dir);
