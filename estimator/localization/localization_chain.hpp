@@ -22,10 +22,42 @@ class LocalizationChain {
   }
 
   // A new live keyframe q', T_{q'q} from repeat VO: T_{q'm} = T_{q'q} T_qm.
-  void propagate(const lie::TransformWithCovariance& T_qnew_q) { T_qm_ = lie::compose(T_qnew_q, T_qm_); }
+  // An edge with a NaN or inf (a numerical failure upstream) is not composed: a non-finite chain
+  // could never be repaired (the localizer refuses a non-finite prior, so every later result is
+  // the same NaN). Instead the pose stays where it was and its covariance grows by
+  // kUnknownMotion — the motion since the last keyframe is not known, only bounded — so the
+  // estimate is unsafe (σ above any sane safety limit) until vision or GNSS corrects it.
+  // Returns false (and counts) for such an edge.
+  bool propagate(const lie::TransformWithCovariance& T_qnew_q) {
+    if (!T_qnew_q.T.allFinite() || !T_qnew_q.cov.allFinite()) {
+      T_qm_.cov += unknown_motion();
+      ++refused_;
+      return false;
+    }
+    T_qm_ = lie::compose(T_qnew_q, T_qm_);
+    return true;
+  }
 
-  // Replaces the carried estimate with a localization at the same vertex.
-  void correct(const lie::Mat4& T_qm, const lie::Mat6& cov) { T_qm_ = {T_qm, cov}; }
+  // Replaces the carried estimate with a localization at the same vertex; a non-finite one is
+  // refused (false, counted) and the carried estimate stands.
+  bool correct(const lie::Mat4& T_qm, const lie::Mat6& cov) {
+    if (!T_qm.allFinite() || !cov.allFinite()) {
+      ++refused_;
+      return false;
+    }
+    T_qm_ = {T_qm, cov};
+    return true;
+  }
+
+  // The covariance an unknown keyframe-to-keyframe motion adds: 2 m and 0.5 rad (1 σ) per axis,
+  // about twice the largest keyframe spacing relazy makes (map.keyframe_max_translation_m 1 m
+  // and 10°, both up to a few m and tens of degrees in configurations).
+  static lie::Mat6 unknown_motion() {
+    lie::Mat6 c = lie::Mat6::Zero();
+    c.diagonal() << 4.0, 4.0, 4.0, 0.25, 0.25, 0.25;
+    return c;
+  }
+  std::uint64_t refused() const { return refused_; }  // non-finite edges and corrections
 
   // Moves m along the teach path to the vertex nearest the live vehicle. `edge(k, out)` fills
   // out = T_{k+1,k} (privileged edge into vertex k+1) and returns false when vertex k+1 does not
@@ -62,6 +94,7 @@ class LocalizationChain {
   static double distance(const lie::Mat4& T) { return T.topRightCorner<3, 1>().norm(); }
 
   std::uint32_t vertex_ = 0;
+  std::uint64_t refused_ = 0;
   lie::TransformWithCovariance T_qm_{lie::Mat4::Identity(), lie::Mat6::Zero()};
 };
 

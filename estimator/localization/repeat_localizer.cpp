@@ -21,8 +21,9 @@ lie::Mat6 sqrt_information(const lie::Mat6& cov) {
 double position_sigma(const lie::Mat6& cov) {
   // std::max(0.0, NaN) is 0: without this a NaN covariance would read as certainty.
   if (!cov.allFinite()) return std::numeric_limits<double>::infinity();
-  const Eigen::Matrix3d P = 0.5 * (cov.topLeftCorner<3, 3>() + cov.topLeftCorner<3, 3>().transpose());
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(P, Eigen::EigenvaluesOnly);
+  const Eigen::Matrix2d P =
+      0.5 * (cov.topLeftCorner<2, 2>() + cov.topLeftCorner<2, 2>().transpose());
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(P, Eigen::EigenvaluesOnly);
   return std::sqrt(std::max(0.0, es.eigenvalues().maxCoeff()));
 }
 
@@ -136,10 +137,14 @@ LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
       out.gnss_used = out.gnss_whitened_error <= config_.gnss.dcs_k;
     }
   }
-  if (out.vision_used && out.gnss_used) out.source = msg::LocalizationSource::vision_gnss;
-  else if (out.vision_used) out.source = msg::LocalizationSource::vision;
-  else if (out.gnss_used) out.source = msg::LocalizationSource::gnss;
-  else out.source = msg::LocalizationSource::dead_reckoning;
+  if (out.vision_used && out.gnss_used)
+    out.source = msg::LocalizationSource::vision_gnss;
+  else if (out.vision_used)
+    out.source = msg::LocalizationSource::vision;
+  else if (out.gnss_used)
+    out.source = msg::LocalizationSource::gnss;
+  else
+    out.source = msg::LocalizationSource::dead_reckoning;
   out.safe = is_safe(out.T_qm, out.cov, config_.max_position_sigma_m);
   return out;
 }

@@ -100,8 +100,11 @@ class RepeatLocalizer {
   solver::Solver solver_;
 };
 
-// Position sigma (m): sqrt of the largest eigenvalue of the translational 3x3 block; +infinity
-// when the covariance has a NaN or inf entry (so it is never "certain").
+// Position sigma (m): sqrt of the largest eigenvalue of the horizontal (x, y) block — what the
+// path tracker steers by; height does not steer a ground robot, and GNSS is liberal on z, so a
+// z that only vision pins down must not make a GNSS-held estimate unsafe (the motor thread's
+// msg::horizontal_sigma_m bounds the same block); +infinity when the covariance has a NaN or inf
+// entry (so it is never "certain").
 double position_sigma(const lie::Mat6& cov);
 
 }  // namespace relazy::localization

@@ -283,13 +283,16 @@ msg::LocalizationEstimate RepeatSession::process(const vision::StereoInput& in, 
   if (r.new_keyframe && r.keyframe) {
     const lie::Vec3 e =
         lie::se3_inverse(T_vc_ * r.keyframe->T_k_km1.T * T_cv_).topRightCorner<3, 1>();
-    if (r.keyframe->has_edge) s_keyframe_ += e.norm();
+    // A non-finite edge (refused by the chain below) must not poison the distance for good.
+    if (r.keyframe->has_edge && std::isfinite(e.norm())) s_keyframe_ += e.norm();
     s_now_ = std::max(s_now_, s_keyframe_);
   }
-  odo_head_ = (odo_head_ + 1) % kOdoHistory;
-  odo_[static_cast<std::size_t>(odo_head_)] = {in.t_s, s_now_,
-                                               lie::se3_inverse(T_vc_ * r.T_c_world * T_cv_)};
-  odo_count_ = std::min(odo_count_ + 1, kOdoHistory);
+  if (r.T_c_world.allFinite()) {  // the GNSS windows' odometry: only poses that exist
+    odo_head_ = (odo_head_ + 1) % kOdoHistory;
+    odo_[static_cast<std::size_t>(odo_head_)] = {in.t_s, s_now_,
+                                                 lie::se3_inverse(T_vc_ * r.T_c_world * T_cv_)};
+    odo_count_ = std::min(odo_count_ + 1, kOdoHistory);
+  }
 
   const bool kf = r.new_keyframe && r.keyframe != nullptr;
   if (is_keyframe) *is_keyframe = kf;

@@ -240,6 +240,9 @@ TEST(RepeatLocalizer, ANonFiniteEstimateIsNeverSafe) {
   nan_cov(1, 1) = std::nan("");
   EXPECT_EQ(position_sigma(nan_cov), HUGE_VAL);
   EXPECT_NEAR(position_sigma(diag6(0.1, 0.01)), 0.1, 1e-12);  // diag6 takes sigmas
+  lie::Mat6 tall = diag6(0.1, 0.01);
+  tall(2, 2) = 2.0 * 2.0;  // a z only vision pins down: not what the tracker steers by
+  EXPECT_NEAR(position_sigma(tall), 0.1, 1e-12);
 
   const LocalizerConfig cfg = make_config();
   RepeatLocalizer loc(cfg);
