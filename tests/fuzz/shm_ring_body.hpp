@@ -10,6 +10,10 @@
 //              (the ring's size plus a signed delta); slot headers and pixels follow from the
 //              input, with the newest frame's seqlock made consistent when bit 5 is set
 //   bit 0 clear the input is the object, byte for byte (bit 1 forces the magic)
+// Bit 6 (either way): before each read the object shrinks (or grows back) to a fraction of its
+// size taken from the input's last three bytes — the writer truncating its ring while relazy
+// has it mapped, which must not crash the reader (its size check before each read, and the
+// SIGBUS guard for a shrink in the middle of a copy).
 // Opening must end in a source or a CameraError; a source's calibration is valid, and every frame
 // it delivers has the calibration's size, and lies in the pool (ASan).
 #include <fcntl.h>
@@ -59,6 +63,13 @@ inline void write_object(const std::vector<std::uint8_t>& bytes) {
     if (w <= 0) std::abort();
     done += static_cast<std::size_t>(w);
   }
+  ::close(fd);
+}
+
+inline void resize_object(std::size_t bytes) {
+  const int fd = ::shm_open(ShmObject::name().c_str(), O_RDWR | O_CLOEXEC, 0600);
+  if (fd < 0) std::abort();
+  if (::ftruncate(fd, static_cast<off_t>(bytes)) != 0) std::abort();
   ::close(fd);
 }
 
@@ -130,6 +141,8 @@ inline int shm_ring_fuzz_one(const std::uint8_t* data, std::size_t size) {
     const cam::StereoCalibration& c = src->calibration();
     if (!cam::validate(c).empty()) std::abort();
     for (int i = 0; i < 3; ++i) {
+      if ((mode & 64) && size >= 4)
+        resize_object(object.size() * data[size - 1 - static_cast<std::size_t>(i)] / 255);
       msg::StereoFrame f;
       if (src->read(f) != cam::ReadStatus::ok) break;
       if (f.width != c.width || f.height != c.height) std::abort();
@@ -174,6 +187,10 @@ inline Seeds shm_ring_seeds(const SeedContext&) {
   out.push_back(header(0x31, {3, 8, 0, 4, 0, 0, 5, 0, 1, 0, 0, 0, 0}));
   // 2 slots of 70000 x 1 (32-bit fields), frame 0 published
   out.push_back(header(0x25, {2, 0x70, 0x11, 0x01, 0, 1, 0, 0, 0, 0, 1, 0, 0}));
+  // the consistent 3-slot ring shrinking to 0, to half, then back to its size between reads
+  auto shrinking = header(0x61, {3, 8, 0, 4, 0, 0, 5, 0, 0});
+  shrinking.insert(shrinking.end(), {255, 128, 0});
+  out.push_back(shrinking);
   return out;
 }
 
