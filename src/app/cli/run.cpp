@@ -5,6 +5,7 @@
 //              [--record LOG]
 //   relazy run --config /etc/relazy/robot.yaml --mode teach [--map MAP.db] [--append]
 //
+// --mode is required (there is no default).
 // Teach refuses a map that already holds runs unless --append says to add one to it.
 //
 // --record LOG writes the run's inputs to LOG for `relazy replay` (src/app/input_log.hpp); without
@@ -22,13 +23,17 @@
 namespace {
 
 void add_run(CLI::App& app) {
-  static std::string config_path, mode = "repeat";
+  static std::string config_path, mode;
   static relazy::app::RuntimeOptions opt;
   static bool no_drive = false;
   auto* cmd =
       app.add_subcommand("run", "Run relazy as the robot's navigation service (teach or repeat)");
   cmd->add_option("--config", config_path, "relazy YAML configuration")->required();
-  cmd->add_option("--mode", mode, "teach | repeat")->check(CLI::IsMember({"teach", "repeat"}));
+  // Required: a run that silently defaulted to repeat would follow an old route where the
+  // operator meant to teach a new one.
+  cmd->add_option("--mode", mode, "teach (build a map while a person drives) | repeat (drive it)")
+      ->check(CLI::IsMember({"teach", "repeat"}))
+      ->required();
   cmd->add_option("--map", opt.map_path, "map file (default: map.path of the configuration)");
   cmd->add_option("--run", opt.teach_run, "repeat: the teach run to follow (default 0)");
   cmd->add_flag("--append", opt.append,

@@ -91,5 +91,19 @@ TEST(RelazyRunTeach, ATeachThatFailsAtStartUpLeavesNoEmptyRun) {
   EXPECT_EQ(s.summary().runs, 0u);
 }
 
+// Issue 17 item 5: `relazy run` without --mode silently started a repeat.
+TEST(RelazyRun, TheModeIsRequired) {
+  const std::string relazy = kBin + "/relazy";
+  if (!std::filesystem::exists(relazy)) GTEST_SKIP() << relazy << " not built";
+  const std::string d = fresh_dir("no_mode");
+  std::ofstream(d + "/c.yaml") << kitti_config();
+  auto r = test::run_command(relazy + " run --config " + d + "/c.yaml --map " + d + "/m.db");
+  EXPECT_NE(WEXITSTATUS(r.status), 0) << r.out;
+  EXPECT_NE(r.out.find("--mode is required"), std::string::npos) << r.out;
+  EXPECT_FALSE(std::filesystem::exists(d + "/m.db")) << "it started anyway";
+  auto help = test::run_command(relazy + " run --help");
+  EXPECT_NE(help.out.find("REQUIRED"), std::string::npos) << help.out;
+}
+
 }  // namespace
 }  // namespace relazy
