@@ -51,4 +51,18 @@ KeyframeReason keyframe_decision(const KeyframeRules& rules, const Eigen::Matrix
   return KeyframeReason::kNone;
 }
 
+KeyframeReason lost_keyframe_decision(const KeyframeRules& rules, const Eigen::Matrix4d& T_ck,
+                                      int landmarks, int reference_landmarks, int min_landmarks) {
+  const double translation = T_ck.topRightCorner<3, 1>().norm();
+  const double c = std::clamp((T_ck.topLeftCorner<3, 3>().trace() - 1.0) * 0.5, -1.0, 1.0);
+  const double rotation = std::acos(c);
+  if (translation >= rules.max_translation_m || rotation >= rules.max_rotation_rad)
+    return KeyframeReason::kLost;
+  if (landmarks >= min_landmarks &&
+      (reference_landmarks < min_landmarks || translation >= rules.min_translation_m ||
+       rotation >= rules.min_rotation_rad))
+    return KeyframeReason::kLost;
+  return KeyframeReason::kNone;
+}
+
 }  // namespace relazy::vision

@@ -10,6 +10,13 @@
 //     that far apart while tracking holds, so a slow or stopped robot does not flood the map, or
 //   - fewer than critical_tracked landmarks are tracked, whatever the motion: the next frame
 //     would lose the keyframe altogether.
+// While tracking is lost (lost_keyframe_decision) the motion is dead-reckoned, and a keyframe is
+// made when
+//   - it moved max_translation_m or turned max_rotation_rad (a dark stretch gets vertices at the
+//     usual spacing, not one per frame), or
+//   - the current frame has enough landmarks to be tracked against (min_landmarks, VO's lost
+//     threshold) and the reference has not, or it moved min_translation_m / min_rotation_rad:
+//     once the view is back, the next frames can track again.
 // validated() clamps the thresholds into the ranges above.
 #include <Eigen/Core>
 
@@ -32,5 +39,9 @@ struct KeyframeRules {
 
 KeyframeReason keyframe_decision(const KeyframeRules& rules, const Eigen::Matrix4d& T_ck,
                                  int tracked);
+// kLost or kNone. landmarks: the current frame's stereo landmarks; reference_landmarks: the
+// reference keyframe's.
+KeyframeReason lost_keyframe_decision(const KeyframeRules& rules, const Eigen::Matrix4d& T_ck,
+                                      int landmarks, int reference_landmarks, int min_landmarks);
 
 }  // namespace relazy::vision

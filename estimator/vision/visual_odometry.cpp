@@ -380,8 +380,11 @@ VoResult VisualOdometry::process(const StereoInput& in) {
   }
   prev_t_s_ = in.t_s;
 
-  const KeyframeReason reason =
-      ok ? keyframe_decision(config_.keyframes, T_ck.T, tracked) : KeyframeReason::kLost;
+  // Lost: keyframes by the dead-reckoned motion (keyframe_rules.hpp); the frames in between carry
+  // T_ck and go on trying to relock on the reference keyframe.
+  const KeyframeReason reason = ok ? keyframe_decision(config_.keyframes, T_ck.T, tracked)
+                                   : lost_keyframe_decision(config_.keyframes, T_ck.T, cur_.size,
+                                                            ref.size, config_.min_tracked);
   const lie::Mat4 T_k_world_ref = ref.T_k_world;
   res.T_c_world = T_ck.T * T_k_world_ref;
   if (reason == KeyframeReason::kNone) {
@@ -402,7 +405,8 @@ VoResult VisualOdometry::process(const StereoInput& in) {
     res.new_keyframe = true;
     res.keyframe = &kf;
   }
-  if (config_.bundle_adjustment && window_count_ >= 3) {
+  // A lost keyframe shares no landmark with the window: nothing for BA to refine it by.
+  if (config_.bundle_adjustment && window_count_ >= 3 && reason != KeyframeReason::kLost) {
     ScopedTimer t(timings_.bundle_adjustment);
     // Oldest first; the newest is the keyframe just made.
     for (int k = 0; k < window_count_; ++k) {

@@ -26,7 +26,9 @@
 // T_ck is the motion prior (dead reckoning: wheel odometry when valid, else constant velocity),
 // never a made-up pose, and its covariance grows by the config's SlipModel (dead_reckoning.hpp):
 // per metre driven and radian turned with wheel odometry (not at all at a standstill), per
-// second without. The frame becomes a new keyframe. A wrongly sized or typed image gives
+// second without. Lost frames keep tracking against the reference keyframe (relocking when its
+// landmarks are seen again); a new keyframe (kLost) comes by the dead-reckoned motion
+// (lost_keyframe_decision in keyframe_rules.hpp). A wrongly sized or typed image gives
 // kBadInput.
 //
 // Memory: all buffers are sized in the constructor (features, landmarks, keyframe window,

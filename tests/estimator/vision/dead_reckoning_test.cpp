@@ -9,6 +9,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -217,6 +218,52 @@ TEST(DeadReckoning, NeesOfTheDeadReckonedPoseMatchesItsDimension) {
   // chi2(3) has variance 6: the mean of 300 is 3 +- 0.28 (95 %).
   EXPECT_NEAR(mean3, 3.0, 0.4);
   EXPECT_NEAR(mean6, 6.0, 0.6);
+}
+
+// Lost frames make keyframes by the dead-reckoned motion (keyframe_rules.hpp): a straight drive
+// gets one every max_translation_m, a tight turn one every max_rotation_rad, a standstill none
+// (before: every lost frame was a keyframe).
+TEST(DeadReckoning, KeyframesWhileLostAreSpacedByTheKeyframeRules) {
+  const KeyframeRules rules = KeyframeRules{}.validated();  // 1 m, 10 deg
+  struct Leg {
+    double v, omega;
+    int frames;
+  };
+  for (const Leg leg : {Leg{0.8, 0.0, 250}, Leg{0.4, 0.2, 250}, Leg{0.0, 0.0, 250}}) {
+    SCOPED_TRACE(leg.omega);
+    LostDrive d;
+    double t = 0.0;
+    const double dt = 0.1;
+    d.frame(t, 0.0, 0.0);
+    int keyframes = 0;
+    for (int i = 0; i < leg.frames; ++i) {
+      const VoResult r = d.frame(t += dt, leg.v, leg.omega);
+      ASSERT_EQ(r.status, VoStatus::kLost);
+      if (!r.new_keyframe) continue;
+      ++keyframes;
+      EXPECT_EQ(r.keyframe->reason, KeyframeReason::kLost);
+      const Mat4& T = r.keyframe->T_k_km1.T;
+      const double moved = T.topRightCorner<3, 1>().norm();
+      const double turned =
+          std::acos(std::clamp((T.topLeftCorner<3, 3>().trace() - 1.0) * 0.5, -1.0, 1.0));
+      // The rule that fired, passed by less than one frame's motion.
+      if (leg.omega == 0.0) {
+        EXPECT_GE(moved, rules.max_translation_m);
+        EXPECT_LT(moved, rules.max_translation_m + leg.v * dt + 1e-9);
+      } else {
+        EXPECT_GE(turned, rules.max_rotation_rad);
+        EXPECT_LT(turned, rules.max_rotation_rad + leg.omega * dt + 1e-9);
+      }
+    }
+    if (leg.v == 0.0) {
+      EXPECT_EQ(keyframes, 0);
+    } else {
+      // Every ceil(threshold / step) frames: 13 frames of 8 cm, 9 frames of 1.15 deg.
+      const double steps = leg.omega == 0.0 ? std::ceil(rules.max_translation_m / (leg.v * dt))
+                                            : std::ceil(rules.max_rotation_rad / (leg.omega * dt));
+      EXPECT_EQ(keyframes, static_cast<int>(leg.frames / steps));
+    }
+  }
 }
 
 }  // namespace

@@ -56,5 +56,20 @@ TEST(KeyframeRules, ValidatedClampsToTheDesignRanges) {
   EXPECT_EQ(keyframe_decision(v, motion(1.9, 19.0), 500), KeyframeReason::kNone);
 }
 
+TEST(KeyframeRules, WhileLostByDeadReckonedMotionOrOnceTheViewIsBack) {
+  const KeyframeRules r = KeyframeRules{}.validated();  // 1.0 / 0.3 m, 10 / 3 deg
+  constexpr int kMin = 20;                              // VO's lost threshold
+  // Dark (no landmarks): only the max translation / rotation.
+  EXPECT_EQ(lost_keyframe_decision(r, motion(0.99, 9.9), 0, 0, kMin), KeyframeReason::kNone);
+  EXPECT_EQ(lost_keyframe_decision(r, motion(1.0, 0.0), 0, 0, kMin), KeyframeReason::kLost);
+  EXPECT_EQ(lost_keyframe_decision(r, motion(0.0, -10.1), 5, 300, kMin), KeyframeReason::kLost);
+  // A trackable frame: at once when the reference cannot be tracked ...
+  EXPECT_EQ(lost_keyframe_decision(r, motion(0.0, 0.0), 300, 5, kMin), KeyframeReason::kLost);
+  // ... else after the minimum motion.
+  EXPECT_EQ(lost_keyframe_decision(r, motion(0.1, 1.0), 300, 300, kMin), KeyframeReason::kNone);
+  EXPECT_EQ(lost_keyframe_decision(r, motion(0.31, 0.0), 300, 300, kMin), KeyframeReason::kLost);
+  EXPECT_EQ(lost_keyframe_decision(r, motion(0.0, 3.1), 300, 300, kMin), KeyframeReason::kLost);
+}
+
 }  // namespace
 }  // namespace relazy::vision

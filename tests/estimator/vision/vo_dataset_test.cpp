@@ -255,8 +255,19 @@ EurocCam read_euroc_sensor(const std::string& path) {
   return c;
 }
 
-TEST(VisualOdometry, EurocStaticDrift) {
-  RELAZY_REQUIRE_DATA("euroc/v101_static/mav0/cam0/data.csv");
+// The 40 rectified frames of EuRoC V1_01's static start, read once.
+struct EurocStatic {
+  StereoCamera cam;
+  double baseline_m = 0.0;  // |r_c1_c0| from sensor.yaml
+  std::vector<cv::Mat> left, right;
+  std::vector<double> t_s;
+};
+
+const EurocStatic& euroc_static() {
+  static EurocStatic e;
+  static bool done = false;
+  if (done) return e;
+  done = true;
   const std::string dir = test::shared_data_path("euroc/v101_static/mav0");
   const EurocCam c0 = read_euroc_sensor(dir + "/cam0/sensor.yaml");
   const EurocCam c1 = read_euroc_sensor(dir + "/cam1/sensor.yaml");
@@ -274,7 +285,7 @@ TEST(VisualOdometry, EurocStaticDrift) {
   cv::Mat m0x, m0y, m1x, m1y;
   cv::initUndistortRectifyMap(c0.K, c0.dist, R1, P1, size, CV_16SC2, m0x, m0y);
   cv::initUndistortRectifyMap(c1.K, c1.dist, R2, P2, size, CV_16SC2, m1x, m1y);
-  StereoCamera cam;
+  StereoCamera& cam = e.cam;
   cam.fx = P1.at<double>(0, 0);
   cam.fy = P1.at<double>(1, 1);
   cam.cx = P1.at<double>(0, 2);
@@ -283,8 +294,7 @@ TEST(VisualOdometry, EurocStaticDrift) {
   cam.width = size.width;
   cam.height = size.height;
   // The rectified baseline is the distance between the two camera centres.
-  const lie::Vec3 r_c1_c0 = T_c1_c0.topRightCorner<3, 1>();
-  EXPECT_NEAR(cam.baseline_m, r_c1_c0.norm(), 1e-3);
+  e.baseline_m = T_c1_c0.topRightCorner<3, 1>().norm();
 
   std::ifstream csv(dir + "/cam0/data.csv");
   std::string line;
@@ -293,26 +303,39 @@ TEST(VisualOdometry, EurocStaticDrift) {
     if (line.empty() || line[0] == '#') continue;
     stamps.push_back(line.substr(0, line.find(',')));
   }
-  ASSERT_EQ(stamps.size(), 40u);
-  VoConfig config;
-  config.features.cell_px = 32;
-  VisualOdometry vo(config, cam);
-  cv::Mat l, r;
-  VoResult last;
-  int keyframes = 0;
   for (const auto& s : stamps) {
     const cv::Mat lr = cv::imread(dir + "/cam0/data/" + s + ".png", cv::IMREAD_GRAYSCALE);
     const cv::Mat rr = cv::imread(dir + "/cam1/data/" + s + ".png", cv::IMREAD_GRAYSCALE);
-    ASSERT_FALSE(lr.empty() || rr.empty()) << s;
-    cv::remap(lr, l, m0x, m0y, cv::INTER_LINEAR);
-    cv::remap(rr, r, m1x, m1y, cv::INTER_LINEAR);
+    if (lr.empty() || rr.empty()) break;
+    e.left.emplace_back();
+    e.right.emplace_back();
+    cv::remap(lr, e.left.back(), m0x, m0y, cv::INTER_LINEAR);
+    cv::remap(rr, e.right.back(), m1x, m1y, cv::INTER_LINEAR);
+    e.t_s.push_back(std::stod(s) * 1e-9);
+  }
+  return e;
+}
+
+TEST(VisualOdometry, EurocStaticDrift) {
+  RELAZY_REQUIRE_DATA("euroc/v101_static/mav0/cam0/data.csv");
+  const EurocStatic& e = euroc_static();
+  ASSERT_EQ(e.left.size(), 40u);
+  const StereoCamera& cam = e.cam;
+  // The rectified baseline is the distance between the two camera centres.
+  EXPECT_NEAR(cam.baseline_m, e.baseline_m, 1e-3);
+  VoConfig config;
+  config.features.cell_px = 32;
+  VisualOdometry vo(config, cam);
+  VoResult last;
+  int keyframes = 0;
+  for (std::size_t i = 0; i < e.left.size(); ++i) {
     StereoInput in;
-    in.left = &l;
-    in.right = &r;
-    in.t_s = std::stod(s) * 1e-9;
+    in.left = &e.left[i];
+    in.right = &e.right[i];
+    in.t_s = e.t_s[i];
     last = vo.process(in);
     ASSERT_TRUE(last.status == VoStatus::kTracking || last.status == VoStatus::kInitialized)
-        << to_string(last.status) << " at " << s;
+        << to_string(last.status) << " at frame " << i;
     keyframes += last.new_keyframe;
   }
   const lie::Mat4 T_w_c = lie::se3_inverse(last.T_c_world);
@@ -326,6 +349,46 @@ TEST(VisualOdometry, EurocStaticDrift) {
   EXPECT_LT(drift_m, 0.01);
   EXPECT_LT(drift_deg, 0.2);
   EXPECT_EQ(keyframes, 1) << "a static platform makes no keyframe after the first";
+}
+
+// The camera blinded for ten frames (blank images) while the wheels stand still: VO is lost,
+// dead-reckons on the wheels without growing its covariance or making keyframes, and relocks on
+// the reference keyframe's landmarks as soon as it sees them again.
+TEST(VisualOdometry, RelocksOnTheReferenceKeyframeAfterBlindFrames) {
+  RELAZY_REQUIRE_DATA("euroc/v101_static/mav0/cam0/data.csv");
+  const EurocStatic& e = euroc_static();
+  ASSERT_EQ(e.left.size(), 40u);
+  VoConfig config;
+  config.features.cell_px = 32;
+  VisualOdometry vo(config, e.cam);
+  const cv::Mat blank(e.cam.height, e.cam.width, CV_8UC1, cv::Scalar(0));
+  msg::WheelOdometry still;
+  still.valid = true;
+  int keyframes = 0;
+  lie::Mat6 cov_before_blind = lie::Mat6::Zero();
+  for (std::size_t i = 0; i < e.left.size(); ++i) {
+    const bool blind = i >= 15 && i < 25;
+    StereoInput in;
+    in.left = blind ? &blank : &e.left[i];
+    in.right = blind ? &blank : &e.right[i];
+    in.t_s = e.t_s[i];
+    in.wheel = &still;
+    const VoResult r = vo.process(in);
+    keyframes += r.new_keyframe;
+    if (i == 14) cov_before_blind = r.T_ck.cov;
+    if (blind) {
+      ASSERT_EQ(r.status, VoStatus::kLost) << i;
+      EXPECT_EQ(r.reference_keyframe_id, 0u);
+      EXPECT_LT((r.T_ck.cov - cov_before_blind).cwiseAbs().maxCoeff(), 1e-15) << i;
+    } else if (i > 0) {
+      ASSERT_EQ(r.status, VoStatus::kTracking) << "frame " << i;
+      EXPECT_EQ(r.reference_keyframe_id, 0u);
+      EXPECT_GT(r.tracked, 100);
+      const double moved = r.T_ck.T.topRightCorner<3, 1>().norm();
+      EXPECT_LT(moved, 0.01);
+    }
+  }
+  EXPECT_EQ(keyframes, 1) << "no keyframe while blind and standing";
 }
 
 }  // namespace

@@ -291,6 +291,44 @@ TEST(TeachSession, KeepsAtMostMaxGnssPerVertexAndCountsTheRest) {
 // A vertex the store refuses (here: another process holds the map's write lock): the next vertex
 // carries the refused keyframe's fixes, and its privileged edge spans both keyframes,
 // T_{k+1,k-1} = T_{k+1,k} T_{k,k-1} with the covariance composed to first order.
+// Teaching through the dark (blank images: VO lost) on wheel odometry: a vertex every
+// max_translation_m of dead-reckoned motion, each with its privileged edge and the slip model's
+// covariance (before: a vertex per frame).
+TEST(TeachSession, TeachWhileLostStoresVerticesAtTheKeyframeSpacingWithEdges) {
+  const std::string db = std::string(RELAZY_BINARY_DIR) + "/teach_session_lost.db";
+  std::filesystem::remove(db);
+  const vision::StereoCamera cam{100.0, 100.0, 80.0, 60.0, 0.24, 160, 120};
+  const cv::Mat blank(cam.height, cam.width, CV_8UC1, cv::Scalar(0));
+  map::MapStore store(db, map::MapStore::Mode::create);
+  TeachSessionConfig config;
+  config.T_vehicle_camera = vision::VoConfig{}.T_vehicle_camera;  // z forward = vehicle x
+  TeachSession teach(config, store, cam);
+  msg::WheelOdometry w;
+  w.v_mps = 0.8;
+  w.valid = true;
+  for (int i = 0; i <= 130; ++i) {  // 10.4 m at 8 cm a frame
+    vision::StereoInput in;
+    in.left = &blank;
+    in.right = &blank;
+    in.t_s = 0.1 * i;
+    in.wheel = &w;
+    teach.process(in);
+  }
+  EXPECT_EQ(teach.store_failures(), 0u) << teach.last_error();
+  ASSERT_EQ(teach.vertices(), 11u);  // the first, then one every 13 frames (1.04 m)
+  EXPECT_NEAR(teach.route_m(), 10 * 1.04, 1e-6);
+  const vision::SlipModel m = config.vo.dead_reckoning;
+  for (std::uint32_t k = 1; k < 11; ++k) {
+    const auto e = store.temporal_edge({teach.run(), k});
+    ASSERT_TRUE(e.has_value()) << k;
+    const double length = e->T.topRightCorner<3, 1>().norm();
+    EXPECT_NEAR(length, 1.04, 1e-6);
+    // Forward along the vehicle x axis = the camera's z axis (sim mounting): σ_lon² per metre.
+    EXPECT_NEAR(e->cov(2, 2),
+                m.sigma_longitudinal_m_per_sqrt_m * m.sigma_longitudinal_m_per_sqrt_m * 1.04, 1e-9);
+  }
+}
+
 TEST(TeachSession, ARefusedVertexIsSpannedByTheNextVertexsEdge) {
   RELAZY_REQUIRE_DATA("kitti/seq06_0-50/calib.txt");
   const std::string db_ref = fresh_db("refused_ref"), db = fresh_db("refused");
