@@ -293,7 +293,11 @@ void Cia402Master::on_tpdo(Drive& d, const msg::CanFrame& f, msg::MonoNs now) {
   d.status.state = canopen::decode_statusword(d.status.statusword);
   d.status.wheel_mps =
       to_wheel_mps(static_cast<std::size_t>(&d - drives_.data()), d.status.velocity_units);
-  d.status.t_feedback = now;
+  // When the velocity actual arrived (the driver's receive time), not the cycle that read it:
+  // the odometry made from it is stamped with this, up to one period earlier. A receive time
+  // that is not within the last two periods (no driver stamp, or another clock) is not used.
+  const std::int64_t age = now - f.t_mono;
+  d.status.t_feedback = f.t_mono > 0 && age >= 0 && age <= 2 * cfg_.period_ns ? f.t_mono : now;
 }
 
 void Cia402Master::on_emcy(Drive& d, const msg::CanFrame& f, msg::MonoNs) {
@@ -563,17 +567,21 @@ msg::WheelOdometry Cia402Master::wheel_odometry(msg::MonoNs now) const {
   double sum[2] = {0, 0};
   int n[2] = {0, 0};
   bool fresh = cfg_.n_drives > 0;
+  std::int64_t t_sum = 0;  // offsets from now, so the sum cannot overflow
   for (std::size_t i = 0; i < cfg_.n_drives; ++i) {
     const DriveStatus& s = drives_[i].status;
     const int side = drives_[i].spec.side == WheelSide::left ? 0 : 1;
     sum[side] += s.wheel_mps;
     ++n[side];
     if (s.t_feedback == 0 || now - s.t_feedback > 3 * cfg_.period_ns) fresh = false;
+    t_sum += s.t_feedback - now;
   }
   if (n[0] == 0 || n[1] == 0) fresh = false;
   const double l = n[0] ? sum[0] / n[0] : 0.0;
   const double r = n[1] ? sum[1] / n[1] : 0.0;
-  return kin_.odometry(now, l, r, fresh);
+  // Stamped when the drives' velocities arrived (their mean), not when this cycle ran.
+  const msg::MonoNs t = fresh ? now + t_sum / static_cast<std::int64_t>(cfg_.n_drives) : now;
+  return kin_.odometry(t, l, r, fresh);
 }
 
 }  // namespace relazy::control

@@ -163,7 +163,7 @@ class Cia402Master {
   std::span<const msg::CanFrame> outbox() const { return {out_.data(), n_out_}; }
   void clear_outbox() { n_out_ = 0; }
   // Wheel odometry from the latest velocity actuals; valid when every drive reported within
-  // three periods.
+  // three periods; stamped with the mean of their arrival times (CanFrame::t_mono).
   msg::WheelOdometry wheel_odometry(msg::MonoNs now) const;
 
   std::size_t drive_count() const { return cfg_.n_drives; }

@@ -34,6 +34,7 @@
 #include "src/app/localization_pipeline.hpp"
 #include "src/app/map_io_thread.hpp"
 #include "src/app/motor_thread.hpp"
+#include "src/app/odometry_age.hpp"
 #include "src/app/signals.hpp"
 #include "src/app/spsc_queue.hpp"
 
@@ -230,6 +231,8 @@ struct Threads {
   std::atomic<bool> end_of_stream{false};
   std::atomic<std::uint64_t> frames{0}, pool_waits{0}, keyframes{0}, fixes_dropped{0}, skipped{0};
   std::atomic<std::uint64_t> stamps_future{0}, stamps_not_increasing{0};  // frames refused
+  // Frames that had wheel odometry: fresh (used) or stale (odometry_age.hpp; not used).
+  std::atomic<std::uint64_t> odometry_fresh{0}, odometry_stale{0};
   std::atomic<std::uint32_t> vertex{0};
   std::atomic<msg::MonoNs> heartbeat{0};      // localization loop alive
   std::atomic<msg::MonoNs> estimate_sent{0};  // when the last estimate went to the motor thread
@@ -540,6 +543,8 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     }
   });
 
+  const std::int64_t odometry_max_age =
+      odometry_max_age_ns(static_cast<std::int64_t>(cfg.can.period_ms * 1e6));
   std::thread localization_thread([&] {
     apply_thread_config(cfg.runtime.localization, "localization");
     msg::StereoFrame f;
@@ -570,11 +575,11 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
         --pending_count;
       }
     };
-    msg::WheelOdometry wheel{};
+    OdometryHistory wheel(odometry_max_age);
     while (t.running.load(std::memory_order_relaxed)) {
       t.heartbeat.store(msg::mono_now_ns(), std::memory_order_relaxed);
       msg::WheelOdometry o;
-      while (odometry.pop(o)) wheel = o;
+      while (odometry.pop(o)) wheel.push(o);
       take_fixes();
       if (!frames.pop(f)) {
         if (t.end_of_stream && frames.empty()) break;
@@ -595,7 +600,12 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
       hand_over_fixes(f.t_mono);  // the fixes received before this frame first
       const cv::Mat& left = camera->pool().left(f.pool_slot);
       const cv::Mat& right = camera->pool().right(f.pool_slot);
-      const FrameOutcome out = pipeline->process(f, left, right, wheel.valid ? &wheel : nullptr);
+      // The wheel odometry of this frame's time, if there is any within odometry_max_age of it
+      // (drives that went quiet do not dead-reckon every later frame on their last twist).
+      const msg::WheelOdometry* odo = wheel.at(f.t_mono);
+      if (!wheel.empty())
+        (odo ? t.odometry_fresh : t.odometry_stale).fetch_add(1, std::memory_order_relaxed);
+      const FrameOutcome out = pipeline->process(f, left, right, odo);
       if (teach) {
         if (out.keyframe) {
           t.keyframes.fetch_add(1, std::memory_order_relaxed);
@@ -644,6 +654,13 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
         static_cast<unsigned long long>(t.stamps_future.load()),
         static_cast<unsigned long long>(t.stamps_not_increasing.load()),
         static_cast<unsigned long long>(t.keyframes.load()), t.vertex.load());
+    if (motor)
+      std::printf(
+          "  wheel odometry: %llu frames with odometry of their time, %llu without (none within "
+          "%.0f ms)\n",
+          static_cast<unsigned long long>(t.odometry_fresh.load()),
+          static_cast<unsigned long long>(t.odometry_stale.load()),
+          static_cast<double>(odometry_max_age) * 1e-6);
     char line[200];
     if (repeat_session) {
       repeat_session->keyframe_latency().format("  localization per keyframe", line, sizeof line);

@@ -100,6 +100,34 @@ TEST(Cia402Master, FollowsCommandsAndOdometryMatchesTheEmulatedMotion) {
   EXPECT_GT(moved_left, 1.3);  // really moved: ~1.5 m minus the acceleration phase
 }
 
+// Issue 15: odometry was stamped with the motor cycle that read the velocities, up to one period
+// after they arrived. It is stamped with their receive time (the mean over the drives); a
+// receive time that is not within the last two periods is not trusted.
+TEST(Cia402Master, OdometryIsStampedWhenTheVelocitiesArrived) {
+  control::Cia402Master master(rig_master_config(2));
+  constexpr std::int64_t kMs = 1'000'000;
+  const msg::MonoNs now = 50'000 * kMs;
+  auto tpdo = [&](std::uint8_t node, msg::MonoNs t_rx) {
+    msg::CanFrame f;
+    f.can_id = 0x180u + node;
+    f.len = 6;
+    f.data = {0x37, 0x06, 0x00, 0x10, 0x00, 0x00};  // Operation Enabled, 4096 units/s
+    f.t_mono = t_rx;
+    master.handle_frame(f, now);
+  };
+  tpdo(1, now - 8 * kMs);
+  tpdo(2, now - 4 * kMs);
+  msg::WheelOdometry odo = master.wheel_odometry(now);
+  ASSERT_TRUE(odo.valid);
+  EXPECT_EQ(odo.t_mono, now - 6 * kMs);
+  // A stamp from another clock (here: 10 s old) or none: the cycle's own time.
+  tpdo(1, now - 10'000 * kMs);
+  tpdo(2, 0);
+  odo = master.wheel_odometry(now);
+  ASSERT_TRUE(odo.valid);
+  EXPECT_EQ(odo.t_mono, now);
+}
+
 double stop_time_after_master_dies(DriveRig& rig, std::size_t i, msg::MonoNs last_hb) {
   rig.master_alive = false;
   msg::MonoNs stopped = 0;
