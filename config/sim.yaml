@@ -32,7 +32,8 @@ can:
   gear_ratio: 20.0
   wheel_radius_m: 0.165
   velocity_units_per_rps: 4096.0   # encoder counts/s per motor rev/s (as the emulated drives)
-  track_width_m: 0.55
+  # effective (slip-inclusive) track: the simulated body turns at yaw_slip 0.9 of (v_r - v_l) / 0.55
+  track_width_m: 0.611
   profile_accel_mps2: 2.0        # drives' own ramps (0x6083/0x6084), a backstop above relazy's
   profile_decel_mps2: 4.0
   feedback_timeout_ms: 200       # enabled drive without velocity feedback (TPDO) this long: stop

@@ -15,6 +15,9 @@ PlantConfig slip_plant() {
   c.track_width_m = 0.55;
   c.yaw_slip = 0.9;
   c.lateral_creep = 0.02;
+  c.longitudinal_slip_sigma = 0.0;  // the deterministic slip only: closed forms below
+  c.yaw_slip_sigma = 0.0;
+  c.heading_drift_sigma_rad_per_m = 0.0;
   return c;
 }
 
@@ -134,6 +137,53 @@ TEST(TeachAutopilot, DrivesTheRouteWithSlipWithinACentimetreOrTwo) {
   EXPECT_NEAR(max_speed, 0.8, 0.01);
   // At 0.8 m/s the 28 m route takes ~35 s plus the ramps.
   EXPECT_NEAR(steps * dt, route.length() / 0.8 + 0.8 / 0.4, 2.0);
+}
+
+// Random slip: seeded, frozen while the wheels stand still, and over many seeds the along-track
+// and heading errors of a straight drive have the variance of an integrated Gauss-Markov factor,
+// Var ∫₀ᴸ f ds = 2 σ² ℓ² (L/ℓ - 1 + e^{-L/ℓ}) — about 2 σ² ℓ L, relazy's per-√m slip model.
+TEST(SkidSteerPlant, RandomSlipIsSeededFrozenAtAStandstillAndIntegratesAsAGaussMarkovFactor) {
+  const PlantConfig cfg;  // the scenario defaults
+  ASSERT_GT(cfg.longitudinal_slip_sigma, 0.0);
+  ASSERT_GT(cfg.heading_drift_sigma_rad_per_m, 0.0);
+  const double v = 0.8, dt = 0.005, L = 20.0;
+  const int steps = static_cast<int>(L / (v * dt) + 0.5);
+  {
+    SkidSteerPlant a(cfg, {}, 3), b(cfg, {}, 3), c(cfg, {}, 4);
+    const double f0 = a.longitudinal_slip(), h0 = a.heading_drift();
+    for (int i = 0; i < 1000; ++i) a.step(0.0, 0.0, dt);
+    EXPECT_EQ(a.longitudinal_slip(), f0);
+    EXPECT_EQ(a.heading_drift(), h0);
+    EXPECT_EQ(a.pose().x, 0.0);
+    for (int i = 0; i < steps; ++i) {
+      a.step(v, v, dt);
+      b.step(v, v, dt);
+      c.step(v, v, dt);
+    }
+    EXPECT_EQ(a.pose().x, b.pose().x);
+    EXPECT_EQ(a.pose().yaw, b.pose().yaw);
+    EXPECT_NE(a.pose().yaw, c.pose().yaw);
+  }
+  const int runs = 400;
+  double sx = 0, sxx = 0, sy = 0, syy = 0;
+  for (int r = 0; r < runs; ++r) {
+    SkidSteerPlant p(cfg, {}, 1000 + r);
+    for (int i = 0; i < steps; ++i) p.step(v, v, dt);
+    const double ex = p.distance_travelled() - L, eyaw = p.pose().yaw;
+    sx += ex;
+    sxx += ex * ex;
+    sy += eyaw;
+    syy += eyaw * eyaw;
+  }
+  const double var_x = sxx / runs - (sx / runs) * (sx / runs);
+  const double var_yaw = syy / runs - (sy / runs) * (sy / runs);
+  const double l = cfg.slip_correlation_m;
+  const double k = 2.0 * l * l * (L / l - 1.0 + std::exp(-L / l));
+  const double want_x = cfg.longitudinal_slip_sigma * cfg.longitudinal_slip_sigma * k;
+  const double want_yaw = cfg.heading_drift_sigma_rad_per_m * cfg.heading_drift_sigma_rad_per_m * k;
+  // 400 samples: the sample variance is within +-14 % (95 %) of the true one.
+  EXPECT_NEAR(var_x, want_x, 0.2 * want_x);
+  EXPECT_NEAR(var_yaw, want_yaw, 0.2 * want_yaw);
 }
 
 }  // namespace

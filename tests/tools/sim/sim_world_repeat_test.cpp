@@ -25,7 +25,7 @@ control::Cia402MasterConfig sim_yaml_master() {  // config/sim.yaml's can: secti
   c.gear_ratio = 20.0;
   c.wheel_radius_m = 0.165;
   c.velocity_units_per_rps = 4096.0;  // as config/sim.yaml
-  c.effective_track_width_m = 0.55;
+  c.effective_track_width_m = 0.611;
   return c;
 }
 
@@ -33,6 +33,10 @@ class Lockstep {
  public:
   explicit Lockstep(SimMode mode = SimMode::repeat) : master(sim_yaml_master()) {
     scenario = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
+    // The deterministic slip only: the tests below check the motion against closed forms.
+    scenario.plant.longitudinal_slip_sigma = 0.0;
+    scenario.plant.yaw_slip_sigma = 0.0;
+    scenario.plant.heading_drift_sigma_rad_per_m = 0.0;
     const int base = 40000 + static_cast<int>(::getpid() % 5000) * 2;
     std::string err;
     bus = hal::can::UdpCanBus::open(static_cast<std::uint16_t>(base), "127.0.0.1",

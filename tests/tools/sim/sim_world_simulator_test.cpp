@@ -70,7 +70,11 @@ TEST(Simulator, TeachRunIsReproducibleFromItsSeed) {
                   c = run_teach(10, 30.0, "c");
   EXPECT_EQ(a.truth, b.truth);
   EXPECT_EQ(a.nmea, b.nmea);
-  EXPECT_EQ(a.truth, c.truth);  // the autopilot's drive does not depend on the noise seed
+  // The ground slips at random (PlantConfig's random slip, from the run seed): another seed, another
+  // drive, which the autopilot still keeps on the route.
+  EXPECT_NE(a.truth, c.truth);
+  EXPECT_LT(a.max_lateral, 0.1);
+  EXPECT_LT(c.max_lateral, 0.1);
   EXPECT_NE(a.nmea, c.nmea);
   EXPECT_EQ(a.stats.steps, 6000u);
   EXPECT_EQ(a.stats.gnss_epochs, 300u);

@@ -240,6 +240,12 @@ void read_plant(Map& top, Scenario& s) {
   m.read_positive("track_width_m", s.plant.track_width_m);
   m.read_positive("yaw_slip", s.plant.yaw_slip);
   m.read("lateral_creep", s.plant.lateral_creep);
+  m.read_nonneg("longitudinal_slip_sigma", s.plant.longitudinal_slip_sigma);
+  m.read_nonneg("yaw_slip_sigma", s.plant.yaw_slip_sigma);
+  m.read_nonneg("heading_drift_sigma_rad_per_m", s.plant.heading_drift_sigma_rad_per_m);
+  m.read_positive("slip_correlation_m", s.plant.slip_correlation_m);
+  if (s.plant.longitudinal_slip_sigma >= 0.5)
+    m.fail(n, "plant.longitudinal_slip_sigma must be < 0.5");
   m.finish();
 }
 

@@ -80,6 +80,17 @@ struct PlantConfig {
   // the body creeps sideways (outwards in a turn) at v_y = -lateral_creep * v * omega.
   double yaw_slip = 0.9;
   double lateral_creep = 0.02;  // s/rad
+  // Random slip, as the ground under a real robot varies: three slowly varying factors, each a
+  // stationary Gauss-Markov (Ornstein-Uhlenbeck) process over the distance the wheels roll,
+  // correlated over slip_correlation_m and frozen at a standstill, from the run seed:
+  //   v = (1 - f_lon) (v_r + v_l) / 2,
+  //   omega = (yaw_slip + f_yaw) (v_r - v_l) / B + f_heading v.
+  // Over L >> ℓ metres a factor of standard deviation σ integrates to a variance of 2 σ² ℓ L
+  // (per metre: the √m rates of relazy's dead_reckoning slip model); 0 turns one off.
+  double longitudinal_slip_sigma = 0.02;          // f_lon
+  double yaw_slip_sigma = 0.04;                   // f_yaw
+  double heading_drift_sigma_rad_per_m = 0.0014;  // f_heading: curvature picked up going straight
+  double slip_correlation_m = 1.0;                // ℓ
 };
 
 struct DrivesConfig {

@@ -60,7 +60,7 @@ Simulator::Simulator(const Scenario& scenario, const SimOptions& options)
     : scenario_(with_options(scenario, options)),
       opt_(options),
       route_(scenario_.start, scenario_.route),
-      plant_(scenario_.plant, start_pose(scenario_, options.mode)),
+      plant_(scenario_.plant, start_pose(scenario_, options.mode), options.seed),
       autopilot_(route_, autopilot_config(scenario_)),
       gnss_(scenario_, options.seed),
       terrain_(scenario_.terrain, scenario_.world_seed),
