@@ -25,6 +25,10 @@ struct GnssCostConfig {
                      10.0 * std::numbers::pi / 180.0, 2.0 * std::numbers::pi / 180.0)
                         .finished();
   double dcs_k = 2.0;
+  // Path distance over which the floor's error (teach-day vs repeat-day bias) keeps its sign: a
+  // recursive estimate counts the floor's information once per this distance
+  // (information_ledger.hpp).
+  double floor_correlation_m = 12.0;
 };
 
 // L with Lᵀ L = Σ_GNSS⁻¹ = diag(1/σ²).

@@ -364,7 +364,9 @@ PathError combine_window_fits(const WindowFit& teach, const WindowFit& live) {
   Jq.block<2, 2>(0, 0) = -Cq0;
   Jq.block<2, 1>(0, 2) = dCq0 * d;
   Jq(2, 2) = -1.0;
-  e.cov = Jm * teach.cov_pose * Jm.transpose() + Jq * live.cov_pose * Jq.transpose();
+  e.cov_teach = Jm * teach.cov_pose * Jm.transpose();
+  e.cov_live = Jq * live.cov_pose * Jq.transpose();
+  e.cov = e.cov_teach + e.cov_live;
   e.status = PathErrorStatus::ok;
   e.side = WindowSide::none;
   return e;

@@ -61,7 +61,7 @@ struct PathErrorConfig {
   // trim_live with W); compute_path_error() takes the windows as given.
   double width_m = 1.0;
   WindowModel window_model = WindowModel::odometry;  // for whoever picks the fit (RepeatSession)
-  int min_points = 4;           // usable fixes per window (and RANSAC inliers)
+  int min_points = 4;                                // usable fixes per window (and RANSAC inliers)
   double min_travel_m = 0.3;    // distance spanned by a window, odometry and fitted
   double min_speed_mps = 0.05;  // fitted speed, below which the heading is noise
   msg::FixType min_fix = msg::FixType::rtk_float;  // weakest fix type used
@@ -100,7 +100,10 @@ struct PathError {
   // Valid when status == ok:
   Eigen::Matrix4d T_qm = Eigen::Matrix4d::Identity();  // eq. (8)
   double x = 0.0, y = 0.0, yaw = 0.0;                  // r_q^{mq} (eq. 7) and θ_m − θ_q
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();       // (x, y, yaw)
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();       // (x, y, yaw) = cov_teach + cov_live
+  // The two windows' parts of cov (independent fix noise): a recursive estimate that already
+  // holds some of a window's fixes weighs each part by its new share (information_ledger.hpp).
+  Eigen::Matrix3d cov_teach = Eigen::Matrix3d::Zero(), cov_live = Eigen::Matrix3d::Zero();
   bool valid() const { return status == PathErrorStatus::ok; }
 };
 

@@ -64,7 +64,7 @@ LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
     return out;
   }
 
-  const bool have_gnss = in.gnss != nullptr && in.gnss->valid();
+  const bool have_gnss = in.gnss != nullptr && in.gnss->valid() && in.gnss_share.any();
   const int n_matches = std::min<int>(static_cast<int>(in.matches.size()), config_.max_matches);
   if (!have_gnss && n_matches == 0) {
     out.safe = is_safe(out.T_qm, out.cov, config_.max_position_sigma_m);
@@ -81,13 +81,16 @@ LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
   problem_.add_cost_term(&prior_);
 
   if (have_gnss) {
+    // Σ_floor / g + cov_teach / f_teach + cov_live / f_live (information_ledger.hpp); with all
+    // shares 1 this is the floor plus the windows' (x, y, yaw) covariance: a poorly conditioned
+    // window weighs less.
+    const gnss::GnssTermShare& sh = in.gnss_share;
     lie::Mat6 cov_gnss = lie::Mat6::Zero();
-    cov_gnss.diagonal() = config_.gnss.sigma.cwiseProduct(config_.gnss.sigma);
-    // The regression's (x, y, yaw) covariance on top of the configured floor: a poorly
-    // conditioned window weighs less.
+    cov_gnss.diagonal() = config_.gnss.sigma.cwiseProduct(config_.gnss.sigma) / sh.floor;
+    const Eigen::Matrix3d cov_fit = in.gnss->cov_teach / sh.teach + in.gnss->cov_live / sh.live;
     constexpr int kIdx[3] = {0, 1, 5};
     for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) cov_gnss(kIdx[r], kIdx[c]) += in.gnss->cov(r, c);
+      for (int c = 0; c < 3; ++c) cov_gnss(kIdx[r], kIdx[c]) += cov_fit(r, c);
     gnss_.set_measurement(T_cv_ * in.gnss->T_qm * T_vc_);
     gnss_.set_sqrt_information(sqrt_information(cov_gnss) * Ad_vc_);
     problem_.add_cost_term(&gnss_);

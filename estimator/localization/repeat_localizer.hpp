@@ -8,7 +8,9 @@
 //   - J_vision: map landmarks of vertex m (3D, in m's camera frame) matched to live stereo
 //               measurements (u_l, v, u_r) in q's camera, stereo reprojection under DCS;
 //   - J_GNSS:   the lazy path-tracking error T̂_qm (estimator/gnss/path_error) as
-//               e = ln(T̂_qm T_qm⁻¹)^∨ with Σ_GNSS (liberal on z, roll, pitch), under DCS.
+//               e = ln(T̂_qm T_qm⁻¹)^∨ under DCS, with Σ_GNSS = the configured floor (what the
+//               windows cannot see; liberal on z, roll, pitch) plus the windows' fit covariances,
+//               each divided by the share of it that is new to the prior (input.gnss_share).
 // Either sensor alone suffices. With neither, the prior is returned unchanged (dead reckoning) and
 // its covariance grows with the VO edges until `safe` goes false.
 //
@@ -28,6 +30,7 @@
 #include <vector>
 
 #include "estimator/gnss/gnss_cost.hpp"
+#include "estimator/gnss/information_ledger.hpp"
 #include "estimator/gnss/path_error.hpp"
 #include "estimator/lie/se3.hpp"
 #include "estimator/solver/dense_solver.hpp"
@@ -42,9 +45,9 @@ namespace relazy::localization {
 struct LocalizerConfig {
   lie::Mat4 T_vehicle_camera = lie::Mat4::Identity();
   solver::StereoCamera camera;
-  double pixel_sigma = 1.0;           // stereo measurement noise (px)
+  double pixel_sigma = 1.0;  // stereo measurement noise (px)
   double vision_dcs_k = 2.0;
-  int min_vision_inliers = 12;        // fewer: vision is not counted as a correction
+  int min_vision_inliers = 12;  // fewer: vision is not counted as a correction
   // Σ_GNSS (vehicle frame, liberal on z, roll, pitch) and its DCS k. The regression's own
   // (x, y, yaw) covariance is added on top of this configured floor.
   gnss::GnssCostConfig gnss;
@@ -63,6 +66,10 @@ struct LocalizationInput {
   lie::Mat6 cov_prior = lie::Mat6::Identity();
   std::span<const VisionMatch> matches;
   const gnss::PathError* gnss = nullptr;  // null or !valid(): no GNSS term
+  // The share of the term's information that is new to the prior (gnss/information_ledger.hpp):
+  // the term enters with Σ_floor / floor + cov_teach / teach + cov_live / live. All 1: whole;
+  // any 0: nothing new, no GNSS term.
+  gnss::GnssTermShare gnss_share;
 };
 
 struct LocalizationResult {
@@ -73,8 +80,8 @@ struct LocalizationResult {
   bool gnss_used = false;    // GNSS term present and not rejected by DCS (u < k)
   int vision_inliers = 0;
   double gnss_whitened_error = 0.0;  // |L e| of the GNSS term at the solution
-  bool safe = false;           // finite, and position_sigma(cov) <= max_position_sigma_m
-  bool non_finite = false;     // the prior or the solution had a NaN/inf (the prior stands)
+  bool safe = false;                 // finite, and position_sigma(cov) <= max_position_sigma_m
+  bool non_finite = false;           // the prior or the solution had a NaN/inf (the prior stands)
   solver::SolverReport report;
 };
 

@@ -46,6 +46,7 @@ RepeatSession::RepeatSession(const RepeatSessionConfig& config, map::MapStore& s
       T_vc_(config.T_vehicle_camera),
       Ad_vc_(lie::se3_adjoint(config.T_vehicle_camera)),
       utm_(store.utm_zone().zone, store.utm_zone().northp),
+      gnss_ledger_(config.path_error, config.localizer.gnss.floor_correlation_m),
       map_points_(config.max_landmarks),
       map_desc_(config.max_landmarks),
       live_(config.vo.features.max_features),
@@ -259,8 +260,14 @@ void RepeatSession::localize_keyframe(const vision::VoResult& r, double t_q, Key
   in.cov_prior = chain_.cov();
   in.matches = {matches_.data(), static_cast<std::size_t>(rep.match.inliers)};
   in.gnss = &rep.gnss;
+  if (rep.gnss.valid())
+    rep.gnss_share =
+        gnss_ledger_.share(rep.gnss, teach_window_, live_window_, s_now_, in.cov_prior);
+  in.gnss_share = rep.gnss_share;
   rep.localization = localizer_.localize(in);
   chain_.correct(rep.localization.T_qm, rep.localization.cov);
+  if (rep.localization.gnss_used)
+    gnss_ledger_.commit(rep.gnss, teach_window_, live_window_, s_now_, chain_.cov());
   last_source_ = rep.localization.source;
   last_safe_ = rep.localization.safe;
   keyframe_latency_.record_ns(msg::mono_now_ns() - t0);

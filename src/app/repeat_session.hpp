@@ -18,7 +18,9 @@
 //      antenna track its odometry predicts (motion_window.hpp): live, the repeat VO poses of the
 //      frames around each fix carried to keyframe q; teach, the teach edges chained to vertex m
 //      and interpolated at each fix's time. Position and heading are then those at t_q and t_m.
-//   4. J_prior + J_vision + J_GNSS minimised by RepeatLocalizer (Dogleg, DCS).
+//   4. J_prior + J_vision + J_GNSS minimised by RepeatLocalizer (Dogleg, DCS), the GNSS term
+//      weighted by the share of its fixes' information the prior does not hold yet
+//      (estimator/gnss/information_ledger.hpp: consecutive windows share most of their fixes).
 // Between keyframes the estimate is the keyframe's T_qm composed with VO's frame-to-keyframe
 // motion, so the tracker sees a fresh estimate every frame.
 //
@@ -35,6 +37,7 @@
 #include <vector>
 
 #include "estimator/gnss/gnss_window.hpp"
+#include "estimator/gnss/information_ledger.hpp"
 #include "estimator/gnss/motion_window.hpp"
 #include "estimator/gnss/path_error.hpp"
 #include "estimator/gnss/utm.hpp"
@@ -67,6 +70,7 @@ struct KeyframeReport {
   vision::VoResult vo;
   localization::MapMatchResult match;
   gnss::PathError gnss;
+  gnss::GnssTermShare gnss_share;  // the term's information new to the prior (step 4)
   localization::LocalizationResult localization;
   int teach_fixes = 0, live_fixes = 0;
 };
@@ -120,6 +124,7 @@ class RepeatSession {
   lie::Mat4 T_cv_, T_vc_;
   lie::Mat6 Ad_vc_;
   gnss::UtmProjection utm_;  // the map's zone
+  gnss::GnssInformationLedger gnss_ledger_;
 
   // Working buffers, sized once.
   std::vector<lie::Vec3> map_points_;

@@ -169,6 +169,43 @@ TEST(RepeatLocalizer, GnssOnlyFusesWithPriorLikeTheClosedForm) {
   EXPECT_EQ(r.source, msg::LocalizationSource::gnss);
 }
 
+// A term that shares information with the prior enters with each part divided by its new share
+// (gnss/information_ledger.hpp); a term with nothing new is not added.
+TEST(RepeatLocalizer, GnssShareInflatesEachPartOfTheTermCovariance) {
+  const LocalizerConfig cfg = make_config();
+  RepeatLocalizer loc(cfg);
+  gnss::PathError pe;
+  pe.status = gnss::PathErrorStatus::ok;
+  pe.x = 0.10;
+  pe.y = -0.20;
+  pe.yaw = 2 * kDeg;
+  pe.T_qm = planar(pe.x, pe.y, pe.yaw);
+  pe.cov_teach = Eigen::Vector3d(0.01 * 0.01, 0.01 * 0.01, 0.5 * kDeg * 0.5 * kDeg).asDiagonal();
+  pe.cov_live = Eigen::Vector3d(0.02 * 0.02, 0.02 * 0.02, 1.0 * kDeg * 1.0 * kDeg).asDiagonal();
+  pe.cov = pe.cov_teach + pe.cov_live;
+  LocalizationInput in;
+  in.T_qm_prior = planar(0.0, 0.0, 0.0);
+  in.cov_prior = diag6(0.2, 0.05);
+  in.gnss = &pe;
+  in.gnss_share = {0.5, 0.25, 0.1};
+  const LocalizationResult r = loc.localize(in);
+  ASSERT_TRUE(r.report.converged());
+  const double sx = cfg.gnss.sigma(0), syaw = cfg.gnss.sigma(5);
+  const double var_x = sx * sx / 0.1 + 0.01 * 0.01 / 0.5 + 0.02 * 0.02 / 0.25;
+  const double var_yaw =
+      syaw * syaw / 0.1 + std::pow(0.5 * kDeg, 2) / 0.5 + std::pow(kDeg, 2) / 0.25;
+  EXPECT_NEAR(r.cov(0, 0), 1.0 / (1 / (0.2 * 0.2) + 1 / var_x), 0.03 * r.cov(0, 0));
+  EXPECT_NEAR(r.cov(5, 5), 1.0 / (1 / (0.05 * 0.05) + 1 / var_yaw), 0.03 * r.cov(5, 5));
+  EXPECT_TRUE(r.gnss_used);
+
+  in.gnss_share = {0.0, 1.0, 1.0};  // the teach window told the prior all it knows already
+  const LocalizationResult none = loc.localize(in);
+  EXPECT_FALSE(none.gnss_used);
+  EXPECT_EQ(none.source, msg::LocalizationSource::dead_reckoning);
+  EXPECT_TRUE(none.T_qm.isApprox(in.T_qm_prior));
+  EXPECT_TRUE(none.cov.isApprox(in.cov_prior));
+}
+
 // The solver's state is in camera frames; the answer must not depend on where the camera is.
 TEST(RepeatLocalizer, ResultIsIndependentOfTheCameraExtrinsics) {
   gnss::PathError pe;

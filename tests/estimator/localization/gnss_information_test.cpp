@@ -1,0 +1,381 @@
+// Each GNSS fix's information counted once (estimator/gnss/information_ledger.hpp), measured on
+// long simulated GNSS-only repeats through the real window fits, RepeatLocalizer and
+// LocalizationChain: the normalised estimation error squared (NEES) of (x, y, yaw) of T_qm.
+//
+// The world (the numbers of relazy-sim's receiver, tools/sim/world/gnss_receiver.hpp):
+//   - a 260 m teach path of curves (radius >= 7.7 m), taught at 0.8 m/s, a vertex every 0.5 m;
+//   - the repeat 0.8 m/s, weaving up to 0.15 m beside it, a keyframe every 4 frames (0.32 m);
+//   - fixes at 10 Hz of an antenna at (0.35, -0.15) m: white noise 0.015 m (reported honestly),
+//     a place multipath field (rms 0.12 m, wavelength 25 m) the same on both days, a sky
+//     multipath field (rms 0.02 m per axis, wavelength 12.5 m) independent per day, and a
+//     receiver drift (Gauss-Markov, 0.01 m, 60 s) per day;
+//   - dead reckoning between keyframes: the frames' true motion with noise drawn from the
+//     covariance the edges carry, config/sim.yaml's slip model (dead_reckoning: 3 cm along and
+//     1 cm across per sqrt(m), 0.002 rad per sqrt(m) and 0.03 rad per sqrt(rad turned) in yaw).
+//     The window fits leave the odometry's own error across a window out of their covariance
+//     (motion_window.hpp): at these numbers it is small; at 3 cm and 1.1 deg per sqrt(m) in every
+//     direction it is not, and the NEES is 4.3.
+#include <gtest/gtest.h>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <vector>
+
+#include "estimator/gnss/information_ledger.hpp"
+#include "estimator/gnss/motion_window.hpp"
+#include "estimator/localization/localization_chain.hpp"
+#include "estimator/localization/repeat_localizer.hpp"
+
+namespace relazy::localization {
+namespace {
+
+using lie::Mat4;
+using lie::Mat6;
+using lie::Vec6;
+
+constexpr double kSpeed = 0.8;         // m/s, teach and repeat
+constexpr double kFrameDt = 0.1;       // s
+constexpr double kVertexDs = 0.5;      // m between teach vertices
+constexpr int kFramesPerKeyframe = 4;  // 0.32 m
+constexpr double kRouteM = 260.0;
+constexpr double kBurnInM = 30.0;
+const Eigen::Vector2d kLever(0.35, -0.15);
+
+Mat4 planar(const Eigen::Vector2d& p, double yaw) {
+  Mat4 T = Mat4::Identity();
+  T.topLeftCorner<3, 3>() = lie::so3_exp(lie::Vec3(0, 0, yaw));
+  T(0, 3) = p.x();
+  T(1, 3) = p.y();
+  return T;
+}
+
+// The teach path by arc length: curvature 0.08 sin(2πs/50) + 0.05 sin(2πs/23 + 1) (1/m).
+class Route {
+ public:
+  Route() {
+    const int n = static_cast<int>(kRouteM / kDs) + 2;
+    x_.resize(n);
+    y_.resize(n);
+    psi_.resize(n);
+    double x = 0.0, y = 0.0, psi = 0.3;
+    for (int i = 0; i < n; ++i) {
+      x_[i] = x;
+      y_[i] = y;
+      psi_[i] = psi;
+      const double s = i * kDs;
+      const double k =
+          0.08 * std::sin(2 * M_PI * s / 50.0) + 0.05 * std::sin(2 * M_PI * s / 23.0 + 1);
+      x += kDs * std::cos(psi + 0.5 * k * kDs);
+      y += kDs * std::sin(psi + 0.5 * k * kDs);
+      psi += k * kDs;
+    }
+  }
+  // Teach vehicle pose at arc length s (planar).
+  void at(double s, Eigen::Vector2d& p, double& psi) const {
+    const double u = std::clamp(s / kDs, 0.0, static_cast<double>(x_.size() - 2));
+    const int i = static_cast<int>(u);
+    const double a = u - i;
+    p = Eigen::Vector2d((1 - a) * x_[i] + a * x_[i + 1], (1 - a) * y_[i] + a * y_[i + 1]);
+    psi = (1 - a) * psi_[i] + a * psi_[i + 1];
+  }
+  // The repeat: beside the teach path by d(s) = 0.15 sin(2πs/40 + 0.3) (left positive).
+  void live_at(double s, Eigen::Vector2d& p, double& psi) const {
+    at(s, p, psi);
+    const double d = 0.15 * std::sin(2 * M_PI * s / 40.0 + 0.3);
+    const double dd = 0.15 * 2 * M_PI / 40.0 * std::cos(2 * M_PI * s / 40.0 + 0.3);
+    p += d * Eigen::Vector2d(-std::sin(psi), std::cos(psi));
+    psi += std::atan(dd);
+  }
+
+ private:
+  static constexpr double kDs = 0.01;
+  std::vector<double> x_, y_, psi_;
+};
+
+// Smooth multipath: plane waves of one wavelength in random directions, rms `rms` per axis.
+class WaveField {
+ public:
+  WaveField(int n, double wavelength, double rms, std::mt19937_64& rng) {
+    std::uniform_real_distribution<double> u(0.0, 2 * M_PI);
+    for (int i = 0; i < n; ++i) {
+      const double dir = u(rng);
+      waves_.push_back({2 * M_PI / wavelength * std::cos(dir),
+                        2 * M_PI / wavelength * std::sin(dir), u(rng), u(rng)});
+    }
+    amp_ = rms * std::sqrt(2.0 / n);
+  }
+  Eigen::Vector2d at(const Eigen::Vector2d& p) const {
+    Eigen::Vector2d b = Eigen::Vector2d::Zero();
+    for (const Wave& w : waves_) {
+      const double ph = w.kx * p.x() + w.ky * p.y();
+      b += amp_ * Eigen::Vector2d(std::sin(ph + w.phase_e), std::sin(ph + w.phase_n));
+    }
+    return b;
+  }
+
+ private:
+  struct Wave {
+    double kx, ky, phase_e, phase_n;
+  };
+  std::vector<Wave> waves_;
+  double amp_ = 0.0;
+};
+
+// One day's receiver: fixes of the antenna at `poses` times.
+struct Day {
+  const WaveField* place;
+  WaveField sky;
+  Eigen::Vector2d drift = Eigen::Vector2d::Zero();
+  double t_drift = 0.0;
+  Day(const WaveField* p, std::mt19937_64& rng) : place(p), sky(16, 12.5, 0.02, rng) {}
+
+  gnss::GnssPoint fix(double t, const Eigen::Vector2d& p, double psi, std::mt19937_64& rng) {
+    std::normal_distribution<double> n(0.0, 1.0);
+    const double phi = std::exp(-(t - t_drift) / 60.0);
+    drift = phi * drift + 0.01 * std::sqrt(1 - phi * phi) * Eigen::Vector2d(n(rng), n(rng));
+    t_drift = t;
+    const Eigen::Vector2d a = p + Eigen::Rotation2Dd(psi) * kLever;
+    const Eigen::Vector2d f =
+        a + place->at(a) + sky.at(a) + drift + 0.015 * Eigen::Vector2d(n(rng), n(rng));
+    gnss::GnssPoint g;
+    g.t = t;
+    g.x = f.x();
+    g.y = f.y();
+    g.sigma = 0.015;
+    g.fix = msg::FixType::rtk_fixed;
+    return g;
+  }
+};
+
+struct NeesRun {
+  double mean = 0.0;  // over the keyframes past the burn-in
+  int keyframes = 0, gnss_used = 0;
+};
+
+// One teach and one GNSS-only repeat; count_once: the ledger's shares (false: every term whole).
+NeesRun drive(std::uint64_t seed, bool count_once) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  const Route route;
+  const WaveField place(6, 25.0, 0.12, rng);
+  Day teach_day(&place, rng), repeat_day(&place, rng);
+
+  gnss::PathErrorConfig pcfg;
+  pcfg.width_m = 1.0;
+  pcfg.T_vehicle_antenna = Eigen::Matrix4d::Identity();
+  pcfg.T_vehicle_antenna(0, 3) = kLever.x();
+  pcfg.T_vehicle_antenna(1, 3) = kLever.y();
+  LocalizerConfig lcfg;  // the default Σ_GNSS floor and DCS
+  // What no window sees, from this world's numbers: the sky multipath difference between the
+  // days (√2 × 0.02 m), the drift difference (√2 × 0.01 m), the place field's gradient over the
+  // live window's half-width offset from the teach window (0.12 × 2π/25 / √2 × 0.5 = 0.011 m):
+  // 0.033 m; in yaw the sky difference's gradient across the track, √2 × 0.02 × 2π/12.5 / √2 =
+  // 0.58°; correlated over the variance-weighted 3 m (sky, λ/4), 48 m (drift, τ v), 6 m (place):
+  // 12 m.
+  lcfg.gnss.sigma(0) = lcfg.gnss.sigma(1) = 0.033;
+  lcfg.gnss.sigma(5) = 0.6 * M_PI / 180.0;
+  lcfg.gnss.floor_correlation_m = 12.0;
+  lcfg.max_matches = 1;
+  RepeatLocalizer localizer(lcfg);
+  gnss::GnssInformationLedger ledger(pcfg, lcfg.gnss.floor_correlation_m);
+
+  // Teach: vertices (truth poses; the teach edges are taken as exact) and fixes with their
+  // distance along the path.
+  const int n_vertices = static_cast<int>(kRouteM / kVertexDs);
+  std::vector<Mat4> T_0m(n_vertices);
+  std::vector<double> t_m(n_vertices);
+  for (int k = 0; k < n_vertices; ++k) {
+    Eigen::Vector2d p;
+    double psi;
+    route.at(k * kVertexDs, p, psi);
+    T_0m[k] = planar(p, psi);
+    t_m[k] = k * kVertexDs / kSpeed;
+  }
+  std::vector<gnss::GnssPoint> teach_fixes;
+  for (double t = 0.037; t * kSpeed < kRouteM - 1.0; t += 0.1) {
+    Eigen::Vector2d p;
+    double psi;
+    route.at(t * kSpeed, p, psi);
+    gnss::GnssPoint g = teach_day.fix(t, p, psi, rng);
+    g.s = t * kSpeed;
+    teach_fixes.push_back(g);
+  }
+  auto edge = [&](std::uint32_t k, lie::TransformWithCovariance& out) {
+    if (k + 1 >= static_cast<std::uint32_t>(n_vertices)) return false;
+    out.T = lie::se3_inverse(T_0m[k + 1]) * T_0m[k];
+    out.cov = Mat6::Identity() * 1e-10;
+    return true;
+  };
+
+  // Repeat: true frame poses, noisy dead reckoning, fixes.
+  const double t_live0 = 5000.0;  // the repeat's clock
+  auto live_truth = [&](int j) {
+    Eigen::Vector2d p;
+    double psi;
+    route.live_at(j * kFrameDt * kSpeed, p, psi);
+    return planar(p, psi);
+  };
+  Mat6 cov0 = Mat6::Zero();
+  cov0.diagonal() << 0.1 * 0.1, 0.1 * 0.1, 0.05 * 0.05, 0.02 * 0.02, 0.02 * 0.02, 0.05 * 0.05;
+  const Eigen::LLT<Mat6> llt0(cov0);
+  Vec6 w0;
+  for (int i = 0; i < 6; ++i) w0(i) = n01(rng);
+  LocalizationChain chain;
+  chain.reset(0, lie::se3_exp(llt0.matrixL() * w0) * lie::se3_inverse(live_truth(0)) * T_0m[0],
+              cov0);
+
+  struct Frame {
+    double t, s;
+    Mat4 T_odo_v;
+  };
+  std::vector<Frame> frames;
+  frames.push_back({t_live0, 0.0, Mat4::Identity()});
+  lie::TransformWithCovariance kf_edge{Mat4::Identity(), Mat6::Zero()};
+  gnss::GnssWindow live_window, teach_window;
+  std::array<Eigen::Vector2d, gnss::GnssWindow::kCapacity> teach_antenna{}, live_antenna{};
+  std::vector<gnss::PoseSample> poses;
+  std::vector<gnss::GnssPoint> recalled;
+  double next_fix = t_live0 + 0.063;
+  double nees_sum = 0.0;
+  NeesRun out;
+  const int n_frames = static_cast<int>((kRouteM - 8.0) / (kSpeed * kFrameDt));
+  for (int j = 1; j < n_frames; ++j) {
+    const double t = t_live0 + j * kFrameDt;
+    // Fixes up to this frame, with the odometry distance at their time.
+    for (; next_fix <= t; next_fix += 0.1) {
+      const double sj = (next_fix - t_live0) * kSpeed;
+      Eigen::Vector2d p;
+      double psi;
+      route.live_at(sj, p, psi);
+      gnss::GnssPoint g = repeat_day.fix(next_fix, p, psi, rng);
+      const Frame& last = frames.back();
+      g.s = last.s + (next_fix - last.t) * kSpeed;  // odometry speed × time since the last frame
+      live_window.push_live(g, pcfg.width_m);
+    }
+    // Dead reckoning: T̃_{j,j-1} = exp(δ) T_{j,j-1}, δ ~ N(0, Q) with Q per metre driven.
+    const Mat4 T_true_step = lie::se3_inverse(live_truth(j)) * live_truth(j - 1);
+    const double ds = T_true_step.topRightCorner<3, 1>().norm();
+    Vec6 q;
+    const double dpsi = std::abs(lie::so3_log(T_true_step.topLeftCorner<3, 3>())(2));
+    q << 0.03 * 0.03 * ds, 0.01 * 0.01 * ds, 0.005 * 0.005 * ds, 0.001 * 0.001 * ds,
+        0.001 * 0.001 * ds, 0.002 * 0.002 * ds + 0.03 * 0.03 * dpsi;
+    Vec6 delta;
+    for (int i = 0; i < 6; ++i) delta(i) = std::sqrt(q(i)) * n01(rng);
+    const lie::TransformWithCovariance step{lie::se3_exp(delta) * T_true_step,
+                                            Mat6(q.asDiagonal())};
+    kf_edge = lie::compose(step, kf_edge);
+    frames.push_back({t, frames.back().s + step.T.topRightCorner<3, 1>().norm(),
+                      frames.back().T_odo_v * lie::se3_inverse(step.T)});
+    if (j % kFramesPerKeyframe != 0) continue;
+
+    // Keyframe q: prior, nearest vertex, windows, fits, fusion.
+    chain.propagate(kf_edge);
+    kf_edge = {Mat4::Identity(), Mat6::Zero()};
+    chain.advance_to_nearest(edge);
+    const int m = static_cast<int>(chain.vertex());
+    const double s_m = m * kVertexDs;
+    recalled.clear();
+    for (const gnss::GnssPoint& g : teach_fixes) {
+      if (std::abs(g.s - s_m) > 1.0) continue;
+      gnss::GnssPoint r = g;
+      r.s = g.s - s_m;
+      recalled.push_back(r);
+    }
+    teach_window.clear();
+    teach_window.recall_teach(recalled, 0.5 * pcfg.width_m);
+    poses.clear();
+    for (int k = std::max(0, m - 3); k <= std::min(n_vertices - 1, m + 3); ++k)
+      poses.push_back({t_m[k], lie::se3_inverse(T_0m[m]) * T_0m[k]});
+    gnss::predict_antenna_track(teach_window, poses, pcfg.T_vehicle_antenna, 10.0, 0.2,
+                                teach_antenna);
+    const gnss::WindowFit tf = gnss::fit_window_odometry(
+        teach_window, {teach_antenna.data(), std::size_t(teach_window.size())}, t_m[m], pcfg);
+    const double s_q = frames.back().s;
+    live_window.trim_live(s_q, pcfg.width_m);
+    poses.clear();
+    const Mat4 T_q_odo = lie::se3_inverse(frames.back().T_odo_v);
+    for (std::size_t i = frames.size() > 40 ? frames.size() - 40 : 0; i < frames.size(); ++i)
+      poses.push_back({frames[i].t, T_q_odo * frames[i].T_odo_v});
+    gnss::predict_antenna_track(live_window, poses, pcfg.T_vehicle_antenna, 1.0, 0.2, live_antenna);
+    const gnss::WindowFit lf = gnss::fit_window_odometry(
+        live_window, {live_antenna.data(), std::size_t(live_window.size())}, t, pcfg);
+    const gnss::PathError pe = gnss::combine_window_fits(tf, lf);
+
+    LocalizationInput in;
+    in.T_qm_prior = chain.T_qm();
+    in.cov_prior = chain.cov();
+    in.gnss = &pe;
+    if (count_once && pe.valid())
+      in.gnss_share = ledger.share(pe, teach_window, live_window, s_q, in.cov_prior);
+    const LocalizationResult r = localizer.localize(in);
+    chain.correct(r.T_qm, r.cov);
+    if (count_once && r.gnss_used) ledger.commit(pe, teach_window, live_window, s_q, chain.cov());
+
+    if (s_q < kBurnInM) continue;
+    const Mat4 T_true = lie::se3_inverse(live_truth(j)) * T_0m[m];
+    const Vec6 e6 = lie::se3_log(chain.T_qm() * lie::se3_inverse(T_true));
+    const Eigen::Vector3d e(e6(0), e6(1), e6(5));
+    Eigen::Matrix3d P;
+    constexpr int kIdx[3] = {0, 1, 5};
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) P(a, b) = chain.cov()(kIdx[a], kIdx[b]);
+    nees_sum += e.dot(P.ldlt().solve(e));
+
+    ++out.keyframes;
+    out.gnss_used += r.gnss_used ? 1 : 0;
+  }
+  out.mean = out.keyframes > 0 ? nees_sum / out.keyframes : 0.0;
+  return out;
+}
+
+constexpr int kDrives = 12;
+
+struct NeesSummary {
+  double mean, half_ci;  // over the drives' means; 95 % CI from Student's t
+  double gnss_used_fraction;
+};
+
+NeesSummary run_drives(bool count_once, int n_drives) {
+  std::vector<double> means;
+  int kf = 0, used = 0;
+  for (int d = 0; d < n_drives; ++d) {
+    const NeesRun r = drive(1000 + d, count_once);
+    means.push_back(r.mean);
+
+    kf += r.keyframes;
+    used += r.gnss_used;
+  }
+  double mean = 0.0, var = 0.0;
+  for (double m : means) mean += m / n_drives;
+  for (double m : means) var += (m - mean) * (m - mean) / (n_drives - 1);
+  constexpr double kT975 = 2.201;  // Student's t, 11 degrees of freedom (kDrives − 1)
+  return {mean, kT975 * std::sqrt(var / n_drives), static_cast<double>(used) / kf};
+}
+
+TEST(GnssInformation, OverlappingWindowsCountedOnceGiveNeesOfThree) {
+  const NeesSummary s = run_drives(true, kDrives);
+  std::printf(
+      "count once: NEES(x, y, yaw) mean %.2f, 95%% CI +-%.2f over %d drives; GNSS used at "
+      "%.0f %% of keyframes\n",
+      s.mean, s.half_ci, kDrives, 100.0 * s.gnss_used_fraction);
+  // χ²(3) averages 3: consistent within the drive-to-drive scatter.
+  EXPECT_NEAR(s.mean, 3.0, 0.6);
+  EXPECT_LT(s.half_ci, 0.6);
+}
+
+TEST(GnssInformation, EveryTermFusedWholeIsOverconfident) {
+  const NeesSummary s = run_drives(false, kDrives);
+  std::printf(
+      "every term whole: NEES(x, y, yaw) mean %.2f, 95%% CI +-%.2f over %d drives; GNSS "
+      "used at %.0f %% of keyframes\n",
+      s.mean, s.half_ci, kDrives, 100.0 * s.gnss_used_fraction);
+  EXPECT_GT(s.mean - s.half_ci, 10.0);
+}
+
+}  // namespace
+}  // namespace relazy::localization
