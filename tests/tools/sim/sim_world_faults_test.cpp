@@ -27,7 +27,10 @@ TEST(FaultSchedule, ParsesEveryKindWithItsArgument) {
   ASSERT_TRUE(s.add("gnss-unplug@50+10", &err)) << err;
   ASSERT_TRUE(s.add("camera-freeze@60+3", &err)) << err;
   ASSERT_TRUE(s.add("camera-future@70", &err)) << err;
-  ASSERT_EQ(s.faults().size(), 8u);
+  ASSERT_TRUE(s.add("camera-blind@80+30", &err)) << err;
+  ASSERT_EQ(s.faults().size(), 9u);
+  EXPECT_TRUE(s.active(FaultKind::camera_blind, 109.9));
+  EXPECT_FALSE(s.active(FaultKind::camera_blind, 110.0));
   EXPECT_EQ(s.faults()[0].kind, FaultKind::drive_boot_late);
   EXPECT_DOUBLE_EQ(s.boot_time(1), 4.0);
   EXPECT_DOUBLE_EQ(s.boot_time(0), 0.0);

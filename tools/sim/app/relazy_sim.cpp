@@ -175,6 +175,10 @@ int main(int argc, char** argv) {
                    static_cast<unsigned long long>(opt.seed), opt.can_uri.c_str(),
                    opt.gnss_link.c_str(), opt.camera_shm.c_str());
     }
+    // Truth times are seconds since t = 0; relazy stamps frames on CLOCK_MONOTONIC. This line
+    // lets a script put the two side by side (tools/experiment/dead_reckoning.py).
+    std::fprintf(stderr, "relazy-sim: t0_mono_ns %lld\n",
+                 static_cast<long long>(sim.mono_origin()));
     sim.run(g_stop);
     sim.print_summary(stderr);
   } catch (const std::exception& e) {

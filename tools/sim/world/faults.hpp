@@ -35,6 +35,7 @@ enum class FaultKind : std::uint8_t {
   gnss_unplug,
   camera_freeze,
   camera_future,
+  camera_blind,
 };
 const char* to_string(FaultKind k);
 

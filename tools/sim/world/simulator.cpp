@@ -294,6 +294,7 @@ void Simulator::camera_frame() {
   job.t_mono = mono_at(t_);
   job.t_sensor = t_;
   job.frozen = opt_.faults.active(FaultKind::camera_freeze, t_);
+  job.blind = opt_.faults.active(FaultKind::camera_blind, t_);
   for (Fault& f : opt_.faults.faults()) {
     if (f.kind != FaultKind::camera_future || f.fired || t_ < f.start_s) continue;
     job.t_mono += static_cast<std::int64_t>(std::llround(f.arg * 1e9));  // a clock gone wrong
@@ -315,9 +316,16 @@ void Simulator::camera_frame() {
 
 void Simulator::render_and_publish(const RenderJob& job) {
   const auto w0 = std::chrono::steady_clock::now();
-  if (!job.frozen)
+  if (job.blind) {
+    // A covered lens: dark noise (mean 4, sigma 2 grey levels), new in every frame, no image.
+    Rng rng(job.noise_seed);
+    for (auto* img : {&left_img_, &right_img_})
+      for (auto& px : *img)
+        px = static_cast<std::uint8_t>(std::clamp(std::lround(4.0 + 2.0 * rng.normal()), 0L, 255L));
+  } else if (!job.frozen) {
     renderer_->render_stereo(job.T_world_left, job.light, job.noise_seed, left_img_.data(),
                              right_img_.data());
+  }
   const double ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0).count();
   ring_->publish(left_img_.data(), right_img_.data(),

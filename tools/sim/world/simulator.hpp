@@ -71,7 +71,7 @@ struct SimOptions {
   // UTC of t = 0 (s since 1970); NaN: the scenario's start_utc_s. The sky part of the GNSS
   // multipath and the NMEA time tags follow it.
   double start_utc_s = std::numeric_limits<double>::quiet_NaN();
-  bool verbose = true;  // progress on stderr every 10 s of run time
+  bool verbose = true;   // progress on stderr every 10 s of run time
   FaultSchedule faults;  // --fault: what the hardware does to relazy (faults.hpp)
 };
 
@@ -81,7 +81,7 @@ struct SimStats {
   std::uint64_t can_frames_rx = 0;
   std::uint64_t gnss_epochs = 0, gnss_no_fix = 0, gnss_float = 0, gnss_fixed = 0;
   std::uint64_t gnss_bytes = 0;                       // NMEA bytes out of the serial line so far
-  std::uint64_t gnss_unplugs = 0;  // gnss-unplug windows begun (the pty closed)
+  std::uint64_t gnss_unplugs = 0;                     // gnss-unplug windows begun (the pty closed)
   std::uint64_t gnss_outage = 0, gnss_wrong_fix = 0;  // no fix outdoors; wrong fixes reported fixed
   std::uint64_t faults_applied = 0;     // fault events fired (boot, drive fault, future frame)
   std::uint64_t flood_frames_sent = 0;  // can-flood frames put on the bus
@@ -111,6 +111,7 @@ class Simulator {
   double time() const { return t_; }
   // CLOCK_MONOTONIC-based time of the current step (what the drives and the camera are given).
   std::int64_t mono_now() const { return mono_at(t_); }
+  std::int64_t mono_origin() const { return mono_at(0.0); }  // t = 0 on CLOCK_MONOTONIC, ns
   void print_summary(std::FILE* out) const;
 
  private:
@@ -127,6 +128,7 @@ class Simulator {
     std::int64_t t_mono = 0;
     double t_sensor = 0.0;
     bool frozen = false;  // camera-freeze: the last image again, with this job's stamps
+    bool blind = false;   // camera-blind: the lens covered, the sensor's dark noise only
   };
   void render_and_publish(const RenderJob& job);
   void render_loop();
