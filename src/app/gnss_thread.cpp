@@ -1,5 +1,7 @@
 #include "src/app/gnss_thread.hpp"
 
+#include <pthread.h>
+
 #include <utility>
 
 namespace relazy::app {
@@ -21,6 +23,7 @@ GnssThread::~GnssThread() {
 void GnssThread::start() {
   if (run_.exchange(true)) return;
   thread_ = std::thread([this] {
+    pthread_setname_np(pthread_self(), "relazy-gnss");
     while (run_.load(std::memory_order_relaxed)) poll_once();
   });
 }

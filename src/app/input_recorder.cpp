@@ -1,5 +1,7 @@
 #include "src/app/input_recorder.hpp"
 
+#include <pthread.h>
+
 #include <chrono>
 #include <cstring>
 #include <stdexcept>
@@ -49,7 +51,10 @@ InputRecorder::~InputRecorder() {
 void InputRecorder::start() {
   if (thread_.joinable() || closed_) return;
   last_sync_ = msg::mono_now_ns();
-  thread_ = std::thread([this] { writer_loop(); });
+  thread_ = std::thread([this] {
+    pthread_setname_np(pthread_self(), "relazy-record");
+    writer_loop();
+  });
 }
 
 void InputRecorder::stop() {

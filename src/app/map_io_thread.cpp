@@ -1,5 +1,7 @@
 #include "src/app/map_io_thread.hpp"
 
+#include <pthread.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -29,7 +31,10 @@ MapIoThread::~MapIoThread() {
 
 void MapIoThread::start() {
   if (running_.exchange(true)) return;
-  thread_ = std::thread([this] { run_io(); });
+  thread_ = std::thread([this] {
+    pthread_setname_np(pthread_self(), "relazy-mapio");
+    run_io();
+  });
 }
 
 void MapIoThread::stop() {

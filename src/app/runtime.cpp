@@ -6,6 +6,8 @@
 #include <sys/stat.h>
 #include <systemd/sd-daemon.h>
 
+#include <opencv2/core/utility.hpp>
+
 #include <algorithm>
 #include <array>
 #include <atomic>
@@ -349,6 +351,11 @@ std::string resume_and_wait(MotorThread& motor) {
 
 int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   install_signal_handlers();
+  // No OpenCV worker pool: its threads would inherit the creating thread's SCHED_FIFO priority
+  // and CPU pinning (competing with the motor thread on its core), make frame timing depend on
+  // the pool, and are not in the thread layout (DESIGN.md section 3). Every OpenCV call runs on
+  // the thread that makes it.
+  cv::setNumThreads(0);
   const msg::MonoNs t_launch = msg::mono_now_ns();
   const msg::MonoNs nan_hook_from =
       t_launch + static_cast<msg::MonoNs>(opt.nan_estimate_from_s * 1e9);
@@ -512,6 +519,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   FrameQueue frames;
   const bool live_camera = camera->frame_count() < 0;
   std::thread camera_thread([&] {
+    pthread_setname_np(pthread_self(), "relazy-camera");  // what top, ps -L, the HIL test see
     apply_thread_config(cfg.runtime.camera, "camera");
     msg::StereoFrame f;
     FrameStampGate stamp_gate;
@@ -546,6 +554,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   const std::int64_t odometry_max_age =
       odometry_max_age_ns(static_cast<std::int64_t>(cfg.can.period_ms * 1e6));
   std::thread localization_thread([&] {
+    pthread_setname_np(pthread_self(), "relazy-localize");
     apply_thread_config(cfg.runtime.localization, "localization");
     msg::StereoFrame f;
     // Fixes wait here (not in the thread queue) until a frame at least as new has been taken:
@@ -777,6 +786,11 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
                  teach_session->last_error().c_str());
     exit_code = 1;
   }
+  if (teach_session)
+    std::printf("  teach GNSS: %llu fixes taken, %llu stored with the vertices, %llu dropped\n",
+                static_cast<unsigned long long>(teach_session->gnss_accepted()),
+                static_cast<unsigned long long>(teach_session->gnss_logged()),
+                static_cast<unsigned long long>(teach_session->gnss_dropped()));
   if (teach_session && teach_session->store_failures() > 0) {
     std::fprintf(stderr, "relazy: %llu vertices not stored: %s\n",
                  static_cast<unsigned long long>(teach_session->store_failures()),

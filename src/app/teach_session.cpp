@@ -49,6 +49,7 @@ void TeachSession::add_gnss(const msg::GnssFix& fix, double t_s) {
   p.t_s = t_s;
   p.sigma_m = std::isfinite(fix.sigma_h_m) ? fix.sigma_h_m : 0.0;
   p.fix = fix.fix;
+  ++gnss_accepted_;
   if (pending_.size() < config_.max_gnss_per_vertex)
     pending_.push_back(p);
   else

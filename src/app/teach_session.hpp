@@ -77,6 +77,8 @@ class TeachSession {
   // Length of the route: the translations of the stored privileged edges, m.
   double route_m() const { return route_m_; }
   std::uint64_t gnss_logged() const { return gnss_logged_; }
+  // Fixes taken by add_gnss (with a position): each ends logged, dropped, or still pending.
+  std::uint64_t gnss_accepted() const { return gnss_accepted_; }
   std::uint64_t gnss_pending() const { return pending_.size(); }
   std::uint64_t gnss_dropped() const { return gnss_dropped_; }
   std::uint64_t store_failures() const { return store_failures_; }
@@ -101,7 +103,7 @@ class TeachSession {
   lie::TransformWithCovariance carry_;
   bool carrying_ = false;
   double route_m_ = 0.0;
-  std::uint64_t gnss_logged_ = 0, gnss_dropped_ = 0, store_failures_ = 0;
+  std::uint64_t gnss_logged_ = 0, gnss_dropped_ = 0, store_failures_ = 0, gnss_accepted_ = 0;
   std::string error_;
 };
 

@@ -13,6 +13,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -52,17 +53,26 @@ TEST(Hil, TeachThenRepeatDrivesTheRouteWithCentimetreError) {
   ASSERT_EQ(wait_exit(rel, 90), 0) << "see " << dir << "/relazy-teach.log";
   wait_exit(sim, 30);
   {
-    // The map: every vertex, GNSS at the vertices outdoors, and the fixes received after the
-    // last keyframe kept with the last vertex rather than lost.
+    // The map: every vertex, GNSS at the vertices outdoors, and every fix the teach took stored,
+    // those received after the last keyframe too (kept with the last vertex rather than lost):
+    // the count relazy reports equals the map's, with none dropped.
     relazy::map::MapStore store(map, relazy::map::MapStore::Mode::read_only);
     const std::uint32_t n = store.vertex_count(0);
     ASSERT_GT(n, 20u);
-    relazy::map::Vertex last;
-    ASSERT_TRUE(store.load_vertex({0, n - 1}, last)) << store.last_error();
-    std::size_t after = 0;
-    for (const auto& g : last.gnss) after += g.t_s > last.t_s;
-    EXPECT_GT(after, 0u) << "no fix after the last keyframe's time on the last vertex";
-    // The simulated receiver gives 10 fixes a second outdoors; relazy taught for 30 s outdoors.
+    std::ifstream log(dir + "/relazy-teach.log");
+    std::stringstream text;
+    text << log.rdbuf();
+    const std::size_t at = text.str().find("  teach GNSS: ");
+    ASSERT_NE(at, std::string::npos) << "no teach GNSS line in relazy-teach.log";
+    unsigned long long taken = 0, stored = 0, dropped = 0;
+    ASSERT_EQ(std::sscanf(text.str().c_str() + at,
+                          "  teach GNSS: %llu fixes taken, %llu stored with the vertices, %llu "
+                          "dropped",
+                          &taken, &stored, &dropped),
+              3);
+    EXPECT_EQ(dropped, 0u);
+    EXPECT_EQ(stored, taken) << "fixes lost at the end of the teach";
+    EXPECT_EQ(store.summary().gnss_fixes, stored);
     EXPECT_GT(store.summary().gnss_fixes, 240u);
   }
 
@@ -74,6 +84,21 @@ TEST(Hil, TeachThenRepeatDrivesTheRouteWithCentimetreError) {
   rel = spawn({kBin + "/relazy", "run", "--config", config, "--mode", "repeat", "--auto-resume",
                "--duration", "42", "--map", map},
               dir + "/relazy-repeat.log", kSrc);
+  // The running executable's threads are DESIGN.md's, each named, and no others (no library
+  // worker pool inheriting a real-time priority): read from /proc while it drives.
+  usleep(15'000'000);
+  std::multiset<std::string> threads;
+  for (const auto& t :
+       std::filesystem::directory_iterator("/proc/" + std::to_string(rel) + "/task")) {
+    std::ifstream comm(t.path() / "comm");
+    std::string name;
+    std::getline(comm, name);
+    threads.insert(name);
+  }
+  // (No control socket in this configuration, and no recorder: runtime.log_dir is not set.)
+  const std::multiset<std::string> expected = {"relazy",      "relazy-camera", "relazy-localize",
+                                               "relazy-gnss", "relazy-motor",  "relazy-mapio"};
+  EXPECT_EQ(threads, expected) << "the threads of relazy run (repeat, driving)";
   ASSERT_EQ(wait_exit(rel, 120), 0) << "see " << dir << "/relazy-repeat.log";
   kill(sim, SIGINT);
   wait_exit(sim, 30);

@@ -198,6 +198,7 @@ TEST(TeachSession, FinishLogsTheFixesAfterTheLastKeyframeWithTheLastVertex) {
     EXPECT_GE(teach.gnss_pending(), 21u);  // (2.7 - 1.2) / 0.07
     ASSERT_TRUE(teach.finish()) << teach.last_error();
     EXPECT_EQ(teach.gnss_logged(), sent.size());
+    EXPECT_EQ(teach.gnss_accepted(), sent.size());
     EXPECT_EQ(teach.gnss_pending(), 0u);
     EXPECT_EQ(teach.gnss_dropped(), 0u);
     EXPECT_TRUE(teach.finish());  // nothing left: a no-op
