@@ -11,7 +11,8 @@ usage: tools/experiment/dead_reckoning.py DIR START_S DURATION_S [--max-sigma M]
 
 Per frame in the stretch: the true lateral offset from the taught path (teach truth as a
 polyline, left positive), relazy's estimated one (the live frame in its teach vertex's frame,
-y), and sigma_xy = sqrt(var x + var y) of the estimate (>= its lateral sigma).
+y), and sigma_xy = sqrt(var x + var y) of the estimate (>= its lateral sigma). Between keyframes
+on a curve that y includes the arc's sagitta from the vertex; the keyframe line has none.
 """
 import argparse
 import bisect
@@ -89,19 +90,33 @@ def main():
         if odo0 is None:
             odo0 = (x, y)
         rows.append((t, math.hypot(x - odo0[0], y - odo0[1]), true_lat, est_lat,
-                     float(e["sigma_xy"]), e["safe"] == "1"))
+                     float(e["sigma_xy"]), e["safe"] == "1", e["keyframe"] == "1",
+                     e["source"] == "1"))
     if not rows:
         raise SystemExit("no estimates in the stretch")
-    err = [abs(r[2] - r[3]) for r in rows]
-    ratio = [abs(r[2] - r[3]) / r[4] for r in rows if r[4] > 0]
-    inside = sum(1 for r in rows if abs(r[2] - r[3]) <= 3.0 * r[4])
+    # The statistics: frames whose estimate is dead-reckoned (the last keyframe had neither vision
+    # nor GNSS; msg::LocalizationSource::dead_reckoning), not the ones before the first lost
+    # keyframe or after vision is back (their sigma is vision's, against a map with its own error).
+    dr = [r for r in rows if r[7]] or rows
+    err = [abs(r[2] - r[3]) for r in dr]
+    ratio = [abs(r[2] - r[3]) / r[4] for r in dr if r[4] > 0]
+    inside = sum(1 for r in dr if abs(r[2] - r[3]) <= 3.0 * r[4])
     print(f"stretch {a.start:.0f}-{a.start + a.duration:.0f} s: {len(rows)} frames, "
           f"{rows[-1][1]:.1f} m driven blind")
     for r in rows[:: max(1, len(rows) // 12)] + [rows[-1]]:
         print(f"  t {r[0]:6.1f} s  {r[1]:5.1f} m  true lateral {r[2]:+.3f} m  estimated {r[3]:+.3f} m"
               f"  |error| {abs(r[2] - r[3]):.3f} m  sigma_xy {r[4]:.3f} m  safe {int(r[5])}")
-    print(f"|true - estimated lateral|: max {max(err):.3f} m; max |error|/sigma_xy "
-          f"{max(ratio):.2f}; inside 3 sigma_xy: {inside}/{len(rows)}")
+    print(f"dead-reckoned frames: |true - estimated lateral| max {max(err):.3f} m; max "
+          f"|error|/sigma_xy {max(ratio):.2f}; inside 3 sigma_xy: {inside}/{len(dr)}")
+    # At keyframes the live frame is at its vertex m (m is the nearest vertex), so y in m's frame
+    # is the lateral offset from the path; between keyframes on a curve it also holds the arc's
+    # sagitta over the up to 1 m from m (x^2 / 2R: 7 cm at R = 8 m), which is not an error.
+    kf = [r for r in dr if r[6]]
+    if kf:
+        kin = sum(1 for r in kf if abs(r[2] - r[3]) <= 3.0 * r[4])
+        print(f"dead-reckoned keyframes: max |true - estimated| {max(abs(r[2] - r[3]) for r in kf):.3f} m, "
+              f"max |error|/sigma_xy {max(abs(r[2] - r[3]) / r[4] for r in kf):.2f}, "
+              f"inside 3 sigma_xy: {kin}/{len(kf)}")
     print(f"sigma_xy: start {rows[0][4]:.3f} m, end {rows[-1][4]:.3f} m, max {max(r[4] for r in rows):.3f} m")
     if first_unsafe:
         print(f"first unsafe estimate at t {first_unsafe[0]:.1f} s, sigma_xy {first_unsafe[1]:.3f} m "
