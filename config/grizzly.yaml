@@ -17,7 +17,12 @@ gnss:
   # odometry: the fixes aligned to the odometry-predicted antenna track (pose at the keyframe, no
   # lag on curves); constant_velocity: the paper's regression (eqs. 3-5), for comparison.
   window_model: odometry
-  sigma: [0.04, 0.04, 1.0, 10.0, 10.0, 1.5]
+  # Sigma floor of the GNSS term, only what the windows' own fit covariance cannot see: the
+  # teach-day vs repeat-day multipath and receiver drift (x, y m; roll, pitch, yaw deg; z, roll,
+  # pitch a weak planar prior), counted once per floor_correlation_m of path. Derived from an RTK
+  # receiver's numbers in estimator/gnss/gnss_cost.hpp; the code's default.
+  sigma: [0.033, 0.033, 1.0, 10.0, 10.0, 0.6]
+  floor_correlation_m: 12
 can:
   bus: socketcan:can0
   drives:

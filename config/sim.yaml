@@ -18,9 +18,12 @@ gnss:
   # odometry: the fixes aligned to the odometry-predicted antenna track (pose at the keyframe, no
   # lag on curves); constant_velocity: the paper's regression (eqs. 3-5), for comparison.
   window_model: odometry
-  # GNSS gives position; its heading, from 1 m windows under a place-dependent multipath bias, is
-  # weak: with yaw sigma 2 deg the GNSS-only night repeat weaved +-0.2 m (tools/experiment).
-  sigma: [0.05, 0.05, 1.0, 10.0, 10.0, 10.0]
+  # Sigma floor of the GNSS term, only what the windows' own fit covariance cannot see: the
+  # teach-day vs repeat-day multipath and receiver drift (x, y m; roll, pitch, yaw deg; z, roll,
+  # pitch a weak planar prior), counted once per floor_correlation_m of path. Derived from an RTK
+  # receiver's numbers in estimator/gnss/gnss_cost.hpp; the code's default.
+  sigma: [0.033, 0.033, 1.0, 10.0, 10.0, 0.6]
+  floor_correlation_m: 12
 can:
   bus: udp:20000:127.0.0.1:20001   # cannelloni-style UDP to the simulator's drives
   drives:

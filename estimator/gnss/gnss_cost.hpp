@@ -6,10 +6,24 @@
 // Out: e_GNSS = ln(T̂_qm T_qm⁻¹)^∨ (6: [ρ; φ]) and its analytic Jacobian
 //      de/dδ = −J(−e)⁻¹ (J the SE(3) left Jacobian): with T_qm⁻¹ <- T_qm⁻¹ exp(−δ^),
 //      ln(exp(e^) exp(−δ^)) = e − J_r(e)⁻¹ δ + O(δ²) and J_r(e) = J(−e).
-// Σ_GNSS comes from the configuration, not from the regression (the paper finds empirical values
-// better): tight on x, y, yaw, liberal on z, roll, pitch (the planar T̂_qm says nothing about
-// them; a weak prior). The solver applies the DCS loss with k = 2 to the whitened error
-// (solver/loss.hpp), which bounds a GNSS error that disagrees with vision or the VO prior.
+// Σ_GNSS (RepeatLocalizer) = this config's floor + the windows' fit covariances, each divided by
+// the share of it that is new to the prior (information_ledger.hpp). The fits' covariance is
+// what a W-metre window of n fixes of σ says: σ/√n in position and σ √(12/n) / W in heading per
+// window (12 fixes of 1.5 cm over 1 m: 4 mm and 0.9°). The floor is only what no window sees,
+// here in relazy-sim's receiver numbers (tools/sim/world/gnss_receiver.hpp; on a robot: teach
+// the route twice hours apart and difference the fixes at the same places):
+//   x, y   0.033 m: the sky multipath's teach-day vs repeat-day difference, √2 × 0.02 m; the
+//          receiver drift's, √2 × 0.01 m; the place multipath's gradient over the half-window
+//          the trailing live window sits behind the centred teach one, 0.12 m × (2π/25 m)/√2 ×
+//          0.5 m = 0.011 m. The place bias itself cancels (paper, section III-B), and so does a
+//          lever-arm error (the same antenna on both days).
+//   yaw    0.6°: the sky difference's gradient across the track, √2 × 0.02 m × (2π/12.5 m)/√2.
+//   z, roll, pitch  1 m, 10°, 10°: the planar T̂_qm says nothing about them (a weak prior).
+//   floor_correlation_m  12 m: how far the floor's error keeps its sign, its parts' lengths
+//          weighted by their variance (sky λ/4 = 3 m, drift τ v = 60 s × 0.8 m/s = 48 m,
+//          place 6 m).
+// The solver applies the DCS loss with k = 2 to the whitened error (solver/loss.hpp), which
+// bounds a GNSS error that disagrees with vision or the VO prior.
 #include <numbers>
 
 #include "estimator/gnss/path_error.hpp"
@@ -21,8 +35,8 @@ namespace relazy::gnss {
 
 struct GnssCostConfig {
   // 1-σ of e_GNSS: x, y, z (m), roll, pitch, yaw (rad), in the order of ξ = [ρ; φ].
-  lie::Vec6 sigma = (lie::Vec6() << 0.05, 0.05, 1.0, 10.0 * std::numbers::pi / 180.0,
-                     10.0 * std::numbers::pi / 180.0, 2.0 * std::numbers::pi / 180.0)
+  lie::Vec6 sigma = (lie::Vec6() << 0.033, 0.033, 1.0, 10.0 * std::numbers::pi / 180.0,
+                     10.0 * std::numbers::pi / 180.0, 0.6 * std::numbers::pi / 180.0)
                         .finished();
   double dcs_k = 2.0;
   // Path distance over which the floor's error (teach-day vs repeat-day bias) keeps its sign: a

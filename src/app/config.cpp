@@ -240,6 +240,7 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
         s.fail(s.at("sigma"), "sigma",
                "every sigma must be > 0 and at most 100 m (x, y, z) or 180 deg (roll, pitch, yaw)");
     }
+    s.get_range("floor_correlation_m", g.floor_correlation_m, 0.0, 1000.0);
     s.get_range("dcs_k", g.dcs_k, 0.0, 100.0);
   }
   {

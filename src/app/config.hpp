@@ -74,9 +74,12 @@ struct GnssConfig {
   int min_points = 4;                 // 2..64
   double min_speed_mps = 0.05;        // [0, 5]
   double max_gap_s = 1.0;             // (0, 30]
-  // Sigma of the GNSS path-tracking error: x, y, z (m, (0, 100]), roll, pitch, yaw (deg,
-  // (0, 180]). Liberal on z, roll and pitch (a weak prior), as in the paper.
-  std::array<double, 6> sigma = {0.05, 0.05, 1.0, 10.0, 10.0, 2.0};
+  // Floor of the GNSS path-tracking error's sigma, what the windows' own fit covariance cannot
+  // see (teach-day vs repeat-day multipath; estimator/gnss/gnss_cost.hpp derives it): x, y, z
+  // (m, (0, 100]), roll, pitch, yaw (deg, (0, 180]). Liberal on z, roll and pitch (a weak prior).
+  std::array<double, 6> sigma = {0.033, 0.033, 1.0, 10.0, 10.0, 0.6};
+  // Path distance over which the floor's error keeps its sign: counted once per it, (0, 1000] m.
+  double floor_correlation_m = 12.0;
   double dcs_k = 2.0;  // (0, 100]
 };
 

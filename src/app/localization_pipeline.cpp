@@ -72,6 +72,7 @@ RepeatSessionConfig repeat_session_config(const RelazyConfig& cfg) {
   for (int i = 0; i < 6; ++i)
     rc.localizer.gnss.sigma(i) =
         cfg.gnss.sigma[static_cast<std::size_t>(i)] * (i < 3 ? 1.0 : M_PI / 180.0);
+  rc.localizer.gnss.floor_correlation_m = cfg.gnss.floor_correlation_m;
   rc.localizer.gnss.dcs_k = cfg.gnss.dcs_k;
   rc.localizer.max_position_sigma_m = cfg.safety.max_position_sigma_m;
   rc.cache_slots = static_cast<std::uint32_t>(cfg.map.cache_vertices);

@@ -123,6 +123,7 @@ TEST(GnssPathErrorCost, AloneTheSolverRecoversTheMeasuredPose) {
 // is bounded by DCS, where L2 would drag the estimate most of the way.
 TEST(GnssPathErrorCost, DcsBoundsAnOutlyingGnssErrorAgainstThePrior) {
   GnssCostConfig cfg;
+  cfg.sigma(0) = cfg.sigma(1) = 0.05;  // this test's numbers, not the default floor
   const lie::Mat6 prior_sqrt_info = (lie::Vec6() << 10.0, 10.0, 10.0, 20.0, 20.0, 20.0)
                                         .finished()
                                         .asDiagonal();  // 0.1 m, 0.05 rad

@@ -170,16 +170,8 @@ NeesRun drive(std::uint64_t seed, bool count_once) {
   pcfg.T_vehicle_antenna = Eigen::Matrix4d::Identity();
   pcfg.T_vehicle_antenna(0, 3) = kLever.x();
   pcfg.T_vehicle_antenna(1, 3) = kLever.y();
-  LocalizerConfig lcfg;  // the default Σ_GNSS floor and DCS
-  // What no window sees, from this world's numbers: the sky multipath difference between the
-  // days (√2 × 0.02 m), the drift difference (√2 × 0.01 m), the place field's gradient over the
-  // live window's half-width offset from the teach window (0.12 × 2π/25 / √2 × 0.5 = 0.011 m):
-  // 0.033 m; in yaw the sky difference's gradient across the track, √2 × 0.02 × 2π/12.5 / √2 =
-  // 0.58°; correlated over the variance-weighted 3 m (sky, λ/4), 48 m (drift, τ v), 6 m (place):
-  // 12 m.
-  lcfg.gnss.sigma(0) = lcfg.gnss.sigma(1) = 0.033;
-  lcfg.gnss.sigma(5) = 0.6 * M_PI / 180.0;
-  lcfg.gnss.floor_correlation_m = 12.0;
+  // The default Σ_GNSS floor (gnss_cost.hpp derives it from this world's numbers) and DCS.
+  LocalizerConfig lcfg;
   lcfg.max_matches = 1;
   RepeatLocalizer localizer(lcfg);
   gnss::GnssInformationLedger ledger(pcfg, lcfg.gnss.floor_correlation_m);
