@@ -296,4 +296,113 @@ WindowFit fit_window_odometry(const GnssWindow& window,
   return f;
 }
 
+WindowFit fit_window_position(const GnssWindow& window,
+                              std::span<const Eigen::Vector2d> antenna_in_key, double t_key,
+                              double theta_hint, const PathErrorConfig& cfg) {
+  WindowFit f;
+  f.t_key = t_key;
+  f.heading_observed = false;
+  const int min_points = std::max(cfg.min_points, 2);
+  const int min_rank = fix_quality_rank(cfg.min_fix);
+  Samples s;
+  int finite = 0;
+  for (int i = 0; i < window.size(); ++i) {
+    const GnssPoint& p = window[i];
+    const Eigen::Vector2d& a = antenna_in_key[static_cast<std::size_t>(i)];
+    if (!std::isfinite(p.t) || !std::isfinite(p.x) || !std::isfinite(p.y) || !a.allFinite())
+      continue;
+    ++finite;
+    if (fix_quality_rank(p.fix) < min_rank) continue;
+    if (s.n == 0) {
+      s.x0 = p.x;
+      s.y0 = p.y;
+    }
+    const double sigma = std::max(
+        std::isfinite(p.sigma) && p.sigma > 0.0 ? p.sigma : cfg.default_sigma_m, cfg.min_sigma_m);
+    s.t[s.n] = p.t;
+    s.f[s.n] = Eigen::Vector2d(p.x - s.x0, p.y - s.y0);
+    s.a[s.n] = a;
+    s.w[s.n] = 1.0 / (sigma * sigma);
+    const double thr = cfg.inlier_sigma_multiple * sigma;
+    s.thr2[s.n] = thr * thr;
+    s.index[s.n] = i;
+    ++s.n;
+  }
+  f.points = s.n;
+  if (s.n < min_points) {
+    return fail(f, finite >= min_points ? PathErrorStatus::fix_quality_below_minimum
+                                        : PathErrorStatus::too_few_points);
+  }
+  for (int k = 1; k < s.n; ++k) {
+    if (s.t[k] - s.t[k - 1] > cfg.max_time_gap_s)
+      return fail(f, PathErrorStatus::time_gap_too_large);
+  }
+  if (!std::isfinite(t_key) || t_key < s.t[0] - cfg.max_extrapolation_s ||
+      t_key > s.t[s.n - 1] + cfg.max_extrapolation_s) {
+    return fail(f, PathErrorStatus::time_gap_too_large);
+  }
+  if (!std::isfinite(theta_hint)) return fail(f, PathErrorStatus::too_little_motion);
+  // Each fix's vehicle position under the hinted heading, p_k = f_k − R(θ_hint) a_k: the same
+  // point for every inlier, to within the hint's error times the track's small extent.
+  const Eigen::Matrix2d R = rot2(theta_hint);
+  std::array<Eigen::Vector2d, kCap> p{};
+  std::array<double, kCap> px{}, py{};
+  for (int k = 0; k < s.n; ++k) {
+    p[k] = s.f[k] - R * s.a[k];
+    px[k] = p[k].x();
+    py[k] = p[k].y();
+  }
+  // Start from the component-wise median (robust to up to half outliers), then the weighted mean
+  // of the inliers until the inlier set is stable.
+  const auto mid = static_cast<std::ptrdiff_t>(s.n / 2);
+  std::nth_element(px.begin(), px.begin() + mid, px.begin() + s.n);
+  std::nth_element(py.begin(), py.begin() + mid, py.begin() + s.n);
+  Eigen::Vector2d centre(px[static_cast<std::size_t>(mid)], py[static_cast<std::size_t>(mid)]);
+  int m = 0;
+  for (int round = 0; round < 6; ++round) {
+    bool changed = false;
+    m = 0;
+    for (int k = 0; k < s.n; ++k) {
+      const std::uint8_t in = (p[k] - centre).squaredNorm() <= s.thr2[k] ? 1 : 0;
+      changed = changed || in != s.in[k];
+      s.in[k] = in;
+      m += in;
+    }
+    if (m < min_points) return fail(f, PathErrorStatus::all_outliers);
+    double sw = 0.0;
+    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+    for (int k = 0; k < s.n; ++k) {
+      if (!s.in[k]) continue;
+      sw += s.w[k];
+      mean += s.w[k] * p[k];
+    }
+    centre = mean / sw;
+    if (!changed && round > 0) break;
+  }
+  // f̄ = p + R(θ) ā exactly, whatever θ: the measurement is the antenna's mean, ā its mean track.
+  double sw = 0.0, chi2 = 0.0;
+  Eigen::Vector2d fb = Eigen::Vector2d::Zero(), ab = Eigen::Vector2d::Zero();
+  for (int k = 0; k < s.n; ++k) {
+    if (!s.in[k]) continue;
+    sw += s.w[k];
+    fb += s.w[k] * s.f[k];
+    ab += s.w[k] * s.a[k];
+    chi2 += s.w[k] * (p[k] - centre).squaredNorm();
+  }
+  fb /= sw;
+  ab /= sw;
+  f.inliers = m;
+  for (int k = 0; k < s.n; ++k) f.inlier[static_cast<std::size_t>(s.index[k])] = s.in[k];
+  const int dof = 2 * m - 2;
+  const double scale = dof > 0 ? std::max(1.0, chi2 / dof) : 1.0;
+  f.cov_pose.setZero();
+  f.cov_pose.topLeftCorner<2, 2>() = (scale / sw) * Eigen::Matrix2d::Identity();
+  f.x = fb.x() + s.x0;
+  f.y = fb.y() + s.y0;
+  f.antenna_key = ab;
+  f.theta = wrap_angle(theta_hint);
+  f.status = PathErrorStatus::ok;
+  return f;
+}
+
 }  // namespace relazy::gnss

@@ -59,4 +59,17 @@ WindowFit fit_window_odometry(const GnssWindow& window,
                               std::span<const Eigen::Vector2d> antenna_in_key, double t_key,
                               const PathErrorConfig& cfg);
 
+// A window whose antenna barely moved (too_little_motion above: a robot standing or creeping)
+// still says where the antenna was: the σ-weighted mean of its fixes f̄ = p + R(θ) ā, exact for
+// any motion (ā the mean predicted antenna position), though it says nothing about θ. Outliers:
+// fixes farther than inlier_sigma_multiple σ from the others' vehicle position under
+// theta_hint (the heading the caller's prior gives; it only sorts out outliers), from the
+// component-wise median, then the inliers' mean, until stable. Out: heading_observed = false,
+// x, y = f̄ (UTM), antenna_key = ā, cov_pose's x, y block = (Σ w)⁻¹ I, scaled by the reduced χ²
+// (2m − 2 degrees of freedom) when it exceeds one; the same checks as fit_window_odometry but
+// the motion's.
+WindowFit fit_window_position(const GnssWindow& window,
+                              std::span<const Eigen::Vector2d> antenna_in_key, double t_key,
+                              double theta_hint, const PathErrorConfig& cfg);
+
 }  // namespace relazy::gnss

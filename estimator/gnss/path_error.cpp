@@ -372,4 +372,42 @@ PathError combine_window_fits(const WindowFit& teach, const WindowFit& live) {
   return e;
 }
 
+PathError combine_position_only(const WindowFit& teach, const WindowFit& live) {
+  PathError e;
+  e.teach = teach;
+  e.live = live;
+  if (teach.status != PathErrorStatus::ok) {
+    e.status = teach.status;
+    e.side = WindowSide::teach;
+    return e;
+  }
+  if (live.status != PathErrorStatus::ok) {
+    e.status = live.status;
+    e.side = WindowSide::live;
+    return e;
+  }
+  // g = C_m0 (f̄ − p_m): the live antenna's mean position in m's vehicle frame.
+  const Eigen::Matrix2d Cm0 = rot2(teach.theta).transpose();
+  const Eigen::Vector2d d(live.x - teach.x, live.y - teach.y);
+  const Eigen::Vector2d g = Cm0 * d;
+  e.position_only = true;
+  e.antenna_in_m = g;
+  e.antenna_in_q = live.antenna_key;
+  e.x = g.x();
+  e.y = g.y();
+  e.yaw = 0.0;
+  // dg/d(p_m, θ_m) = [−C_m0, −J g] (J the 90° rotation); dg/df̄ = C_m0.
+  Eigen::Matrix<double, 2, 3> Jm;
+  Jm.block<2, 2>(0, 0) = -Cm0;
+  Jm.col(2) = Eigen::Vector2d(g.y(), -g.x());
+  e.cov_teach.setZero();
+  e.cov_live.setZero();
+  e.cov_teach.topLeftCorner<2, 2>() = Jm * teach.cov_pose * Jm.transpose();
+  e.cov_live.topLeftCorner<2, 2>() = Cm0 * live.cov_pose.topLeftCorner<2, 2>() * Cm0.transpose();
+  e.cov = e.cov_teach + e.cov_live;
+  e.status = PathErrorStatus::ok;
+  e.side = WindowSide::none;
+  return e;
+}
+
 }  // namespace relazy::gnss

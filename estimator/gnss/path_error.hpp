@@ -91,6 +91,11 @@ struct WindowFit {
   // The vehicle frame at t_key (lever arm removed): UTM position and heading (eq. 5).
   double t_key = 0.0, x = 0.0, y = 0.0, theta = 0.0;
   Eigen::Matrix3d cov_pose = Eigen::Matrix3d::Zero();  // (x, y, theta)
+  // false: a window without heading (fit_window_position, motion_window.hpp): x, y are the mean
+  // ANTENNA position (UTM) and antenna_key its mean predicted position in the key frame; theta is
+  // the hint it was given, and cov_pose has only its x, y block.
+  bool heading_observed = true;
+  Eigen::Vector2d antenna_key = Eigen::Vector2d::Zero();
 };
 
 struct PathError {
@@ -104,6 +109,12 @@ struct PathError {
   // The two windows' parts of cov (independent fix noise): a recursive estimate that already
   // holds some of a window's fixes weighs each part by its new share (information_ledger.hpp).
   Eigen::Matrix3d cov_teach = Eigen::Matrix3d::Zero(), cov_live = Eigen::Matrix3d::Zero();
+  // Position only (combine_position_only): the live window had no heading. Then T_qm, yaw are
+  // unset; the constraint is T_qm⁻¹ antenna_in_q = antenna_in_m (x, y), its covariance the x, y
+  // blocks of cov_teach and cov_live, and the localizer takes the heading from its prior.
+  bool position_only = false;
+  Eigen::Vector2d antenna_in_m = Eigen::Vector2d::Zero();  // live antenna mean, m's frame
+  Eigen::Vector2d antenna_in_q = Eigen::Vector2d::Zero();  // its mean predicted position in q
   bool valid() const { return status == PathErrorStatus::ok; }
 };
 
@@ -116,6 +127,11 @@ WindowFit fit_window(const GnssWindow& window, double t_key, DriveDirection dire
 // them (the constant-velocity fit_window here, or fit_window_odometry in motion_window.hpp):
 // the teach window's failure first, then the live one's.
 PathError combine_window_fits(const WindowFit& teach, const WindowFit& live);
+
+// A stationary (or creeping) robot: the teach window's fit and a live window without heading
+// (fit_window_position). g = C_m0 (f̄ − p_m), the live antenna's mean in m's frame, with its
+// covariance from the teach pose's (x, y, θ) and the live mean's; teach failure first.
+PathError combine_position_only(const WindowFit& teach, const WindowFit& live);
 
 // The path-tracking error between map vertex m (teach time t_m) and live keyframe q (time t_q),
 // both windows by the constant-velocity model.

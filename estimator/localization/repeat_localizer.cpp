@@ -2,6 +2,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -14,6 +15,13 @@ lie::Mat6 sqrt_information(const lie::Mat6& cov) {
   const lie::Mat6 info = cov.inverse();
   Eigen::LLT<lie::Mat6> llt(0.5 * (info + info.transpose()));
   return llt.matrixU();
+}
+
+// L with Lᵀ L = info for a positive semi-definite information matrix (a rank-deficient term).
+lie::Mat6 sqrt_of_psd(const lie::Mat6& info) {
+  Eigen::SelfAdjointEigenSolver<lie::Mat6> es(0.5 * (info + info.transpose()));
+  const lie::Vec6 d = es.eigenvalues().cwiseMax(0.0).cwiseSqrt();
+  return d.asDiagonal() * es.eigenvectors().transpose();
 }
 
 }  // namespace
@@ -80,7 +88,39 @@ LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
   problem_.add_variable(&T_cc_);
   problem_.add_cost_term(&prior_);
 
-  if (have_gnss) {
+  if (have_gnss && in.gnss->position_only) {
+    // Position only (a window without heading): the live antenna's mean at g in m's frame, the
+    // constraint T_qm⁻¹ ā = g with the heading left to the prior. T̂ takes the prior's yaw and
+    // the translation that puts ā at g; to first order T_qm⁻¹ ā moves by R̂_mq A e with
+    // A = [I, −[ā]×] (e = ln(T̂ T_qm⁻¹)^∨), so the information is Mᵀ Σ_g⁻¹ M, M = the x, y rows of
+    // R̂_mq A — rank 2: x, y of the antenna, nothing about yaw beyond the lever arm's coupling.
+    const gnss::GnssTermShare& sh = in.gnss_share;
+    const lie::Mat4 T_mq_prior = lie::se3_inverse(in.T_qm_prior);
+    const double yaw_mq = std::atan2(T_mq_prior(1, 0), T_mq_prior(0, 0));
+    const Eigen::Matrix2d R2 = Eigen::Rotation2Dd(yaw_mq).toRotationMatrix();
+    const Eigen::Vector2d& a = in.gnss->antenna_in_q;
+    lie::Mat4 T_mq_hat = lie::Mat4::Identity();
+    T_mq_hat.topLeftCorner<2, 2>() = R2;
+    T_mq_hat.block<2, 1>(0, 3) = in.gnss->antenna_in_m - R2 * a;
+    const lie::Mat4 T_qm_hat = lie::se3_inverse(T_mq_hat);
+    Eigen::Matrix<double, 2, 6> A = Eigen::Matrix<double, 2, 6>::Zero();
+    A(0, 0) = 1.0;
+    A(1, 1) = 1.0;
+    A(0, 5) = -a.y();
+    A(1, 5) = a.x();
+    const Eigen::Matrix<double, 2, 6> M = R2 * A;
+    const Eigen::Vector2d floor2(config_.gnss.sigma(0), config_.gnss.sigma(1));
+    const Eigen::Matrix2d cov_g =
+        Eigen::Matrix2d(floor2.cwiseProduct(floor2).asDiagonal()) / sh.floor +
+        in.gnss->cov_teach.topLeftCorner<2, 2>() / sh.teach +
+        in.gnss->cov_live.topLeftCorner<2, 2>() / sh.live;
+    lie::Mat6 info = M.transpose() * cov_g.inverse() * M;
+    for (int i = 2; i < 5; ++i)  // z, roll, pitch: the weak planar prior, as in the full term
+      info(i, i) += sh.floor / (config_.gnss.sigma(i) * config_.gnss.sigma(i));
+    gnss_.set_measurement(T_cv_ * T_qm_hat * T_vc_);
+    gnss_.set_sqrt_information(sqrt_of_psd(info) * Ad_vc_);
+    problem_.add_cost_term(&gnss_);
+  } else if (have_gnss) {
     // Σ_floor / g + cov_teach / f_teach + cov_live / f_live (information_ledger.hpp); with all
     // shares 1 this is the floor plus the windows' (x, y, yaw) covariance: a poorly conditioned
     // window weighs less.

@@ -203,9 +203,19 @@ gnss::PathError RepeatSession::odometry_path_error(double t_m, double t_q) {
   }
   gnss::predict_antenna_track(live_window_, {live_poses_.data(), std::size_t(n)},
                               cfg.T_vehicle_antenna, max_gap, max_extrapolation, live_antenna_);
-  return gnss::combine_window_fits(
-      teach, gnss::fit_window_odometry(
-                 live_window_, {live_antenna_.data(), std::size_t(live_window_.size())}, t_q, cfg));
+  const std::span<const Eigen::Vector2d> live_track(live_antenna_.data(),
+                                                    std::size_t(live_window_.size()));
+  const gnss::WindowFit live = gnss::fit_window_odometry(live_window_, live_track, t_q, cfg);
+  if (live.status == gnss::PathErrorStatus::too_little_motion) {
+    // Standing (or creeping): the antenna's position still counts; the heading is the prior's,
+    // θ_q = θ_m − yaw(T_qm).
+    const lie::Mat4& T = chain_.T_qm();
+    const double theta_q = teach.theta - std::atan2(T(1, 0), T(0, 0));
+    const gnss::WindowFit pos =
+        gnss::fit_window_position(live_window_, live_track, t_q, theta_q, cfg);
+    if (pos.status == gnss::PathErrorStatus::ok) return gnss::combine_position_only(teach, pos);
+  }
+  return gnss::combine_window_fits(teach, live);
 }
 
 void RepeatSession::localize_keyframe(const vision::VoResult& r, double t_q, KeyframeReport& rep) {

@@ -18,6 +18,8 @@
 //      antenna track its odometry predicts (motion_window.hpp): live, the repeat VO poses of the
 //      frames around each fix carried to keyframe q; teach, the teach edges chained to vertex m
 //      and interpolated at each fix's time. Position and heading are then those at t_q and t_m.
+//      A live window without motion (a robot standing) gives a position-only term: its
+//      antenna's mean position, the heading left to the prior (motion_window.hpp).
 //   4. J_prior + J_vision + J_GNSS minimised by RepeatLocalizer (Dogleg, DCS), the GNSS term
 //      weighted by the share of its fixes' information the prior does not hold yet
 //      (estimator/gnss/information_ledger.hpp: consecutive windows share most of their fixes).

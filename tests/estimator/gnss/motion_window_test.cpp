@@ -265,5 +265,41 @@ TEST(MotionWindow, IsAllocationFree) {
   EXPECT_EQ(f1.theta, f2.theta);
 }
 
+// A robot standing still: no heading in its window, but its antenna's mean position, found
+// despite an outlier, with the covariance of a mean.
+TEST(MotionWindow, AStationaryWindowGivesTheAntennaMeanWithoutHeading) {
+  PathErrorConfig cfg;
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> n(0.0, 0.015);
+  const Eigen::Vector2d antenna(500010.0, 5000020.0);
+  GnssWindow w;
+  std::array<Eigen::Vector2d, GnssWindow::kCapacity> a{};
+  const Eigen::Vector2d lever(0.35, -0.15);
+  for (int i = 0; i < 40; ++i) {
+    GnssPoint p;
+    p.t = 100.0 + 0.1 * i;
+    p.x = antenna.x() + n(rng) + (i == 17 ? 1.0 : 0.0);  // one gross outlier
+    p.y = antenna.y() + n(rng);
+    p.sigma = 0.015;
+    p.fix = msg::FixType::rtk_fixed;
+    p.s = 3.0;
+    w.push_live(p, cfg.width_m);
+    a[static_cast<std::size_t>(i)] = lever;
+  }
+  const std::span<const Eigen::Vector2d> track(a.data(), static_cast<std::size_t>(w.size()));
+  EXPECT_EQ(fit_window_odometry(w, track, 104.0, cfg).status, PathErrorStatus::too_little_motion);
+  const double theta = 0.7;  // the vehicle's heading; the hint is off by 3 degrees
+  const WindowFit f = fit_window_position(w, track, 104.0, theta + 3 * M_PI / 180, cfg);
+  ASSERT_EQ(f.status, PathErrorStatus::ok);
+  EXPECT_FALSE(f.heading_observed);
+  EXPECT_EQ(f.inliers, 39);
+  EXPECT_EQ(f.inlier[17], 0);
+  const double se = 0.015 / std::sqrt(39.0);
+  EXPECT_NEAR(f.x, antenna.x(), 4 * se);
+  EXPECT_NEAR(f.y, antenna.y(), 4 * se);
+  EXPECT_NEAR(std::sqrt(f.cov_pose(0, 0)), se, 0.3 * se);
+  EXPECT_TRUE(f.antenna_key.isApprox(lever));
+}
+
 }  // namespace
 }  // namespace relazy::gnss

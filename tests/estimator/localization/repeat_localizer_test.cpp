@@ -206,6 +206,54 @@ TEST(RepeatLocalizer, GnssShareInflatesEachPartOfTheTermCovariance) {
   EXPECT_TRUE(none.cov.isApprox(in.cov_prior));
 }
 
+// A stationary robot's GNSS term (position only): the antenna's mean position pins x and y, the
+// heading stays the prior's.
+TEST(RepeatLocalizer, PositionOnlyGnssFixesPositionAndLeavesYawToThePrior) {
+  const LocalizerConfig cfg = make_config();
+  RepeatLocalizer loc(cfg);
+  const Mat4 T_true = planar(0.10, -0.20, 2 * kDeg);  // T_qm
+  // Teach vertex m in UTM, and the live vehicle q = m T_mq with its antenna at the lever arm.
+  gnss::WindowFit teach;
+  teach.status = gnss::PathErrorStatus::ok;
+  teach.x = 500000.0;
+  teach.y = 5000000.0;
+  teach.theta = 0.4;
+  teach.cov_pose = Eigen::Vector3d(1e-5, 1e-5, 1e-4).asDiagonal();
+  const Mat4 T_0m = lie::se3_exp((Vec6() << 0, 0, 0, 0, 0, teach.theta).finished());
+  Mat4 T_0m_utm = T_0m;
+  T_0m_utm(0, 3) = teach.x;
+  T_0m_utm(1, 3) = teach.y;
+  const lie::Vec3 lever(0.35, -0.15, 0.0);
+  const lie::Vec3 antenna = (T_0m_utm * lie::se3_inverse(T_true)).topLeftCorner<3, 3>() * lever +
+                            (T_0m_utm * lie::se3_inverse(T_true)).topRightCorner<3, 1>();
+  gnss::WindowFit live;
+  live.status = gnss::PathErrorStatus::ok;
+  live.heading_observed = false;
+  live.x = antenna.x();
+  live.y = antenna.y();
+  live.antenna_key = lever.head<2>();
+  live.cov_pose.topLeftCorner<2, 2>() = 1e-5 * Eigen::Matrix2d::Identity();
+  const gnss::PathError pe = gnss::combine_position_only(teach, live);
+  ASSERT_TRUE(pe.valid());
+  ASSERT_TRUE(pe.position_only);
+  LocalizationInput in;
+  in.T_qm_prior = planar(0.35, 0.05, 2 * kDeg);  // 0.35 m off, heading right
+  in.cov_prior = diag6(0.3, 0.05);
+  in.gnss = &pe;
+  const LocalizationResult r = loc.localize(in);
+  ASSERT_TRUE(r.report.converged());
+  EXPECT_TRUE(r.gnss_used);
+  EXPECT_EQ(r.source, msg::LocalizationSource::gnss);
+  EXPECT_LT(translation_error(r.T_qm, T_true), 0.005);
+  // The heading moves only by the lever arm's share of the 0.35 m correction:
+  // (0.38 × 0.05)² / (0.3² + (0.38 × 0.05)²) × 0.35 m / 0.38 m = 0.0037 rad.
+  EXPECT_LT(rotation_error(r.T_qm, T_true), 0.3 * kDeg);
+  // x, y from the fix (floor 3.3 cm, plus the lever arm (0.38 m) times the heading's 0.05 rad);
+  // the heading's σ stays the prior's.
+  EXPECT_LT(position_sigma(r.cov), 0.05);
+  EXPECT_NEAR(std::sqrt(r.cov(5, 5)), 0.05, 0.05 * 0.05);
+}
+
 // The solver's state is in camera frames; the answer must not depend on where the camera is.
 TEST(RepeatLocalizer, ResultIsIndependentOfTheCameraExtrinsics) {
   gnss::PathError pe;
