@@ -22,6 +22,20 @@ if(CCACHE_PROGRAM)
   set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
 endif()
 
+# Sanitizer builds (`make tsan`, `make asan`; tools/sanitize/run.sh): the whole tree, so the
+# executables the hardware-in-the-loop tests start are instrumented too.
+set(RELAZY_SANITIZE "" CACHE STRING "thread (TSan) | address (ASan + UBSan) | empty: none")
+if(RELAZY_SANITIZE STREQUAL "thread")
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+elseif(RELAZY_SANITIZE STREQUAL "address")
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+elseif(NOT RELAZY_SANITIZE STREQUAL "")
+  message(FATAL_ERROR "RELAZY_SANITIZE must be thread, address or empty, not ${RELAZY_SANITIZE}")
+endif()
+
 option(RELAZY_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(RELAZY_BUILD_BENCH "Build the benchmarks in tools/bench" ON)
 
@@ -39,6 +53,12 @@ target_link_libraries(relazy_msg INTERFACE Eigen3::Eigen)
 
 relazy_add_folder(estimator)
 relazy_add_folder(hal)
+if(RELAZY_SANITIZE STREQUAL "thread")
+  # The shm frame ring is a seqlock between two processes over shared memory (fences pair with
+  # the other process's, which TSan cannot see at all); GCC's -Wtsan says so about every fence.
+  # TSan checks everything else; the ring's own tests run under ASan instead.
+  set_source_files_properties(hal/camera/shm_ring.cpp PROPERTIES COMPILE_OPTIONS -Wno-tsan)
+endif()
 relazy_add_folder(control)
 add_subdirectory(src)
 add_subdirectory(tools)

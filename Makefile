@@ -7,7 +7,7 @@ BUILD ?= build
 JOBS ?= 2
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build test vcan-test demo experiment bench fuzz clean format install
+.PHONY: all deps configure build test vcan-test demo experiment bench fuzz tsan asan clean format install
 PREFIX ?= /usr/local
 DESTDIR ?=
 
@@ -22,8 +22,10 @@ configure: deps
 build: configure
 	@cmake --build $(BUILD) -j$(JOBS)
 
+# In CI (CI=true) the ThreadSanitizer build and its suites run after the tests (make tsan).
 test: build
 	@cd $(BUILD) && ctest --output-on-failure -j$(JOBS) --timeout 600
+	@if [ "$$CI" = true ]; then bash tools/sanitize/run.sh thread; fi
 
 # Builds only what the VM runs (the SocketCAN suites, relazy, the motor bench), then boots it.
 vcan-test: configure
@@ -43,6 +45,14 @@ bench: build
 
 fuzz: deps
 	@bash tests/fuzz/run.sh
+
+# Sanitizer builds (tools/sanitize/run.sh): the threaded suites and the hardware-in-the-loop tests,
+# whose relazy and relazy-sim are instrumented too, under ThreadSanitizer (build-tsan) or
+# AddressSanitizer + UBSan (build-asan).
+tsan: deps
+	@bash tools/sanitize/run.sh thread
+asan: deps
+	@bash tools/sanitize/run.sh address
 
 format:
 	@clang-format -i $$(git ls-files '*.cpp' '*.hpp')

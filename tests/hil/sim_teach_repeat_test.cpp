@@ -96,8 +96,11 @@ TEST(Hil, TeachThenRepeatDrivesTheRouteWithCentimetreError) {
     threads.insert(name);
   }
   // (No control socket in this configuration, and no recorder: runtime.log_dir is not set.)
-  const std::multiset<std::string> expected = {"relazy",      "relazy-camera", "relazy-localize",
+  std::multiset<std::string> expected = {"relazy",      "relazy-camera", "relazy-localize",
                                                "relazy-gnss", "relazy-motor",  "relazy-mapio"};
+#if defined(__SANITIZE_THREAD__)
+  expected.insert("relazy");  // ThreadSanitizer's own background thread (make tsan)
+#endif
   EXPECT_EQ(threads, expected) << "the threads of relazy run (repeat, driving)";
   ASSERT_EQ(wait_exit(rel, 120), 0) << "see " << dir << "/relazy-repeat.log";
   kill(sim, SIGINT);
