@@ -142,14 +142,16 @@ int predict_antenna_track(const GnssWindow& window, std::span<const PoseSample> 
   return usable;
 }
 
-WindowFit fit_window_odometry(const GnssWindow& window,
-                              std::span<const Eigen::Vector2d> antenna_in_key, double t_key,
-                              const PathErrorConfig& cfg) {
-  WindowFit f;
-  f.t_key = t_key;
+namespace {
+
+// The window's usable fixes (finite, at least min_fix) with their antenna positions, weights and
+// inlier thresholds into s, then the checks every fit needs: enough of them, no gap between two
+// longer than max_time_gap_s, t_key within reach. ok, or why not.
+PathErrorStatus gather_samples(const GnssWindow& window,
+                               std::span<const Eigen::Vector2d> antenna_in_key, double t_key,
+                               const PathErrorConfig& cfg, Samples& s) {
   const int min_points = std::max(cfg.min_points, 2);
   const int min_rank = fix_quality_rank(cfg.min_fix);
-  Samples s;
   int finite = 0;
   for (int i = 0; i < window.size(); ++i) {
     const GnssPoint& p = window[i];
@@ -173,19 +175,32 @@ WindowFit fit_window_odometry(const GnssWindow& window,
     s.index[s.n] = i;
     ++s.n;
   }
-  f.points = s.n;
   if (s.n < min_points) {
-    return fail(f, finite >= min_points ? PathErrorStatus::fix_quality_below_minimum
-                                        : PathErrorStatus::too_few_points);
+    return finite >= min_points ? PathErrorStatus::fix_quality_below_minimum
+                                : PathErrorStatus::too_few_points;
   }
   for (int k = 1; k < s.n; ++k) {
-    if (s.t[k] - s.t[k - 1] > cfg.max_time_gap_s)
-      return fail(f, PathErrorStatus::time_gap_too_large);
+    if (s.t[k] - s.t[k - 1] > cfg.max_time_gap_s) return PathErrorStatus::time_gap_too_large;
   }
   if (!std::isfinite(t_key) || t_key < s.t[0] - cfg.max_extrapolation_s ||
       t_key > s.t[s.n - 1] + cfg.max_extrapolation_s) {
-    return fail(f, PathErrorStatus::time_gap_too_large);
+    return PathErrorStatus::time_gap_too_large;
   }
+  return PathErrorStatus::ok;
+}
+
+}  // namespace
+
+WindowFit fit_window_odometry(const GnssWindow& window,
+                              std::span<const Eigen::Vector2d> antenna_in_key, double t_key,
+                              const PathErrorConfig& cfg) {
+  WindowFit f;
+  f.t_key = t_key;
+  const int min_points = std::max(cfg.min_points, 2);
+  Samples s;
+  const PathErrorStatus gathered = gather_samples(window, antenna_in_key, t_key, cfg, s);
+  f.points = s.n;
+  if (gathered != PathErrorStatus::ok) return fail(f, gathered);
   // Heading needs the antenna to have moved: the track's extent (largest distance from its first
   // point; the track of a window is short and nearly straight, so this is its span).
   double extent = 0.0;
@@ -303,44 +318,10 @@ WindowFit fit_window_position(const GnssWindow& window,
   f.t_key = t_key;
   f.heading_observed = false;
   const int min_points = std::max(cfg.min_points, 2);
-  const int min_rank = fix_quality_rank(cfg.min_fix);
   Samples s;
-  int finite = 0;
-  for (int i = 0; i < window.size(); ++i) {
-    const GnssPoint& p = window[i];
-    const Eigen::Vector2d& a = antenna_in_key[static_cast<std::size_t>(i)];
-    if (!std::isfinite(p.t) || !std::isfinite(p.x) || !std::isfinite(p.y) || !a.allFinite())
-      continue;
-    ++finite;
-    if (fix_quality_rank(p.fix) < min_rank) continue;
-    if (s.n == 0) {
-      s.x0 = p.x;
-      s.y0 = p.y;
-    }
-    const double sigma = std::max(
-        std::isfinite(p.sigma) && p.sigma > 0.0 ? p.sigma : cfg.default_sigma_m, cfg.min_sigma_m);
-    s.t[s.n] = p.t;
-    s.f[s.n] = Eigen::Vector2d(p.x - s.x0, p.y - s.y0);
-    s.a[s.n] = a;
-    s.w[s.n] = 1.0 / (sigma * sigma);
-    const double thr = cfg.inlier_sigma_multiple * sigma;
-    s.thr2[s.n] = thr * thr;
-    s.index[s.n] = i;
-    ++s.n;
-  }
+  const PathErrorStatus gathered = gather_samples(window, antenna_in_key, t_key, cfg, s);
   f.points = s.n;
-  if (s.n < min_points) {
-    return fail(f, finite >= min_points ? PathErrorStatus::fix_quality_below_minimum
-                                        : PathErrorStatus::too_few_points);
-  }
-  for (int k = 1; k < s.n; ++k) {
-    if (s.t[k] - s.t[k - 1] > cfg.max_time_gap_s)
-      return fail(f, PathErrorStatus::time_gap_too_large);
-  }
-  if (!std::isfinite(t_key) || t_key < s.t[0] - cfg.max_extrapolation_s ||
-      t_key > s.t[s.n - 1] + cfg.max_extrapolation_s) {
-    return fail(f, PathErrorStatus::time_gap_too_large);
-  }
+  if (gathered != PathErrorStatus::ok) return fail(f, gathered);
   if (!std::isfinite(theta_hint)) return fail(f, PathErrorStatus::too_little_motion);
   // Each fix's vehicle position under the hinted heading, p_k = f_k − R(θ_hint) a_k: the same
   // point for every inlier, to within the hint's error times the track's small extent.
