@@ -324,20 +324,30 @@ PathError compute_path_error(const GnssWindow& teach, double t_m, DriveDirection
   return combine_window_fits(tf, fit_window(live, t_q, live_direction, cfg));
 }
 
-PathError combine_window_fits(const WindowFit& teach, const WindowFit& live) {
-  PathError e;
+namespace {
+
+// e carries both fits; false, with the failed window's status and side in e, when one failed.
+bool carry_fits(const WindowFit& teach, const WindowFit& live, PathError& e) {
   e.teach = teach;
   e.live = live;
   if (teach.status != PathErrorStatus::ok) {
     e.status = teach.status;
     e.side = WindowSide::teach;
-    return e;
+    return false;
   }
   if (live.status != PathErrorStatus::ok) {
     e.status = live.status;
     e.side = WindowSide::live;
-    return e;
+    return false;
   }
+  return true;
+}
+
+}  // namespace
+
+PathError combine_window_fits(const WindowFit& teach, const WindowFit& live) {
+  PathError e;
+  if (!carry_fits(teach, live, e)) return e;
   // eq. (7): r_q^{mq} = C_q0 (r_0^{m0} − r_0^{q0}); C_qm = C_q0 C_0m = Rz(θ_m − θ_q).
   const Eigen::Matrix2d Cq0 = rot2(live.theta).transpose();
   const Eigen::Vector2d d(teach.x - live.x, teach.y - live.y);
@@ -374,18 +384,7 @@ PathError combine_window_fits(const WindowFit& teach, const WindowFit& live) {
 
 PathError combine_position_only(const WindowFit& teach, const WindowFit& live) {
   PathError e;
-  e.teach = teach;
-  e.live = live;
-  if (teach.status != PathErrorStatus::ok) {
-    e.status = teach.status;
-    e.side = WindowSide::teach;
-    return e;
-  }
-  if (live.status != PathErrorStatus::ok) {
-    e.status = live.status;
-    e.side = WindowSide::live;
-    return e;
-  }
+  if (!carry_fits(teach, live, e)) return e;
   // g = C_m0 (f̄ − p_m): the live antenna's mean position in m's vehicle frame.
   const Eigen::Matrix2d Cm0 = rot2(teach.theta).transpose();
   const Eigen::Vector2d d(live.x - teach.x, live.y - teach.y);
