@@ -58,6 +58,13 @@ TEST(RelazyVo, RefusesBadInputsWithMessages) {
   r = run(kRelazy + " vo --camera kitti:" + dir + " --poses /nonexistent/dir/poses.txt");
   EXPECT_EQ(WEXITSTATUS(r.status), 2);
   EXPECT_NE(r.out.find("cannot write /nonexistent/dir/poses.txt"), std::string::npos) << r.out;
+  // A window VisualOdometry cannot hold is refused with the range, not clamped silently.
+  for (const char* w : {"0", "-3", "1", "17", "100000"}) {
+    r = run(kRelazy + " vo --camera kitti:" + dir + " --poses /tmp/relazy-vo-w.txt --window " + w);
+    EXPECT_NE(WEXITSTATUS(r.status), 0) << "--window " << w << ": " << r.out;
+    EXPECT_NE(r.out.find("--window"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("not in range 2 to 16"), std::string::npos) << r.out;
+  }
 }
 
 }  // namespace
