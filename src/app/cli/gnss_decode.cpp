@@ -172,7 +172,15 @@ void run(const Options& o) {
     relazy::cli::set_exit_code(2);
     return;
   }
-  const bool device = !is_stdin && S_ISCHR(st.st_mode);
+  // A serial device (a terminal) is read until interrupted and reopened when it goes away; any
+  // other input — a regular file, a pipe, a character device that is no terminal such as
+  // /dev/null — ends at its end of file (it used to be "reopened" for ever).
+  bool device = false;
+  if (!is_stdin && S_ISCHR(st.st_mode)) {
+    const int probe = ::open(o.input.c_str(), O_RDONLY | O_NOCTTY | O_NONBLOCK | O_CLOEXEC);
+    device = probe >= 0 && ::isatty(probe);
+    if (probe >= 0) ::close(probe);
+  }
   if (device && relazy::hal::baud_to_speed(o.baud) == 0) {
     std::fprintf(stderr, "relazy gnss decode: unsupported baud rate %d\n", o.baud);
     relazy::cli::set_exit_code(2);

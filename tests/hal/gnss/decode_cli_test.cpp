@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "tests/hal/gnss/capture_util.hpp"
+#include "tests/support/process.hpp"
 #include "tests/support/shared_data.hpp"
 #include "tests/support/temp_path.hpp"
 
@@ -173,6 +174,15 @@ TEST(GnssDecodeCli, DecodesNovatelAndUbxCaptures) {
   EXPECT_EQ(*test::json_field(u.lines[1], "source"), "ubx");
   EXPECT_EQ(*test::json_field(u.lines[1], "sigma_h"), "0.337");
   EXPECT_EQ(*test::json_field(u.lines[1], "lat"), "47.129092700");
+}
+
+// Issue 17 item 7: /dev/null is a character device but no terminal: it ends at EOF like an empty
+// file (it was "reopened" for ever).
+TEST(GnssDecodeCli, AnEmptyNonTerminalDeviceEndsAtItsEndOfFile) {
+  if (!have_binary()) GTEST_SKIP() << kBinary << " not built";
+  const auto r = relazy::test::run_command("timeout 20 " + kBinary + " gnss decode /dev/null");
+  EXPECT_EQ(WEXITSTATUS(r.status), 0) << "124: still running after 20 s\n" << r.out;
+  EXPECT_EQ(r.out.find("reopening"), std::string::npos) << r.out;
 }
 
 TEST(GnssDecodeCli, MissingInputIsAnErrorWithItsPath) {
