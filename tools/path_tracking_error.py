@@ -5,6 +5,7 @@ it. Inputs are relazy-sim --truth CSVs with columns t,x,y,yaw (and possibly more
 
 usage: tools/path_tracking_error.py TEACH_TRUTH.csv REPEAT_TRUTH.csv
 """
+import argparse
 import csv
 import math
 import sys
@@ -30,7 +31,18 @@ def lateral(p, path):
 
 
 def main():
-    teach, repeat = read(sys.argv[1]), read(sys.argv[2])
+    ap = argparse.ArgumentParser(
+        description="True path-tracking error of a repeat: the lateral distance of every repeat "
+        "ground-truth pose from the taught path (relazy-sim --truth CSVs, columns t,x,y,yaw).")
+    ap.add_argument("teach", help="relazy-sim --truth CSV of the teach run")
+    ap.add_argument("repeat", help="relazy-sim --truth CSV of the repeat run")
+    args = ap.parse_args()
+    try:
+        teach, repeat = read(args.teach), read(args.repeat)
+    except (OSError, KeyError, ValueError) as e:
+        ap.error(f"cannot read the truth CSVs: {e}")
+    if not teach:
+        ap.error(f"{args.teach}: no poses")
     # Thin the teach polyline to ~5 cm spacing (the plant logs at 100 Hz).
     path = [teach[0]]
     for p in teach[1:]:

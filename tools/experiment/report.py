@@ -129,9 +129,15 @@ def main():
     if args.jig:
         jigs = []
         for j in args.jig:
-            name, xy = j.split(":")
-            x, y = (float(v) for v in xy.split(","))
+            try:
+                name, xy = j.split(":")
+                x, y = (float(v) for v in xy.split(","))
+            except ValueError:
+                ap.error(f"--jig {j}: expected NAME:X,Y")
             jigs.append((name, x, y))
+    for need in ("teach-truth.csv", "repeats.csv"):
+        if not os.path.isfile(os.path.join(args.dir, need)):
+            ap.error(f"{args.dir}: no {need} (a directory written by tools/experiment/run.sh)")
 
     teach = read_truth(os.path.join(args.dir, "teach-truth.csv"))
     teach_len = path_length(teach)
