@@ -6,22 +6,14 @@
 #include <numbers>
 #include <numeric>
 
+#include "estimator/gnss/split_mix.hpp"
+
 namespace relazy::gnss {
 namespace {
 
 constexpr int kCap = GnssWindow::kCapacity;
 
-// splitmix64: a small, fast, seedable generator; the RANSAC draws depend only on the seed.
-struct SplitMix64 {
-  std::uint64_t state;
-  std::uint64_t next() {
-    std::uint64_t z = (state += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-  }
-  int below(int n) { return static_cast<int>(next() % static_cast<std::uint64_t>(n)); }
-};
+using detail::SplitMix64;
 
 // The usable fixes of a window in local coordinates (relative to the first one, for conditioning).
 struct Samples {
