@@ -69,6 +69,11 @@ dead_reckoning:
   sigma_tilt_rad_per_sqrt_m: 0.001
   no_wheels_sigma_translation_m_per_sqrt_s: 0.5   # no wheel odometry: per sqrt(second)
   no_wheels_sigma_rotation_rad_per_sqrt_s: 0.1
+localization:
+  # lazy: relazy, vision and lazy GNSS. The paper's baselines, for comparison on the same route
+  # (tools/experiment/run.sh): vo_only (no localization), gnss_only (no vision against the map),
+  # global_filter (one EKF over the UTM pose, as robot_localization + navsat_transform would).
+  method: lazy
 runtime:
   mlockall: false
   # The motor loop at real-time priority, so a busy machine (VO on both cores) cannot starve the

@@ -393,6 +393,11 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
                 d.no_wheels_sigma_rotation_rad_per_sqrt_s, 0.0, 5.0);
   }
   {
+    Section s = top.sub("localization");
+    s.get_one_of("method", c.localization.method,
+                 {"lazy", "vo_only", "gnss_only", "global_filter"});
+  }
+  {
     Section s = top.sub("runtime");
     s.get("mlockall", c.runtime.mlockall);
     s.get("log_dir", c.runtime.log_dir);

@@ -179,6 +179,17 @@ struct MapConfig {
   double keyframe_max_rotation_deg = 10.0;
 };
 
+// How a repeat localizes against the map (src/app/repeat_session.hpp). lazy is relazy; the others
+// are the paper's baselines, run on the same repeats by tools/experiment (issue 11):
+//   vo_only        no localization: T_qm carried by VO (or wheel odometry) along the teach edges;
+//   gnss_only      VO and the lazy GNSS term, no vision against the map;
+//   global_filter  one EKF over the vehicle's UTM pose (estimator/global/global_filter.hpp), as a
+//                  robot_localization + navsat_transform user would build it, following the
+//                  teach run's UTM track recorded by the same filter (needs GNSS in the teach).
+struct LocalizationConfig {
+  std::string method = "lazy";  // lazy | vo_only | gnss_only | global_filter
+};
+
 struct RuntimeConfig {
   bool mlockall = false;
   ThreadConfig camera, gnss, localization, motor;
@@ -203,6 +214,7 @@ struct RelazyConfig {
   JoystickConfig joystick;
   MapConfig map;
   DeadReckoningConfig dead_reckoning;
+  LocalizationConfig localization;
   RuntimeConfig runtime;
 };
 

@@ -53,6 +53,11 @@ TeachSessionConfig teach_session_config(const RelazyConfig& cfg) {
 
 RepeatSessionConfig repeat_session_config(const RelazyConfig& cfg) {
   RepeatSessionConfig rc;
+  const std::string& method = cfg.localization.method;
+  rc.method = method == "vo_only"         ? LocalizationMethod::vo_only
+              : method == "gnss_only"     ? LocalizationMethod::gnss_only
+              : method == "global_filter" ? LocalizationMethod::global_filter
+                                          : LocalizationMethod::lazy;
   rc.T_vehicle_camera = cfg.robot.T_vehicle_camera.matrix();
   rc.vo.features.max_features = cfg.camera.max_features;
   rc.vo.keyframes = keyframe_rules(cfg.map);

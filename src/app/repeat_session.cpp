@@ -20,6 +20,51 @@ vision::Descriptor to_vision(const std::array<std::uint8_t, 32>& d) {
   return out;
 }
 
+bool uses_vision(LocalizationMethod m) {
+  return m == LocalizationMethod::lazy;
+}
+bool uses_gnss_term(LocalizationMethod m) {
+  return m == LocalizationMethod::lazy || m == LocalizationMethod::gnss_only;
+}
+
+// A vehicle pose as the global filter's planar [x, y, ψ] (ψ the heading of its x axis).
+global::Vec3 planar(const lie::Mat4& T) {
+  return {T(0, 3), T(1, 3), std::atan2(T(1, 0), T(0, 0))};
+}
+
+lie::Mat4 from_planar(const global::Vec3& x) {
+  lie::Mat4 T = lie::Mat4::Identity();
+  const double c = std::cos(x.z()), s = std::sin(x.z());
+  T(0, 0) = c;
+  T(0, 1) = -s;
+  T(1, 0) = s;
+  T(1, 1) = c;
+  T(0, 3) = x.x();
+  T(1, 3) = x.y();
+  return T;
+}
+
+// The motion into a new frame as the filter's d (the new frame in the previous one) and Q, from
+// T_new_prev with its covariance (vehicle frames, left perturbation). T_prev_new = T_new_prev⁻¹
+// perturbed on the left, exp(ξ) T_prev_new, moves the new frame's position by ρ + φ × t and its
+// heading by φ_z (ξ = [ρ; φ] in the previous frame): d's error is A [ρx ρy φz] with
+// A = [1 0 -ty; 0 1 tx; 0 0 1].
+bool planar_motion(const lie::TransformWithCovariance& T_new_prev, global::Vec3& d,
+                   global::Mat3& Q) {
+  const lie::TransformWithCovariance T = lie::inverse(T_new_prev);
+  if (!T.T.allFinite() || !T.cov.allFinite()) return false;
+  d = planar(T.T);
+  global::Mat3 S;
+  const int idx[3] = {0, 1, 5};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) S(i, j) = T.cov(idx[i], idx[j]);
+  global::Mat3 A = global::Mat3::Identity();
+  A(0, 2) = -d.y();
+  A(1, 2) = d.x();
+  Q = A * S * A.transpose();
+  return true;
+}
+
 }  // namespace
 
 RepeatSession::RepeatSession(const RepeatSessionConfig& config, map::MapStore& store,
@@ -55,7 +100,8 @@ RepeatSession::RepeatSession(const RepeatSessionConfig& config, map::MapStore& s
       vertex_t_(2 * config.teach_window_vertices + 1),
       vertex_s_(2 * config.teach_window_vertices + 1),
       teach_poses_(2 * config.teach_window_vertices + 1),
-      live_poses_(kOdoHistory) {
+      live_poses_(kOdoHistory),
+      live_filter_(config.global_filter) {
   if (teach_vertices_ == 0)
     throw std::runtime_error(store.path() + ": run " + std::to_string(teach_run) +
                              " has no vertices");
@@ -70,6 +116,12 @@ RepeatSession::RepeatSession(const RepeatSessionConfig& config, map::MapStore& s
   lie::Mat6 cov0 = lie::Mat6::Zero();
   cov0.diagonal() << 0.25 * 0.25, 0.25 * 0.25, 0.1 * 0.1, 0.03 * 0.03, 0.03 * 0.03, 0.1 * 0.1;
   chain_.reset(m, lie::Mat4::Identity(), cov0);
+  if (config.method == LocalizationMethod::global_filter) {
+    build_teach_track();
+    // The same start: on the taught path at vertex m (its recorded UTM pose), as uncertain.
+    const global::Vec3 sd(cov0(0, 0), cov0(1, 1), cov0(5, 5));
+    live_filter_.reset(teach_utm_[m], sd.asDiagonal());
+  }
   cache_.prefetch(run_, m > config.teach_window_vertices ? m - config.teach_window_vertices : 0,
                   m + config.teach_window_vertices);
 }
@@ -116,6 +168,158 @@ void RepeatSession::add_gnss(const msg::GnssFix& fix, double t_s) {
   p.fix = fix.fix;
   p.s = live_distance_at(t_s);
   live_window_.push_live(p, config_.path_error.width_m);
+  if (config_.method == LocalizationMethod::global_filter &&
+      gnss::fix_quality_rank(fix.fix) >= gnss::fix_quality_rank(config_.path_error.min_fix) &&
+      std::isfinite(fix.sigma_h_m) && fix.sigma_h_m > 0.0) {
+    if (n_pending_ < kPendingFixes)
+      pending_[static_cast<std::size_t>(n_pending_++)] = {t_s, {p.x, p.y}, fix.sigma_h_m};
+    else
+      ++pending_dropped_;
+  }
+}
+
+void RepeatSession::build_teach_track() {
+  // Every teach vertex's time, fixes and edge, read once (before the repeat drives).
+  std::vector<global::TrackVertex> vertices(teach_vertices_);
+  std::vector<global::TrackFix> fixes;
+  map::Vertex v;
+  const int min_rank = gnss::fix_quality_rank(config_.path_error.min_fix);
+  for (std::uint32_t k = 0; k < teach_vertices_; ++k) {
+    if (!store_.load_vertex({run_, k}, v))
+      throw std::runtime_error("global_filter: " + store_.last_error());
+    global::TrackVertex& tv = vertices[k];
+    tv.t_s = v.t_s;
+    if (k > 0) {
+      if (const auto e = store_.temporal_edge({run_, k}))
+        tv.has_edge = planar_motion(to_vehicle(*e, T_vc_, T_cv_, Ad_vc_), tv.d, tv.Q);
+    }
+    for (const map::GnssPoint& g : v.gnss)
+      if (gnss::fix_quality_rank(g.fix) >= min_rank && g.sigma_m > 0.0)
+        fixes.push_back({g.t_s, {g.x_m, g.y_m}, g.sigma_m});
+  }
+  std::stable_sort(
+      fixes.begin(), fixes.end(),
+      [](const global::TrackFix& a, const global::TrackFix& b) { return a.t_s < b.t_s; });
+  teach_utm_.assign(teach_vertices_, global::Vec3::Zero());
+  std::vector<global::Mat3> covs(teach_vertices_);
+  const lie::Vec3 lever = config_.path_error.T_vehicle_antenna.topRightCorner<3, 1>();
+  if (!global::teach_utm_track(vertices, fixes, lever.head<2>(), config_.global_filter, teach_utm_,
+                               covs, &teach_track_report_))
+    throw std::runtime_error(
+        "localization.method global_filter: teach run " + std::to_string(run_) + " has " +
+        std::to_string(fixes.size()) +
+        " usable GNSS fixes, too few to give its vertices UTM poses (the heading needs " +
+        std::to_string(config_.global_filter.init_distance_m) + " m of GNSS course)");
+}
+
+bool RepeatSession::vehicle_at(double t, global::Vec3& T_q_vehicle) const {
+  if (odo_count_ == 0) return false;
+  const OdoSample& head = odo_[static_cast<std::size_t>(odo_head_)];
+  const lie::Mat4 T_q_world = lie::se3_inverse(head.T_world_vehicle);
+  const double max_gap = config_.path_error.max_time_gap_s;
+  if (t >= head.t) {
+    if (t - head.t > max_gap) return false;
+    T_q_vehicle.setZero();
+    return true;
+  }
+  // Newest first: the two samples around t, linear in x, y and ψ between them.
+  const OdoSample* newer = &head;
+  for (int i = 1; i < odo_count_; ++i) {
+    const OdoSample& o =
+        odo_[static_cast<std::size_t>((odo_head_ - i + kOdoHistory) % kOdoHistory)];
+    if (o.t <= t) {
+      if (newer->t - o.t > max_gap) return false;
+      const global::Vec3 a = planar(T_q_world * o.T_world_vehicle);
+      const global::Vec3 b = planar(T_q_world * newer->T_world_vehicle);
+      const double w = newer->t > o.t ? (t - o.t) / (newer->t - o.t) : 0.0;
+      T_q_vehicle = a + w * (b - a);
+      T_q_vehicle.z() = a.z() + w * global::wrap_angle(b.z() - a.z());
+      return true;
+    }
+    newer = &o;
+  }
+  return false;  // older than the odometry history
+}
+
+void RepeatSession::localize_global(const vision::VoResult& r, double t_q, KeyframeReport& rep) {
+  const vision::Keyframe& kf = *r.keyframe;
+  rep.match = {};
+  rep.gnss = {};
+  rep.gnss_share = {};
+  rep.filter_fixes_used = rep.filter_fixes_gated = rep.filter_fixes_skipped = 0;
+  rep.filter_max_nis = 0.0;
+  if (kf.has_edge) {
+    global::Vec3 d;
+    global::Mat3 Q;
+    if (planar_motion(to_vehicle(kf.T_k_km1, T_vc_, T_cv_, Ad_vc_), d, Q))
+      live_filter_.predict(d, Q);
+    else  // a non-finite edge: the motion is unknown, only bounded (as the chain does)
+      live_filter_.predict(global::Vec3::Zero(), global::unknown_motion());
+  }
+  // The fixes up to this keyframe, each with the antenna where the VO poses put it at its time.
+  const bool head_is_q = odo_count_ > 0 && odo_[static_cast<std::size_t>(odo_head_)].t == t_q;
+  const lie::Vec3 lever3 = config_.path_error.T_vehicle_antenna.topRightCorner<3, 1>();
+  const global::Vec2 lever(lever3.x(), lever3.y());
+  int kept = 0;
+  for (int i = 0; i < n_pending_; ++i) {
+    const PendingFix f = pending_[static_cast<std::size_t>(i)];
+    if (f.t > t_q) {
+      pending_[static_cast<std::size_t>(kept++)] = f;  // for the next keyframe
+      continue;
+    }
+    global::Vec3 T_q_v = global::Vec3::Zero();
+    if (!head_is_q || !vehicle_at(f.t, T_q_v)) {
+      ++rep.filter_fixes_skipped;
+      continue;
+    }
+    const global::UpdateResult u =
+        live_filter_.update(f.z, f.sigma, global::antenna_in_reference(T_q_v, lever));
+    if (u.status == global::UpdateStatus::used) {
+      ++rep.filter_fixes_used;
+      rep.filter_max_nis = std::max(rep.filter_max_nis, u.nis);
+    } else if (u.status == global::UpdateStatus::gated) {
+      ++rep.filter_fixes_gated;
+    }
+  }
+  n_pending_ = kept;
+
+  // The teach vertex nearest the live UTM pose, searched along the path from the current one.
+  const global::Vec3& x = live_filter_.x();
+  auto dist2 = [&](std::uint32_t k) {
+    return (teach_utm_[k].head<2>() - x.head<2>()).squaredNorm();
+  };
+  std::uint32_t m = chain_.vertex();
+  for (int step = 0; step < 64 && m + 1 < teach_vertices_ && dist2(m + 1) < dist2(m); ++step) ++m;
+  if (m == chain_.vertex())
+    for (int step = 0; step < 64 && m > 0 && dist2(m - 1) < dist2(m); ++step) --m;
+
+  // T_qm = T_{utm,q}⁻¹ T_{utm,m}; its left perturbation is minus the live pose's error in q's
+  // frame: Σ = B P Bᵀ, B = blockdiag(R(ψ_q)ᵀ, 1).
+  const lie::Mat4 T_qm = from_planar(global::between(x, teach_utm_[m]));
+  global::Mat3 B = global::Mat3::Identity();
+  const double c = std::cos(x.z()), s = std::sin(x.z());
+  B.topLeftCorner<2, 2>() << c, s, -s, c;
+  const global::Mat3 P = B * live_filter_.P() * B.transpose();
+  lie::Mat6 cov = lie::Mat6::Zero();
+  const int idx[3] = {0, 1, 5};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) cov(idx[i], idx[j]) = P(i, j);
+  cov(2, 2) = kGlobalFilterZSigma * kGlobalFilterZSigma;
+  cov(3, 3) = cov(4, 4) = kGlobalFilterTiltSigma * kGlobalFilterTiltSigma;
+  chain_.reset(m, T_qm, cov);
+
+  rep.localization = {};
+  rep.localization.T_qm = T_qm;
+  rep.localization.cov = cov;
+  rep.localization.source = rep.filter_fixes_used > 0 ? msg::LocalizationSource::gnss
+                                                      : msg::LocalizationSource::dead_reckoning;
+  rep.localization.gnss_used = rep.filter_fixes_used > 0;
+  rep.localization.non_finite = !T_qm.allFinite() || !cov.allFinite();
+  rep.localization.safe =
+      !rep.localization.non_finite &&
+      localization::position_sigma(cov) <= config_.localizer.max_position_sigma_m;
+  last_source_ = rep.localization.source;
+  last_safe_ = rep.localization.safe;
 }
 
 void RepeatSession::build_teach_window(std::uint32_t m, double* t_m) {
@@ -220,12 +424,47 @@ gnss::PathError RepeatSession::odometry_path_error(double t_m, double t_q) {
 
 void RepeatSession::localize_keyframe(const vision::VoResult& r, double t_q, KeyframeReport& rep) {
   const msg::MonoNs t0 = msg::mono_now_ns();
+  if (config_.method == LocalizationMethod::global_filter) {
+    localize_global(r, t_q, rep);
+    keyframe_latency_.record_ns(msg::mono_now_ns() - t0);
+    return;
+  }
   const vision::Keyframe& kf = *r.keyframe;
   if (kf.has_edge) chain_.propagate(to_vehicle(kf.T_k_km1, T_vc_, T_cv_, Ad_vc_));
   chain_.advance_to_nearest(
       [this](std::uint32_t k, lie::TransformWithCovariance& e) { return teach_edge(k, e); });
   const std::uint32_t m = chain_.vertex();
+  // The baselines leave out vision (gnss_only, vo_only) or the GNSS term (vo_only).
+  if (uses_vision(config_.method))
+    match_vision(kf, m, rep);
+  else
+    rep.match = {};
+  if (uses_gnss_term(config_.method)) {
+    gnss_path_error(m, t_q, rep);
+  } else {
+    rep.gnss = {};
+    rep.gnss_share = {};
+  }
 
+  localization::LocalizationInput in;
+  in.T_qm_prior = chain_.T_qm();
+  in.cov_prior = chain_.cov();
+  in.matches = {matches_.data(), static_cast<std::size_t>(rep.match.inliers)};
+  in.gnss = &rep.gnss;
+  if (rep.gnss.valid())
+    rep.gnss_share =
+        gnss_ledger_.share(rep.gnss, teach_window_, live_window_, s_now_, in.cov_prior);
+  in.gnss_share = rep.gnss_share;
+  rep.localization = localizer_.localize(in);
+  chain_.correct(rep.localization.T_qm, rep.localization.cov);
+  if (rep.localization.gnss_used)
+    gnss_ledger_.commit(rep.gnss, teach_window_, live_window_, s_now_, chain_.cov());
+  last_source_ = rep.localization.source;
+  last_safe_ = rep.localization.safe;
+  keyframe_latency_.record_ns(msg::mono_now_ns() - t0);
+}
+
+void RepeatSession::match_vision(const vision::Keyframe& kf, std::uint32_t m, KeyframeReport& rep) {
   // Vision: vertex m's landmarks against the live keyframe's.
   int n_map = 0;
   if (const map::CachedVertex* v = cache_.find({run_, m})) {
@@ -249,7 +488,9 @@ void RepeatSession::localize_keyframe(const vision::VoResult& r, double t_q, Key
   rep.match = matcher_.match({map_points_.data(), static_cast<std::size_t>(n_map)},
                              {map_desc_.data(), static_cast<std::size_t>(n_map)}, live_,
                              &T_cc_prior, matches_);
+}
 
+void RepeatSession::gnss_path_error(std::uint32_t m, double t_q, KeyframeReport& rep) {
   // GNSS: teach window around m, live window of the last width metres.
   double t_m = 0.0;
   build_teach_window(m, &t_m);
@@ -264,23 +505,6 @@ void RepeatSession::localize_keyframe(const vision::VoResult& r, double t_q, Key
         speed_sign_ < 0 ? gnss::DriveDirection::reverse : gnss::DriveDirection::forward,
         config_.path_error);
   }
-
-  localization::LocalizationInput in;
-  in.T_qm_prior = chain_.T_qm();
-  in.cov_prior = chain_.cov();
-  in.matches = {matches_.data(), static_cast<std::size_t>(rep.match.inliers)};
-  in.gnss = &rep.gnss;
-  if (rep.gnss.valid())
-    rep.gnss_share =
-        gnss_ledger_.share(rep.gnss, teach_window_, live_window_, s_now_, in.cov_prior);
-  in.gnss_share = rep.gnss_share;
-  rep.localization = localizer_.localize(in);
-  chain_.correct(rep.localization.T_qm, rep.localization.cov);
-  if (rep.localization.gnss_used)
-    gnss_ledger_.commit(rep.gnss, teach_window_, live_window_, s_now_, chain_.cov());
-  last_source_ = rep.localization.source;
-  last_safe_ = rep.localization.safe;
-  keyframe_latency_.record_ns(msg::mono_now_ns() - t0);
 }
 
 msg::LocalizationEstimate RepeatSession::process(const vision::StereoInput& in, bool* is_keyframe,

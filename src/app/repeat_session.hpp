@@ -26,6 +26,24 @@
 // Between keyframes the estimate is the keyframe's T_qm composed with VO's frame-to-keyframe
 // motion, so the tracker sees a fresh estimate every frame.
 //
+// Baselines (config localization.method, issue 11), on the same frames and fixes, through the same
+// tracker input:
+//   vo_only        steps 2-4 skipped: T_qm is the chain's prior, carried by VO (or wheel odometry)
+//                  along the teach edges from the start; source dead_reckoning.
+//   gnss_only      step 2 skipped: prior + lazy GNSS term.
+//   global_filter  steps 2-4 replaced by a global-frame EKF (estimator/global/global_filter.hpp):
+//                  at construction the same filter is run over the teach run's edges and logged
+//                  fixes, giving each teach vertex the UTM pose a navsat_transform user would have
+//                  recorded (estimator/global/teach_track.hpp); live, the filter starts at the
+//                  start vertex's recorded pose with the chain's start uncertainty, predicts with
+//                  each keyframe's VO edge and takes the fixes since the last keyframe (min_fix
+//                  and better, each with the antenna where the frames' VO poses put it at the
+//                  fix's time). T_qm is then the live UTM pose relative to the recorded UTM pose
+//                  of the teach vertex nearest it, with the filter's covariance (x, y, yaw; z,
+//                  roll, pitch given kGlobalFilterTiltSigma): a frame offset between teach and
+//                  repeat, or a jump when GNSS returns, goes straight into T_qm. Source gnss when
+//                  a fix was used at the keyframe, else dead_reckoning.
+//
 // Frames: map vertices and VO keyframes are left camera frames; T_qm, the chain, GNSS and the
 // tracker use vehicle frames (x forward, y left, z up); config.T_vehicle_camera converts (the
 // same camera mounting is assumed for teach and repeat).
@@ -36,8 +54,11 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <vector>
 
+#include "estimator/global/global_filter.hpp"
+#include "estimator/global/teach_track.hpp"
 #include "estimator/gnss/gnss_window.hpp"
 #include "estimator/gnss/information_ledger.hpp"
 #include "estimator/gnss/motion_window.hpp"
@@ -55,7 +76,12 @@
 
 namespace relazy::app {
 
+// config localization.method.
+enum class LocalizationMethod : std::uint8_t { lazy, vo_only, gnss_only, global_filter };
+
 struct RepeatSessionConfig {
+  LocalizationMethod method = LocalizationMethod::lazy;
+  global::GlobalFilterConfig global_filter;
   vision::VoConfig vo;
   localization::LocalizerConfig localizer;  // camera and T_vehicle_camera are filled in
   localization::MapMatcherConfig matcher;
@@ -75,6 +101,10 @@ struct KeyframeReport {
   gnss::GnssTermShare gnss_share;  // the term's information new to the prior (step 4)
   localization::LocalizationResult localization;
   int teach_fixes = 0, live_fixes = 0;
+  // global_filter: this keyframe's fixes used / refused by the gate / without a pose at their time,
+  // and the largest normalised innovation squared of those used.
+  int filter_fixes_used = 0, filter_fixes_gated = 0, filter_fixes_skipped = 0;
+  double filter_max_nis = 0.0;
 };
 
 class RepeatSession {
@@ -106,10 +136,24 @@ class RepeatSession {
   double travelled_m() const { return s_now_; }
   bool vo_tracking() const { return last_vo_status_ == vision::VoStatus::kTracking; }
   const vision::VisualOdometry& vo() const { return *vo_; }
+  LocalizationMethod method() const { return config_.method; }
+  // global_filter: the teach run's UTM track (one pose per teach vertex) and how it was made.
+  std::span<const global::Vec3> teach_utm_track() const { return teach_utm_; }
+  const global::TeachTrackReport& teach_track_report() const { return teach_track_report_; }
+  const global::GlobalFilter& global_filter() const { return live_filter_; }
+
+  // z, roll and pitch of the global filter's T_qm, which its planar state does not estimate: as
+  // liberal as the GNSS term's defaults (m, rad).
+  static constexpr double kGlobalFilterZSigma = 1.0, kGlobalFilterTiltSigma = 0.1745;
 
  private:
   bool teach_edge(std::uint32_t k, lie::TransformWithCovariance& out);  // T_{k+1,k}, vehicle
   void localize_keyframe(const vision::VoResult& r, double t_q, KeyframeReport& rep);
+  void match_vision(const vision::Keyframe& kf, std::uint32_t m, KeyframeReport& rep);
+  void gnss_path_error(std::uint32_t m, double t_q, KeyframeReport& rep);
+  void build_teach_track();
+  void localize_global(const vision::VoResult& r, double t_q, KeyframeReport& rep);
+  bool vehicle_at(double t, global::Vec3& T_q_vehicle) const;  // planar, in keyframe q's frame
   void build_teach_window(std::uint32_t m, double* t_m);
   gnss::PathError odometry_path_error(double t_m, double t_q);
   double live_distance_at(double t) const;
@@ -161,6 +205,21 @@ class RepeatSession {
   vision::VoStatus last_vo_status_ = vision::VoStatus::kBadInput;
 
   msg::LatencyHistogram keyframe_latency_;
+
+  // global_filter: the teach vertices' UTM poses, the live filter, and the fixes not yet used
+  // (arrived since the last keyframe), a fixed ring.
+  std::vector<global::Vec3> teach_utm_;
+  global::TeachTrackReport teach_track_report_;
+  global::GlobalFilter live_filter_;
+  struct PendingFix {
+    double t = 0.0;
+    global::Vec2 z = global::Vec2::Zero();
+    double sigma = 0.0;
+  };
+  static constexpr int kPendingFixes = 64;
+  std::array<PendingFix, kPendingFixes> pending_{};
+  int n_pending_ = 0;
+  std::uint64_t pending_dropped_ = 0;  // fixes beyond kPendingFixes between two keyframes
 };
 
 }  // namespace relazy::app

@@ -100,6 +100,25 @@ TEST(Config, GnssWindowModelAndMinimumFixReachTheRepeatSession) {
                "robot.yaml:2: gnss.window_model: must be one of: odometry, constant_velocity");
 }
 
+TEST(Config, LocalizationMethodSelectsTheRepeatsBaseline) {
+  EXPECT_EQ(parse_config("", "empty.yaml").localization.method, "lazy");
+  EXPECT_EQ(repeat_session_config(parse_config("", "empty.yaml")).method, LocalizationMethod::lazy);
+  const std::pair<const char*, LocalizationMethod> methods[] = {
+      {"lazy", LocalizationMethod::lazy},
+      {"vo_only", LocalizationMethod::vo_only},
+      {"gnss_only", LocalizationMethod::gnss_only},
+      {"global_filter", LocalizationMethod::global_filter}};
+  for (const auto& [name, m] : methods) {
+    const RelazyConfig c =
+        parse_config(std::string("localization:\n  method: ") + name + "\n", "robot.yaml");
+    EXPECT_EQ(repeat_session_config(c).method, m) << name;
+  }
+  expect_error("localization:\n  method: ekf\n",
+               "robot.yaml:2: localization.method: must be one of: lazy, vo_only, gnss_only, "
+               "global_filter");
+  expect_error("localization:\n  mode: lazy\n", "robot.yaml:2: localization.mode: unknown key");
+}
+
 TEST(Config, InputLogLimits) {
   const RelazyConfig c =
       parse_config("runtime:\n  log_max_mb: 500\n  log_dir_max_mb: 2000\n", "robot.yaml");
