@@ -171,10 +171,12 @@ void RepeatSession::add_gnss(const msg::GnssFix& fix, double t_s) {
   if (config_.method == LocalizationMethod::global_filter &&
       gnss::fix_quality_rank(fix.fix) >= gnss::fix_quality_rank(config_.path_error.min_fix) &&
       std::isfinite(fix.sigma_h_m) && fix.sigma_h_m > 0.0) {
-    if (n_pending_ < kPendingFixes)
-      pending_[static_cast<std::size_t>(n_pending_++)] = {t_s, {p.x, p.y}, fix.sigma_h_m};
-    else
+    if (n_pending_ == kPendingFixes) {  // full (frames stopped coming): the oldest goes
+      std::move(pending_.begin() + 1, pending_.end(), pending_.begin());
+      --n_pending_;
       ++pending_dropped_;
+    }
+    pending_[static_cast<std::size_t>(n_pending_++)] = {t_s, {p.x, p.y}, fix.sigma_h_m};
   }
 }
 
@@ -213,13 +215,13 @@ void RepeatSession::build_teach_track() {
 }
 
 bool RepeatSession::vehicle_at(double t, global::Vec3& T_q_vehicle) const {
-  if (odo_count_ == 0) return false;
-  const OdoSample& head = odo_[static_cast<std::size_t>(odo_head_)];
-  const lie::Mat4 T_q_world = lie::se3_inverse(head.T_world_vehicle);
+  if (odo_count_ == 0 || !q_pose_valid_) return false;
+  const lie::Mat4 T_q_world = lie::se3_inverse(T_world_q_);
   const double max_gap = config_.path_error.max_time_gap_s;
+  const OdoSample& head = odo_[static_cast<std::size_t>(odo_head_)];
   if (t >= head.t) {
     if (t - head.t > max_gap) return false;
-    T_q_vehicle.setZero();
+    T_q_vehicle = planar(T_q_world * head.T_world_vehicle);
     return true;
   }
   // Newest first: the two samples around t, linear in x, y and ψ between them.
@@ -241,40 +243,27 @@ bool RepeatSession::vehicle_at(double t, global::Vec3& T_q_vehicle) const {
   return false;  // older than the odometry history
 }
 
-void RepeatSession::localize_global(const vision::VoResult& r, double t_q, KeyframeReport& rep) {
-  const vision::Keyframe& kf = *r.keyframe;
-  rep.match = {};
-  rep.gnss = {};
-  rep.gnss_share = {};
-  rep.filter_fixes_used = rep.filter_fixes_gated = rep.filter_fixes_skipped = 0;
-  rep.filter_max_nis = 0.0;
-  if (kf.has_edge) {
-    global::Vec3 d;
-    global::Mat3 Q;
-    if (planar_motion(to_vehicle(kf.T_k_km1, T_vc_, T_cv_, Ad_vc_), d, Q))
-      live_filter_.predict(d, Q);
-    else  // a non-finite edge: the motion is unknown, only bounded (as the chain does)
-      live_filter_.predict(global::Vec3::Zero(), global::unknown_motion());
-  }
-  // The fixes up to this keyframe, each with the antenna where the VO poses put it at its time.
-  const bool head_is_q = odo_count_ > 0 && odo_[static_cast<std::size_t>(odo_head_)].t == t_q;
+int RepeatSession::apply_pending_fixes(double t_now, KeyframeReport& rep) {
+  // Each fix measures keyframe q's pose through the antenna where the frames' VO poses put it
+  // at the fix's time (relative to q): the filter's state stays q's until the next keyframe.
   const lie::Vec3 lever3 = config_.path_error.T_vehicle_antenna.topRightCorner<3, 1>();
   const global::Vec2 lever(lever3.x(), lever3.y());
-  int kept = 0;
+  int kept = 0, used = 0;
   for (int i = 0; i < n_pending_; ++i) {
     const PendingFix f = pending_[static_cast<std::size_t>(i)];
-    if (f.t > t_q) {
-      pending_[static_cast<std::size_t>(kept++)] = f;  // for the next keyframe
+    if (f.t > t_now) {
+      pending_[static_cast<std::size_t>(kept++)] = f;  // not yet: the odometry has not got there
       continue;
     }
     global::Vec3 T_q_v = global::Vec3::Zero();
-    if (!head_is_q || !vehicle_at(f.t, T_q_v)) {
+    if (!vehicle_at(f.t, T_q_v)) {
       ++rep.filter_fixes_skipped;
       continue;
     }
     const global::UpdateResult u =
         live_filter_.update(f.z, f.sigma, global::antenna_in_reference(T_q_v, lever));
     if (u.status == global::UpdateStatus::used) {
+      ++used;
       ++rep.filter_fixes_used;
       rep.filter_max_nis = std::max(rep.filter_max_nis, u.nis);
     } else if (u.status == global::UpdateStatus::gated) {
@@ -282,7 +271,10 @@ void RepeatSession::localize_global(const vision::VoResult& r, double t_q, Keyfr
     }
   }
   n_pending_ = kept;
+  return used;
+}
 
+void RepeatSession::publish_global(bool corrected, KeyframeReport& rep) {
   // The teach vertex nearest the live UTM pose, searched along the path from the current one.
   const global::Vec3& x = live_filter_.x();
   auto dist2 = [&](std::uint32_t k) {
@@ -311,15 +303,37 @@ void RepeatSession::localize_global(const vision::VoResult& r, double t_q, Keyfr
   rep.localization = {};
   rep.localization.T_qm = T_qm;
   rep.localization.cov = cov;
-  rep.localization.source = rep.filter_fixes_used > 0 ? msg::LocalizationSource::gnss
-                                                      : msg::LocalizationSource::dead_reckoning;
-  rep.localization.gnss_used = rep.filter_fixes_used > 0;
+  rep.localization.source =
+      corrected ? msg::LocalizationSource::gnss : msg::LocalizationSource::dead_reckoning;
+  rep.localization.gnss_used = corrected;
   rep.localization.non_finite = !T_qm.allFinite() || !cov.allFinite();
   rep.localization.safe =
       !rep.localization.non_finite &&
       localization::position_sigma(cov) <= config_.localizer.max_position_sigma_m;
   last_source_ = rep.localization.source;
   last_safe_ = rep.localization.safe;
+}
+
+void RepeatSession::localize_global(const vision::VoResult& r, double t_q, KeyframeReport& rep) {
+  const vision::Keyframe& kf = *r.keyframe;
+  rep.match = {};
+  rep.gnss = {};
+  rep.gnss_share = {};
+  rep.filter_fixes_used = rep.filter_fixes_gated = rep.filter_fixes_skipped = 0;
+  rep.filter_max_nis = 0.0;
+  if (kf.has_edge) {
+    global::Vec3 d;
+    global::Mat3 Q;
+    if (planar_motion(to_vehicle(kf.T_k_km1, T_vc_, T_cv_, Ad_vc_), d, Q))
+      live_filter_.predict(d, Q);
+    else  // a non-finite edge: the motion is unknown, only bounded (as the chain does)
+      live_filter_.predict(global::Vec3::Zero(), global::unknown_motion());
+  }
+  // The filter's state is now keyframe q's pose; q's pose in VO's world frame relates the fixes'
+  // antenna positions to it (none when VO had no pose for this frame: fixes wait or are skipped).
+  q_pose_valid_ = odo_count_ > 0 && odo_[static_cast<std::size_t>(odo_head_)].t == t_q;
+  if (q_pose_valid_) T_world_q_ = odo_[static_cast<std::size_t>(odo_head_)].T_world_vehicle;
+  publish_global(apply_pending_fixes(t_q, rep) > 0, rep);
 }
 
 void RepeatSession::build_teach_window(std::uint32_t m, double* t_m) {
@@ -546,6 +560,10 @@ msg::LocalizationEstimate RepeatSession::process(const vision::StereoInput& in, 
     est.T_qm = chain_.T_qm();
     est.cov_T_qm = chain_.cov();
   } else {
+    // global_filter: the fixes that arrived since, as robot_localization takes each fix.
+    if (config_.method == LocalizationMethod::global_filter && n_pending_ > 0 &&
+        apply_pending_fixes(in.t_s, rep) > 0)
+      publish_global(true, rep);
     // This frame = the keyframe's estimate carried by VO's frame-to-keyframe motion.
     const lie::TransformWithCovariance T_fq = to_vehicle(r.T_ck, T_vc_, T_cv_, Ad_vc_);
     const auto T_fm = lie::compose(T_fq, {chain_.T_qm(), chain_.cov()});

@@ -36,13 +36,14 @@
 //                  fixes, giving each teach vertex the UTM pose a navsat_transform user would have
 //                  recorded (estimator/global/teach_track.hpp); live, the filter starts at the
 //                  start vertex's recorded pose with the chain's start uncertainty, predicts with
-//                  each keyframe's VO edge and takes the fixes since the last keyframe (min_fix
-//                  and better, each with the antenna where the frames' VO poses put it at the
-//                  fix's time). T_qm is then the live UTM pose relative to the recorded UTM pose
-//                  of the teach vertex nearest it, with the filter's covariance (x, y, yaw; z,
-//                  roll, pitch given kGlobalFilterTiltSigma): a frame offset between teach and
-//                  repeat, or a jump when GNSS returns, goes straight into T_qm. Source gnss when
-//                  a fix was used at the keyframe, else dead_reckoning.
+//                  each keyframe's VO edge, and takes every fix (min_fix and better) at the next
+//                  frame, standing or driving, with the antenna where the frames' VO poses put it
+//                  at the fix's time relative to the keyframe (the state stays the keyframe's).
+//                  T_qm is then the live UTM pose relative to the recorded UTM pose of the teach
+//                  vertex nearest it, with the filter's covariance (x, y, yaw; z, roll, pitch given
+//                  kGlobalFilterTiltSigma): a frame offset between teach and repeat, or a jump when
+//                  GNSS returns, goes straight into T_qm. Source gnss from a frame where a fix was
+//                  used; dead_reckoning from a keyframe where none was.
 //
 // Frames: map vertices and VO keyframes are left camera frames; T_qm, the chain, GNSS and the
 // tracker use vehicle frames (x forward, y left, z up); config.T_vehicle_camera converts (the
@@ -153,6 +154,8 @@ class RepeatSession {
   void gnss_path_error(std::uint32_t m, double t_q, KeyframeReport& rep);
   void build_teach_track();
   void localize_global(const vision::VoResult& r, double t_q, KeyframeReport& rep);
+  int apply_pending_fixes(double t_now, KeyframeReport& rep);  // fixes used
+  void publish_global(bool corrected, KeyframeReport& rep);    // the filter's pose as T_qm
   bool vehicle_at(double t, global::Vec3& T_q_vehicle) const;  // planar, in keyframe q's frame
   void build_teach_window(std::uint32_t m, double* t_m);
   gnss::PathError odometry_path_error(double t_m, double t_q);
@@ -219,7 +222,9 @@ class RepeatSession {
   static constexpr int kPendingFixes = 64;
   std::array<PendingFix, kPendingFixes> pending_{};
   int n_pending_ = 0;
-  std::uint64_t pending_dropped_ = 0;  // fixes beyond kPendingFixes between two keyframes
+  std::uint64_t pending_dropped_ = 0;            // the oldest, when kPendingFixes wait (no frames)
+  lie::Mat4 T_world_q_ = lie::Mat4::Identity();  // keyframe q in VO's world frame
+  bool q_pose_valid_ = false;
 };
 
 }  // namespace relazy::app

@@ -1,8 +1,8 @@
 // The paper's baselines (config localization.method, issue 11) run a repeat end to end on real
 // stereo: teach KITTI 06's even frames with GNSS fixes, repeat from the same start (frame 0) on
-// the odd frames with GNSS and wheel odometry through the runtime's LocalizationPipeline + InputRecorder, once per method. Each must
-// give finite estimates near the truth with the sources it can truthfully claim, and replay bit
-// for bit (the pipeline is shared with `relazy replay`).
+// the odd frames with GNSS and wheel odometry through the runtime's LocalizationPipeline +
+// InputRecorder, once per method. Each must give finite estimates near the truth with the sources
+// it can truthfully claim, and replay bit for bit (the pipeline is shared with `relazy replay`).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -11,6 +11,8 @@
 #include <fstream>
 #include <sstream>
 #include <vector>
+
+#include <Eigen/Geometry>
 
 #include "estimator/gnss/utm.hpp"
 #include "src/app/input_recorder.hpp"
@@ -197,6 +199,45 @@ TEST_P(Baselines, RepeatKittiWithFiniteEstimatesTruthfulSourcesAndABitIdenticalR
   EXPECT_EQ(rep.compared, 26u);
   EXPECT_EQ(rep.differ, 0u);
   EXPECT_EQ(rep.unchecked, 0u);
+
+  if (method != "global_filter") return;
+  // Standing at the start (the same image, no keyframe after the first), the global filter takes
+  // each fix as it comes, as robot_localization does: here fixes 0.3 m left of the start vertex.
+  map::MapStore store(map, map::MapStore::Mode::read_only);
+  LocalizationPipeline standing(cfg, RunMode::repeat, store, 0, cam);
+  const Eigen::Vector2d left_of_start = en[0] + Eigen::Vector2d(0.0, 0.3);
+  msg::LocalizationEstimate last;
+  int keyframes = 0;
+  for (int f = 0; f < 20; ++f) {
+    const msg::MonoNs t = 90'000'000'000 + static_cast<msg::MonoNs>(f) * 100'000'000;
+    msg::GnssFix g;
+    g.t_mono = t - 20'000'000;
+    ASSERT_TRUE(utm.reverse(left_of_start.x(), left_of_start.y(), g.lat_deg, g.lon_deg));
+    g.fix = msg::FixType::rtk_fixed;
+    g.sigma_h_m = 0.02;
+    standing.add_gnss(g);
+    msg::StereoFrame m = kitti.frames[0];
+    m.t_mono = t;
+    const FrameOutcome out = standing.process(m, kitti.left[0], kitti.right[0], nullptr);
+    keyframes += out.keyframe;
+    last = out.estimate;
+    if (f >= 2) {
+      EXPECT_EQ(last.source, LocalizationSource::gnss) << "frame " << f;
+    }
+  }
+  EXPECT_EQ(keyframes, 1);
+  EXPECT_EQ(last.vertex_index, 0u);
+  // T_qm: vertex 0's recorded UTM pose seen from the vehicle where the fixes put it, with the
+  // recorded heading (standing still does not observe it, so its σ stays the start's 0.1 rad).
+  const global::Vec3 v0 = standing.repeat()->teach_utm_track()[0];
+  const Eigen::Vector2d expected = Eigen::Rotation2Dd(-v0.z()) * (v0.head<2>() - left_of_start);
+  EXPECT_NEAR(expected.y(), -0.3,
+              0.05);  // 0.3 m to the right of the vehicle, give or take the track
+  EXPECT_NEAR(last.T_qm(0, 3), expected.x(), 0.01);
+  EXPECT_NEAR(last.T_qm(1, 3), expected.y(), 0.01);
+  EXPECT_LT(std::sqrt(last.cov_T_qm(1, 1)), 0.02);
+  EXPECT_NEAR(std::sqrt(last.cov_T_qm(5, 5)), 0.1, 0.01);
+  EXPECT_TRUE(last.safe);
 }
 
 INSTANTIATE_TEST_SUITE_P(Methods, Baselines,
