@@ -153,7 +153,7 @@ void MotorThread::cycle(msg::MonoNs now) {
       have_est_ = true;
       if (mail.source == msg::LocalizationSource::vision ||
           mail.source == msg::LocalizationSource::gnss ||
-          mail.source == msg::LocalizationSource::vision_gnss)
+          mail.source == msg::LocalizationSource::vision_gnss || cfg_.start_prior_is_localization)
         localized_ = true;
       est_invalid_ = false;
       new_est = true;

@@ -79,6 +79,12 @@ struct MotorThreadConfig {
   int max_send_failures = 10;
   int max_rx_frames = 64;
   int flood_cycles = 25;
+  // A repeat starts only once vision or GNSS has matched (not-localized). Two baselines
+  // (localization.method) cannot match standing at the start: vo_only has neither sensor, and
+  // gnss_only's lazy GNSS term comes with keyframes, which come only with motion. Their robot is
+  // placed at the path's start and told so, and that start is its localization: true drives it
+  // on the prior from the start (σ and every other limit still stop it).
+  bool start_prior_is_localization = false;
 };
 
 struct MotorThreadStats {

@@ -467,6 +467,8 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     mc.max_send_failures = cfg.can.max_send_failures;
     mc.max_rx_frames = cfg.can.max_rx_frames_per_cycle;
     mc.flood_cycles = cfg.can.flood_cycles;
+    mc.start_prior_is_localization =
+        cfg.localization.method == "vo_only" || cfg.localization.method == "gnss_only";
     // The dead-man (safety.deadman_device): held, or the robot stops, in teach and repeat.
     mc.safety.deadman_required = !cfg.safety.deadman_device.empty();
     mc.joystick = joystick_mapping(cfg.joystick);

@@ -60,8 +60,9 @@ class LockstepBus final : public hal::can::CanBus {
   hal::can::UdpCanBus& inner_;
 };
 
-MotorThreadConfig config() {
+MotorThreadConfig config(bool start_prior_is_localization = false) {
   MotorThreadConfig c;
+  c.start_prior_is_localization = start_prior_is_localization;
   auto& m = c.master;
   m.n_drives = 2;
   m.drives[0] = control::DriveSpec{1, control::WheelSide::left, false};
@@ -86,7 +87,9 @@ Eigen::Matrix4d planar(double x, double y, double yaw) {
 }
 
 struct Rig {
-  explicit Rig(const test::Route& r, bool power_all = true) : route(r), path(4096) {
+  explicit Rig(const test::Route& r, bool power_all = true,
+               bool start_prior_is_localization = false)
+      : route(r), path(4096) {
     const int n = static_cast<int>(route.length() / 0.5);
     for (int i = 0; i <= n; ++i) {
       const auto q = route.at(i * 0.5);
@@ -98,7 +101,7 @@ struct Rig {
     master_udp->set_peer("127.0.0.1", device_bus->local_port(), &err);
     lock = std::make_unique<LockstepBus>(*master_udp);
     net = std::make_unique<sim::DriveNetwork>(*device_bus);
-    const auto c = config();
+    const auto c = config(start_prior_is_localization);
     drives.reserve(2);  // the network keeps pointers
     for (std::size_t i = 0; i < 2; ++i) {
       sim::DriveEmulatorConfig dc;
@@ -491,6 +494,20 @@ TEST(MotorThread, ARepeatDoesNotStartBeforeVisionOrGnssMatched) {
   rig.run_for(3 * kS);
   EXPECT_EQ(rig.motor->safety().latched(), 0u);
   EXPECT_GT(rig.wheel_mps(0), 0.5);
+}
+
+// The vo_only baseline (localization.method): the start is its only localization, so it drives on
+// dead reckoning from the start; the other limits (σ) still stop it.
+TEST(MotorThread, TheVoOnlyBaselineDrivesOnItsStartPrior) {
+  Rig rig(test::Route({{60, 0}}), true, /*start_prior_is_localization=*/true);
+  rig.source = msg::LocalizationSource::dead_reckoning;
+  rig.run_for(1 * kS);
+  rig.motor->request_resume();
+  rig.run_for(4 * kS);
+  EXPECT_FALSE(rig.motor->safety().active() & control::stop_reason::kNotLocalized);
+  EXPECT_EQ(rig.motor->safety().latched(), 0u);
+  EXPECT_GT(rig.wheel_mps(0), 0.5);
+  EXPECT_GT(rig.x, 1.0);
 }
 
 // A resume refused while a reason was active (here: not localized) used to take effect when the
