@@ -9,9 +9,18 @@ Inputs, in the experiment directory:
   repeat-N-truth.csv              the same for repeat N
   repeat-N-estimates.csv          optional: relazy replay --estimates of repeat N (one row per
                                   frame: t_mono_ns,keyframe,vertex,x,y,z,yaw,sigma_xy,source,safe)
-  repeats.csv                     N,label,lighting,gnss (written by run.sh)
+  repeats.csv                     N,label,lighting,gnss,seed,start_utc,method (run.sh;
+                                  method is config localization.method: lazy or a baseline)
+  relazy-repeat-N.log             optional: relazy run's output (its motor line's stop=[...])
 
 usage: tools/experiment/report.py DIR [--jig NAME:X,Y ...] [--plot OUT.png]
+
+Each repeat's outcome: completed (the truth ends within 3 m of the taught route's end, having
+driven 90 % of it) or stopped, where (metres along the taught route) and why (the safety
+supervisor's stop reasons relazy printed, and the first unsafe estimate's sigma). The handoff
+spikes: the jump of the estimated lateral offset (y of T_qm) between consecutive frames where the
+sensor set changes, the largest over the repeat and the largest where a correction returns after
+dead reckoning (GNSS after the building: a global frame's offset shows here).
 
 The jig error is measured as the paper's ruled boards do: where the repeat crosses the line
 through the jig point perpendicular to the taught path, its signed lateral offset (left of the
@@ -118,6 +127,61 @@ def sensor_stats(est, teach_s_of_vertex):
             {k: 100.0 * d / m for k, d in metres.items()} if m > 0 else {}, m, longest, sigma)
 
 
+def route_position(teach, teach_cum, x, y):
+    """Metres along the taught route of the taught pose nearest (x, y)."""
+    k = min(range(len(teach)), key=lambda i: (teach[i][1] - x) ** 2 + (teach[i][2] - y) ** 2)
+    return teach_cum[k]
+
+
+def stop_reasons(log_path):
+    """The stop=[...] of relazy run's motor line, or None without a log."""
+    if not os.path.exists(log_path):
+        return None
+    reasons = None
+    with open(log_path, errors="replace") as f:
+        for line in f:
+            i = line.find("stop=[")
+            if i >= 0:
+                reasons = line[i + 6:line.index("]", i)] if "]" in line[i:] else line[i + 6:]
+    return reasons
+
+
+def outcome(teach, teach_cum, truth, est, log_path):
+    """'completed' or 'stopped at S m (why)'."""
+    end = truth[-1]
+    s_end = route_position(teach, teach_cum, end[1], end[2])
+    route = teach_cum[-1]
+    done = (math.hypot(end[1] - teach[-1][1], end[2] - teach[-1][2]) < 3.0 and
+            path_length(truth) >= 0.9 * route)
+    why = []
+    reasons = stop_reasons(log_path)
+    if reasons:
+        why.append(f"stop=[{reasons}]")
+    if est:
+        first = next((e for e in est if e["safe"] != "1"), None)
+        if first is not None:
+            why.append(f"first unsafe estimate sigma {float(first['sigma_xy']):.2f} m")
+    text = "completed" if done else f"stopped at {s_end:.1f} of {route:.1f} m"
+    return text + (": " + ", ".join(why) if why else "")
+
+
+def handoff_jumps(est):
+    """(largest |dy| at a change of sensor set, the largest where a correction follows dead
+    reckoning), metres; the estimated lateral offset is y of T_qm."""
+    worst, after_dr = 0.0, 0.0
+    prev = None
+    for r in est:
+        src = SOURCES.get(r["source"], r["source"])
+        y = float(r["y"])
+        if prev is not None and src != prev[0] and math.isfinite(y) and math.isfinite(prev[1]):
+            jump = abs(y - prev[1])
+            worst = max(worst, jump)
+            if prev[0] == "dead_reckoning" and src in ("vision", "gnss", "vision_gnss"):
+                after_dr = max(after_dr, jump)
+        prev = (src, y)
+    return worst, after_dr
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("dir")
@@ -162,13 +226,17 @@ def main():
         return vertex_s[min(v, len(vertex_s) - 1)] if vertex_s else float(v)
 
     print(f"taught route: {teach_len:.1f} m")
-    header = f"{'repeat':<24}{'driven':>8}  " + "".join(f"{n:>18}" for n, _, _ in jigs)
+    teach_cum = cumulative(teach)
+    header = f"{'repeat':<24}{'method':>14}{'driven':>8}  " + "".join(f"{n:>18}" for n, _, _ in jigs)
     print("\nTrue path-tracking error at the jigs: lateral (m) / heading (deg)")
     print(header)
     abs_lat, abs_yaw = [], []
+    by_method = {}
     summary = []
+    outcomes = []
     for r in repeats:
         n = r["N"]
+        method = r.get("method") or "lazy"
         truth = read_truth(os.path.join(args.dir, f"repeat-{n}-truth.csv"))
         driven = path_length(truth)
         cells = []
@@ -178,19 +246,38 @@ def main():
                 cells.append(f"{'--':>18}")
             else:
                 cells.append(f"{e[0]:>+10.3f} / {e[1]:>+5.1f}")
-                abs_lat.append(abs(e[0]))
-                abs_yaw.append(abs(e[1]))
+                group = by_method.setdefault(method, ([], []))
+                group[0].append(abs(e[0]))
+                group[1].append(abs(e[1]))
+                if method == "lazy":
+                    abs_lat.append(abs(e[0]))
+                    abs_yaw.append(abs(e[1]))
         label = f"{n} {r['label']}"
-        print(f"{label:<24}{driven:>7.1f}m  " + "".join(cells))
+        print(f"{label:<24}{method:>14}{driven:>7.1f}m  " + "".join(cells))
         est = read_estimates(os.path.join(args.dir, f"repeat-{n}-estimates.csv"))
+        jumps = handoff_jumps(est) if est else None
+        outcomes.append((label, method, outcome(teach, teach_cum, truth, est,
+                                                os.path.join(args.dir, f"relazy-repeat-{n}.log")),
+                         jumps))
         if est:
             shares, per_metre, metres, longest, sigma = sensor_stats(est, s_of_vertex)
             stopped = sum(1 for e in est if e["safe"] != "1")
             summary.append((label, shares, longest, sigma, stopped, len(est), per_metre, metres))
     if abs_lat:
-        print(f"\nmean absolute error over {len(abs_lat)} jig crossings: "
+        print(f"\nmean absolute error over {len(abs_lat)} jig crossings of relazy (lazy): "
               f"{sum(abs_lat) / len(abs_lat):.3f} m lateral, "
               f"{sum(abs_yaw) / len(abs_yaw):.2f} deg heading")
+    if len(by_method) > 1 or (by_method and "lazy" not in by_method):
+        print("\nBy localization method, over their jig crossings: mean / max absolute lateral (m), "
+              "mean absolute heading (deg)")
+        for method, (lat, yaw) in by_method.items():
+            print(f"  {method:<14}{len(lat):>4} crossings  {sum(lat) / len(lat):.3f} / "
+                  f"{max(lat):.3f} m  {sum(yaw) / len(yaw):.2f} deg")
+    print("\nOutcome, and the estimate's largest jump in lateral offset at a change of sensor set "
+          "(all / where a correction returns after dead reckoning)")
+    for label, method, text, jumps in outcomes:
+        j = f"{jumps[0]:.3f} / {jumps[1]:.3f} m" if jumps else "no estimates"
+        print(f"{label:<24}{method:>14}  {j:>18}  {text}")
     if summary:
         print("\nWhat corrected each live keyframe (% of keyframes), the longest stretch of the "
               "route without a vision or GNSS correction, the estimated 1-sigma position error "

@@ -3,7 +3,12 @@
 # once at midday, then repeat it ten times as the light fails (the simulator's --lighting-scale),
 # with vision and lazy GNSS, days later from the afternoon into the night (--start-utc: the GNSS
 # multipath that follows the satellite geometry is not the teach's); then once more in the dark
-# without GNSS, the paper's argument that the later repeats would have failed with vision alone.
+# without GNSS, the paper's argument that the later repeats would have failed with vision alone;
+# then the baselines (issue 11) on the same repeats — the same start time, seed and lighting as
+# relazy's repeat at that level — through the same tracker and safety supervisor
+# (config localization.method): VO only (no localization), GNSS only (lazy GNSS, no vision) and a
+# global-frame filter (one EKF in UTM as robot_localization + navsat_transform would, following
+# the teach run's UTM track), each at EXP_BASELINE_LIGHTING (one daylight and one night level).
 # Every repeat is recorded (relazy run --record) and replayed to get its estimates; the report is
 # tools/experiment/report.py (Table I at the jigs, sensor use, longest dead-reckoning stretch).
 #
@@ -13,16 +18,23 @@
 #   EXP_LIGHTING="1.0 0.9 ... 0.1"        lighting of each repeat (1 = the teach daylight); ten
 #   EXP_FULL=1                            two seeds per lighting level (twenty repeats)
 #   EXP_TEACH_S=S                         seconds of teach driving (default: the whole route)
-#   EXP_BASELINE=1                        add the vision-only repeat at the darkest lighting
+#   EXP_BASELINE=1                        (default) add the baselines: vision only at the darkest
+#                                         lighting; VO only, GNSS only, global filter at each level of
+#   EXP_BASELINE_LIGHTING="1.0 0.1"       (levels of EXP_LIGHTING: same start time and seed)
+#   EXP_BASELINES="vo_only gnss_only global_filter"   which of them (localization.method values)
 #   EXP_OUT=DIR                           output directory (default: a new /tmp/relazy-exp.*)
 #   EXP_KEEP_LOGS=1                       keep the input logs (~6 MB/s of driving) after replay
-# Runs in real time: about (1 + repeats) x 4.5 minutes for the whole indoor_outdoor route.
+# Runs in real time: about (1 + repeats) x 4.5 minutes for the whole indoor_outdoor route; by
+# default 10 relazy repeats + 1 vision-only + 3 baselines x 2 levels = 17 repeats, about 80 min
+# (EXP_BASELINE=0: 50 min).
 set -euo pipefail
 BUILD=${1:-build}
 SCENARIO=${EXP_SCENARIO:-tools/sim/scenarios/indoor_outdoor.yaml}
 LIGHTING=${EXP_LIGHTING:-"1.0 0.9 0.8 0.7 0.6 0.5 0.4 0.3 0.2 0.1"}
 FULL=${EXP_FULL:-0}
 BASELINE=${EXP_BASELINE:-1}
+BASELINE_LIGHTING=${EXP_BASELINE_LIGHTING:-"1.0 0.1"}
+BASELINES=${EXP_BASELINES:-"vo_only gnss_only global_filter"}
 KEEP_LOGS=${EXP_KEEP_LOGS:-0}
 OUT=${EXP_OUT:-$(mktemp -d /tmp/relazy-exp.XXXXXX)}
 mkdir -p "$OUT"
@@ -52,6 +64,13 @@ trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 # Vision only: the same configuration with the GNSS receiver switched off.
 sed 's/^gnss:$/gnss:\n  enabled: false/' "$CONFIG" > "$OUT/vision-only.yaml"
 "$BUILD/relazy" config check "$OUT/vision-only.yaml" > /dev/null
+# The baselines: the same configuration with another localization.method.
+for method in $BASELINES; do
+  sed "s/^  method: lazy$/  method: $method/" "$CONFIG" > "$OUT/$method.yaml"
+  grep -q "^  method: $method$" "$OUT/$method.yaml" ||
+    { echo "run.sh: $CONFIG has no 'localization: method: lazy' to change" >&2; exit 2; }
+  "$BUILD/relazy" config check "$OUT/$method.yaml" > /dev/null
+done
 
 START_WALL=$(date +%s)
 echo "== experiment: $SCENARIO, output in $OUT"
@@ -66,9 +85,9 @@ wait || true
 "$BUILD/relazy-map" info "$MAP" | tee "$OUT/map-info.txt"
 "$BUILD/relazy-map" export "$MAP" --format csv --output "$OUT/map.csv"
 
-echo "N,label,lighting,gnss,seed,start_utc" > "$OUT/repeats.csv"
-repeat() {  # N LABEL LIGHTING CONFIG GNSS SEED START_UTC
-  local n=$1 label=$2 light=$3 config=$4 gnss=$5 seed=$6 utc=$7
+echo "N,label,lighting,gnss,seed,start_utc,method" > "$OUT/repeats.csv"
+repeat() {  # N LABEL LIGHTING CONFIG GNSS SEED START_UTC [METHOD]
+  local n=$1 label=$2 light=$3 config=$4 gnss=$5 seed=$6 utc=$7 method=${8:-lazy}
   echo "== repeat $n: $label (lighting $light, GNSS $gnss, seed $seed," \
     "UTC $(date -u -d @"$utc" +%FT%TZ))"
   "$BUILD/relazy-sim" --scenario "$SCENARIO" --mode repeat --duration $((REPEAT_S + 10)) --quiet \
@@ -84,7 +103,7 @@ repeat() {  # N LABEL LIGHTING CONFIG GNSS SEED START_UTC
   sed -n 's/^  \(.* differ\)$/   replay: \1/p' "$OUT/replay-$n.log"
   [ "$KEEP_LOGS" = 1 ] || rm -f "$OUT/repeat-$n.log"
   grep -E "^relazy repeat|stop=" "$OUT/relazy-repeat-$n.log" | sed 's/^/   /' || true
-  echo "$n,$label,$light,$gnss,$seed,$utc" >> "$OUT/repeats.csv"
+  echo "$n,$label,$light,$gnss,$seed,$utc,$method" >> "$OUT/repeats.csv"
 }
 
 SEEDS=1
@@ -93,9 +112,12 @@ n=0
 level=0
 darkest=1.0
 last_utc=$T0
+declare -A LEVEL_UTC LEVEL_SEED  # relazy's repeat at each lighting level (its first seed)
 for light in $LIGHTING; do
   utc=$((T0 + 3 * 86400 + 5 * 3600 + 19 * 60 + level * 12 * 60))
   level=$((level + 1))
+  LEVEL_UTC[$light]=$utc
+  LEVEL_SEED[$light]=$((100 + n + 1))
   for k in $(seq 1 "$SEEDS"); do
     n=$((n + 1))
     repeat "$n" "vision+gnss" "$light" "$CONFIG" on $((100 + n)) "$utc"
@@ -106,6 +128,17 @@ done
 if [ "$BASELINE" = 1 ]; then
   n=$((n + 1))
   repeat "$n" "vision only" "$darkest" "$OUT/vision-only.yaml" off $((100 + n)) "$last_utc"
+  for method in $BASELINES; do
+    for light in $BASELINE_LIGHTING; do
+      if [ -z "${LEVEL_UTC[$light]+x}" ]; then
+        echo "== $method at lighting $light: not one of EXP_LIGHTING's levels, skipped" >&2
+        continue
+      fi
+      n=$((n + 1))
+      repeat "$n" "${method//_/ }" "$light" "$OUT/$method.yaml" on "${LEVEL_SEED[$light]}" \
+        "${LEVEL_UTC[$light]}" "$method"
+    done
+  done
 fi
 
 echo "== results"
