@@ -174,7 +174,7 @@ void RepeatSession::add_gnss(const msg::GnssFix& fix, double t_s) {
     if (n_pending_ == kPendingFixes) {  // full (frames stopped coming): the oldest goes
       std::move(pending_.begin() + 1, pending_.end(), pending_.begin());
       --n_pending_;
-      ++pending_dropped_;
+      pending_dropped_.fetch_add(1, std::memory_order_relaxed);
     }
     pending_[static_cast<std::size_t>(n_pending_++)] = {t_s, {p.x, p.y}, fix.sigma_h_m};
   }
@@ -258,6 +258,7 @@ int RepeatSession::apply_pending_fixes(double t_now, KeyframeReport& rep) {
     global::Vec3 T_q_v = global::Vec3::Zero();
     if (!vehicle_at(f.t, T_q_v)) {
       ++rep.filter_fixes_skipped;
+      filter_skipped_.fetch_add(1, std::memory_order_relaxed);
       continue;
     }
     const global::UpdateResult u =
@@ -265,9 +266,11 @@ int RepeatSession::apply_pending_fixes(double t_now, KeyframeReport& rep) {
     if (u.status == global::UpdateStatus::used) {
       ++used;
       ++rep.filter_fixes_used;
+      filter_used_.fetch_add(1, std::memory_order_relaxed);
       rep.filter_max_nis = std::max(rep.filter_max_nis, u.nis);
     } else if (u.status == global::UpdateStatus::gated) {
       ++rep.filter_fixes_gated;
+      filter_gated_.fetch_add(1, std::memory_order_relaxed);
     }
   }
   n_pending_ = kept;

@@ -53,6 +53,7 @@
 // the only heap use is inside VO (cv::FAST, see estimator/vision) and, without a map I/O loader,
 // the map cache's SQLite reads when the window moves.
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -142,6 +143,17 @@ class RepeatSession {
   std::span<const global::Vec3> teach_utm_track() const { return teach_utm_; }
   const global::TeachTrackReport& teach_track_report() const { return teach_track_report_; }
   const global::GlobalFilter& global_filter() const { return live_filter_; }
+  // global_filter's live fixes so far: used, refused by the gate, without a VO pose at their time,
+  // and dropped unread (kPendingFixes waiting). Readable from any thread.
+  struct GlobalFilterCounts {
+    std::uint64_t used = 0, gated = 0, skipped = 0, dropped = 0;
+  };
+  GlobalFilterCounts global_filter_counts() const {
+    return {filter_used_.load(std::memory_order_relaxed),
+            filter_gated_.load(std::memory_order_relaxed),
+            filter_skipped_.load(std::memory_order_relaxed),
+            pending_dropped_.load(std::memory_order_relaxed)};
+  }
 
   // z, roll and pitch of the global filter's T_qm, which its planar state does not estimate: as
   // liberal as the GNSS term's defaults (m, rad).
@@ -222,7 +234,8 @@ class RepeatSession {
   static constexpr int kPendingFixes = 64;
   std::array<PendingFix, kPendingFixes> pending_{};
   int n_pending_ = 0;
-  std::uint64_t pending_dropped_ = 0;            // the oldest, when kPendingFixes wait (no frames)
+  std::atomic<std::uint64_t> pending_dropped_{0};  // the oldest, when kPendingFixes wait
+  std::atomic<std::uint64_t> filter_used_{0}, filter_gated_{0}, filter_skipped_{0};
   lie::Mat4 T_world_q_ = lie::Mat4::Identity();  // keyframe q in VO's world frame
   bool q_pose_valid_ = false;
 };

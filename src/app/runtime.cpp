@@ -676,6 +676,18 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     if (repeat_session) {
       repeat_session->keyframe_latency().format("  localization per keyframe", line, sizeof line);
       std::printf("%s\n", line);
+      if (repeat_session->method() == LocalizationMethod::global_filter) {
+        const global::TeachTrackReport& tr = repeat_session->teach_track_report();
+        const RepeatSession::GlobalFilterCounts fc = repeat_session->global_filter_counts();
+        std::printf(
+            "  global filter: teach track from %d fixes (%d for the heading's start-up, heading "
+            "known from vertex %d, %d gated, %d outside the vertices' times); live fixes %llu "
+            "used, %llu gated, %llu without a pose at their time, %llu dropped unread\n",
+            tr.fixes_used, tr.fixes_startup, tr.first_tracked_vertex, tr.fixes_gated,
+            tr.fixes_skipped, static_cast<unsigned long long>(fc.used),
+            static_cast<unsigned long long>(fc.gated), static_cast<unsigned long long>(fc.skipped),
+            static_cast<unsigned long long>(fc.dropped));
+      }
     }
     if (map_io) {
       const MapIoStats& ms = map_io->stats();

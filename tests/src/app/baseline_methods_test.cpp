@@ -226,6 +226,11 @@ TEST_P(Baselines, RepeatKittiWithFiniteEstimatesTruthfulSourcesAndABitIdenticalR
     }
   }
   EXPECT_EQ(keyframes, 1);
+  // Every fix but the first (before any frame had a VO pose) corrected the pose.
+  const RepeatSession::GlobalFilterCounts fc = standing.repeat()->global_filter_counts();
+  EXPECT_EQ(fc.used, 19u);
+  EXPECT_EQ(fc.skipped, 1u);
+  EXPECT_EQ(fc.gated + fc.dropped, 0u);
   EXPECT_EQ(last.vertex_index, 0u);
   // T_qm: vertex 0's recorded UTM pose seen from the vehicle where the fixes put it, with the
   // recorded heading (standing still does not observe it, so its σ stays the start's 0.1 rad).
