@@ -10,7 +10,9 @@
 # global-frame filter (one EKF in UTM as robot_localization + navsat_transform would, following
 # the teach run's UTM track), each at EXP_BASELINE_LIGHTING (one daylight and one night level).
 # Every repeat is recorded (relazy run --record) and replayed to get its estimates; the report is
-# tools/experiment/report.py (Table I at the jigs, sensor use, longest dead-reckoning stretch).
+# tools/experiment/report.py (Table I at the jigs, sensor use, longest dead-reckoning stretch) and
+# tools/experiment/tracking.py (the error per sensor set along the route, the GNSS-only stretches'
+# spectra against the GNSS noise of relazy-sim --gnss-truth, the estimate's jumps at handoffs).
 #
 #   tools/experiment/run.sh [BUILD_DIR]          (make experiment)
 #   EXP_SCENARIO=FILE                     scenario (default tools/sim/scenarios/indoor_outdoor.yaml;
@@ -24,6 +26,10 @@
 #   EXP_BASELINES="vo_only gnss_only global_filter"   which of them (localization.method values)
 #   EXP_OUT=DIR                           output directory (default: a new /tmp/relazy-exp.*)
 #   EXP_KEEP_LOGS=1                       keep the input logs (~6 MB/s of driving) after replay
+#   EXP_SIM_RT_PRIORITY=P                 SCHED_FIFO priority of relazy-sim's drives and plant in
+#                                         the repeats (default 40; 0: none): the emulated drives
+#                                         are hardware on a robot, and a build on the same two
+#                                         cores must not make them miss relazy's heartbeats
 # Runs in real time: about (1 + repeats) x 4.5 minutes for the whole indoor_outdoor route; by
 # default 10 relazy repeats + 1 vision-only + 3 baselines x 2 levels = 17 repeats, about 80 min
 # (EXP_BASELINE=0: 50 min).
@@ -77,7 +83,8 @@ echo "== experiment: $SCENARIO, output in $OUT"
 echo "== teach: ${TEACH_S} s of the route at midday"
 rm -f "$MAP" "$MAP-wal" "$MAP-shm"
 "$BUILD/relazy-sim" --scenario "$SCENARIO" --mode teach --duration $((TEACH_S + 5)) --quiet \
-  --start-utc "$T0" --truth "$OUT/teach-truth.csv" > "$OUT/sim-teach.log" 2>&1 &
+  --start-utc "$T0" --truth "$OUT/teach-truth.csv" --gnss-truth "$OUT/teach-gnss.csv" \
+  > "$OUT/sim-teach.log" 2>&1 &
 sleep 2
 "$BUILD/relazy" run --config "$CONFIG" --mode teach --no-drive --duration "$TEACH_S" --map "$MAP" \
   > "$OUT/relazy-teach.log" 2>&1
@@ -91,7 +98,9 @@ repeat() {  # N LABEL LIGHTING CONFIG GNSS SEED START_UTC [METHOD]
   echo "== repeat $n: $label (lighting $light, GNSS $gnss, seed $seed," \
     "UTC $(date -u -d @"$utc" +%FT%TZ))"
   "$BUILD/relazy-sim" --scenario "$SCENARIO" --mode repeat --duration $((REPEAT_S + 10)) --quiet \
+    --rt-priority "${EXP_SIM_RT_PRIORITY:-40}" \
     --seed "$seed" --start-utc "$utc" --lighting-scale "$light" --truth "$OUT/repeat-$n-truth.csv" \
+    --gnss-truth "$OUT/repeat-$n-gnss.csv" \
     > "$OUT/sim-repeat-$n.log" 2>&1 &
   sleep 2
   "$BUILD/relazy" run --config "$config" --mode repeat --auto-resume --duration "$REPEAT_S" \
@@ -144,6 +153,9 @@ fi
 echo "== results"
 /usr/bin/python3 tools/experiment/report.py "$OUT" ${JIGS[@]+"${JIGS[@]}"} \
   --plot "$OUT/lateral-error.png" | tee "$OUT/report.txt"
+echo | tee -a "$OUT/report.txt"
+/usr/bin/python3 tools/experiment/tracking.py "$OUT" --plot "$OUT/tracking.png" \
+  --map "$OUT/map-error.png" | tee -a "$OUT/report.txt"
 echo "== $(basename "$SCENARIO"): $n repeats in $((($(date +%s) - START_WALL) / 60)) min" \
   "(commit $(git rev-parse --short HEAD 2>/dev/null || echo unknown), $(date -u +%F))" |
   tee -a "$OUT/report.txt"

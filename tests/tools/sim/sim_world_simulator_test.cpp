@@ -4,11 +4,14 @@
 
 #include <unistd.h>
 
+#include <array>
 #include <atomic>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "tools/sim/world/simulator.hpp"
 
@@ -23,7 +26,7 @@ std::string slurp(const std::string& path) {
 }
 
 struct RunOutput {
-  std::string truth, nmea;
+  std::string truth, nmea, gnss_truth;
   SimStats stats;
   double max_lateral = 0.0;
 };
@@ -42,6 +45,7 @@ RunOutput run_teach(std::uint64_t seed, double duration_s, const std::string& ta
   const std::string base = "/tmp/relazy-sim-test-" + std::to_string(::getpid()) + "-" + tag;
   o.truth_csv = base + ".csv";
   o.gnss_log = base + ".nmea";
+  o.gnss_truth_csv = base + "-gnss.csv";
   o.verbose = false;
   RunOutput out;
   {
@@ -60,6 +64,8 @@ RunOutput run_teach(std::uint64_t seed, double duration_s, const std::string& ta
   }
   out.truth = slurp(o.truth_csv);
   out.nmea = slurp(o.gnss_log);
+  out.gnss_truth = slurp(o.gnss_truth_csv);
+  std::remove(o.gnss_truth_csv.c_str());
   std::remove(o.truth_csv.c_str());
   std::remove(o.gnss_log.c_str());
   return out;
@@ -70,8 +76,8 @@ TEST(Simulator, TeachRunIsReproducibleFromItsSeed) {
                   c = run_teach(10, 30.0, "c");
   EXPECT_EQ(a.truth, b.truth);
   EXPECT_EQ(a.nmea, b.nmea);
-  // The ground slips at random (PlantConfig's random slip, from the run seed): another seed, another
-  // drive, which the autopilot still keeps on the route.
+  // The ground slips at random (PlantConfig's random slip, from the run seed): another seed,
+  // another drive, which the autopilot still keeps on the route.
   EXPECT_NE(a.truth, c.truth);
   EXPECT_LT(a.max_lateral, 0.1);
   EXPECT_LT(c.max_lateral, 0.1);
@@ -92,6 +98,63 @@ TEST(Simulator, TeachAutopilotDrivesTheWholeRouteAndTheBuildingHasNoGnss) {
   EXPECT_NEAR(static_cast<double>(r.stats.gnss_no_fix - r.stats.gnss_outage) / 10.0, 30.0 / 0.8,
               1.5);
   EXPECT_GT(r.stats.gnss_fixed, r.stats.gnss_epochs / 2);
+}
+
+// --gnss-truth: one row per epoch with the true antenna and what the receiver reported, the
+// reference tools/experiment/tracking.py measures the GNSS noise with. The antenna is the lever
+// arm (0.35 m ahead, 0.15 m right, 1 m up, tilted by the terrain) from the true pose of --truth;
+// RTK fixed epochs report it within centimetres, unless flagged as outliers or wrong fixes.
+TEST(Simulator, GnssTruthLogHasEveryEpochsTrueAndReportedAntenna) {
+  const RunOutput r = run_teach(9, 30.0, "gt");
+  const Scenario scenario =
+      load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
+  const MultipathField multipath(scenario, scenario.world_seed);
+  std::istringstream truth(r.truth), gnss(r.gnss_truth);
+  std::string line;
+  std::getline(truth, line);
+  std::vector<std::array<double, 4>> poses;
+  while (std::getline(truth, line)) {
+    std::array<double, 4> p{};
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf", &p[0], &p[1], &p[2], &p[3]), 4);
+    poses.push_back(p);
+  }
+  std::getline(gnss, line);
+  EXPECT_EQ(line,
+            "t,utc,quality,antenna_x,antenna_y,reported_x,reported_y,sigma_reported_m,"
+            "sigma_true_m,latency_s,outlier,wrong_fix,outage");
+  int rows = 0, fixed = 0;
+  double sum_err2 = 0.0;
+  while (std::getline(gnss, line)) {
+    double t, utc, ax, ay, rx, ry, sr, st, lat;
+    int q, outlier, wrong, outage;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%d,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%d,%d,%d", &t, &utc,
+                          &q, &ax, &ay, &rx, &ry, &sr, &st, &lat, &outlier, &wrong, &outage),
+              13)
+        << line;
+    EXPECT_NEAR(t, 0.1 * rows, 1e-6);
+    EXPECT_NEAR(utc - t, scenario.start_utc_s, 1e-3);
+    const auto& p = poses[static_cast<std::size_t>(std::lround(t / 0.005))];
+    ASSERT_NEAR(p[0], t, 1e-6);
+    const double c = std::cos(p[3]), s = std::sin(p[3]);
+    // The lever arm in the plane; the 1 m mast moves the antenna ~3.5 cm rms with the tilt.
+    EXPECT_NEAR(ax, p[1] + 0.35 * c + 0.15 * s, 0.15) << line;
+    EXPECT_NEAR(ay, p[2] + 0.35 * s - 0.15 * c, 0.15) << line;
+    if (q == 4 && !outlier && !wrong) {
+      // Less the multipath of the place and the sky (decimetres, computed independently here):
+      // the fixed noise (1.5 cm) and the run's drift remain.
+      const Eigen::Vector2d e = Eigen::Vector2d(rx - ax, ry - ay) - multipath.bias(ax, ay, utc);
+      EXPECT_LT(e.norm(), 0.12) << line;
+      sum_err2 += e.squaredNorm();
+      ++fixed;
+    }
+    ++rows;
+  }
+  EXPECT_EQ(rows, 300);
+  ASSERT_GT(fixed, 200);
+  // sigma_fixed 1.5 cm per axis plus a drift of ~1 cm: about 2-4 cm horizontally, not 0.
+  const double rms = std::sqrt(sum_err2 / fixed);
+  EXPECT_GT(rms, 0.015);
+  EXPECT_LT(rms, 0.06);
 }
 
 // The second scenario's route (right turns, a 3 m U-turn, the underpass) is drivable too.

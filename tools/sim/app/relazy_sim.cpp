@@ -94,6 +94,9 @@ int main(int argc, char** argv) {
                  "symlink to the GNSS pseudo-terminal relazy opens (none: no pty)")
       ->capture_default_str();
   app.add_option("--gnss-log", opt.gnss_log, "also write the NMEA bytes to this file");
+  app.add_option("--gnss-truth", opt.gnss_truth_csv,
+                 "per GNSS epoch, the true and the reported antenna position (CSV: t,utc,quality,"
+                 "antenna_x,antenna_y,reported_x,reported_y,...; world frame of --truth)");
   app.add_option("--camera-shm", opt.camera_shm, "stereo frame ring (shm:NAME, or none)")
       ->capture_default_str();
   app.add_option("--truth", opt.truth_csv, "ground truth CSV (t,x,y,yaw) at the plant rate");

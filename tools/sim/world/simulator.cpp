@@ -114,6 +114,15 @@ Simulator::Simulator(const Scenario& scenario, const SimOptions& options)
     gnss_log_ = std::fopen(opt_.gnss_log.c_str(), "wb");
     if (!gnss_log_) throw std::runtime_error("--gnss-log " + opt_.gnss_log + ": cannot open");
   }
+  if (!opt_.gnss_truth_csv.empty()) {
+    gnss_truth_ = std::fopen(opt_.gnss_truth_csv.c_str(), "w");
+    if (!gnss_truth_)
+      throw std::runtime_error("--gnss-truth " + opt_.gnss_truth_csv + ": cannot open for writing");
+    // quality: 0 none, 4 RTK fixed, 5 RTK float (GGA); positions in the world frame of --truth.
+    std::fprintf(gnss_truth_,
+                 "t,utc,quality,antenna_x,antenna_y,reported_x,reported_y,sigma_reported_m,"
+                 "sigma_true_m,latency_s,outlier,wrong_fix,outage\n");
+  }
   t0_mono_ = mono_now_ns();
   // Drives boot with the simulator unless a drive-boot-late fault holds one back.
   if (network_) {
@@ -135,6 +144,7 @@ Simulator::~Simulator() {
   }
   if (truth_) std::fclose(truth_);
   if (gnss_log_) std::fclose(gnss_log_);
+  if (gnss_truth_) std::fclose(gnss_truth_);
 }
 
 std::int64_t Simulator::mono_at(double t) const {
@@ -266,6 +276,13 @@ void Simulator::gnss_epoch() {
   const char* bytes = gnss_.epoch(t_, plant_.pose(), plant_.velocity(), n);
   gnss_line_.send(bytes, n, t_ + gnss_.last_truth().latency_s);
   ++stats_.gnss_epochs;
+  if (gnss_truth_) {
+    const GnssEpochTruth& g = gnss_.last_truth();
+    std::fprintf(gnss_truth_, "%.3f,%.3f,%d,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%d,%d,%d\n", g.t_s,
+                 g.utc_s, static_cast<int>(g.quality), g.antenna_x, g.antenna_y, g.reported_x,
+                 g.reported_y, g.sigma_h_m, g.sigma_true_m, g.latency_s, g.outlier ? 1 : 0,
+                 g.wrong_fix ? 1 : 0, g.outage ? 1 : 0);
+  }
   stats_.gnss_outage += gnss_.last_truth().outage;
   stats_.gnss_wrong_fix += gnss_.last_truth().wrong_fix;
   switch (gnss_.last_truth().quality) {
@@ -381,6 +398,7 @@ void Simulator::run(const std::atomic<bool>& stop) {
   }
   if (truth_) std::fflush(truth_);
   if (gnss_log_) std::fflush(gnss_log_);
+  if (gnss_truth_) std::fflush(gnss_truth_);
 }
 
 SimStats Simulator::stats() const {

@@ -67,6 +67,9 @@ struct SimOptions {
   std::string camera_shm = "shm:relazy-sim";          // "none": no rendering
   std::string truth_csv;                              // empty: no ground-truth log
   std::string gnss_log;                               // copy of the NMEA bytes (tests)
+  // Per epoch, what the receiver reported against the truth (CSV, header in simulator.cpp):
+  // the error relazy's GNSS terms see, for tools/experiment/tracking.py. Empty: none.
+  std::string gnss_truth_csv;
   double lighting_scale = 1.0;
   // UTC of t = 0 (s since 1970); NaN: the scenario's start_utc_s. The sky part of the GNSS
   // multipath and the NMEA time tags follow it.
@@ -159,6 +162,7 @@ class Simulator {
   bool render_stop_ = false;
   std::FILE* truth_ = nullptr;
   std::FILE* gnss_log_ = nullptr;
+  std::FILE* gnss_truth_ = nullptr;
   std::int64_t t0_mono_ = 0;
   double dt_ = 0.005;
   double t_ = 0.0;
