@@ -17,6 +17,14 @@
 namespace relazy::sim {
 namespace {
 
+std::unique_ptr<AsyncFile> open_log(const char* option, const std::string& path, const char* mode) {
+  try {
+    return std::make_unique<AsyncFile>(path, mode);
+  } catch (const std::runtime_error&) {
+    throw std::runtime_error(std::string(option) + " " + path + ": cannot open for writing");
+  }
+}
+
 std::int64_t mono_now_ns() {
   timespec ts{};
   clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -103,25 +111,20 @@ Simulator::Simulator(const Scenario& scenario, const SimOptions& options)
     right_img_.assign(px, 0);
   }
   if (!opt_.truth_csv.empty()) {
-    truth_ = std::fopen(opt_.truth_csv.c_str(), "w");
-    if (!truth_)
-      throw std::runtime_error("--truth " + opt_.truth_csv + ": cannot open for writing");
-    std::fprintf(truth_, "t,x,y,yaw\n");
-    std::fprintf(truth_, "%.4f,%.5f,%.5f,%.6f\n", 0.0, plant_.pose().x, plant_.pose().y,
-                 plant_.pose().yaw);
+    truth_ = open_log("--truth", opt_.truth_csv, "w");
+    truth_->printf("t,x,y,yaw\n");
+    truth_->printf("%.4f,%.5f,%.5f,%.6f\n", 0.0, plant_.pose().x, plant_.pose().y,
+                   plant_.pose().yaw);
   }
   if (!opt_.gnss_log.empty()) {
-    gnss_log_ = std::fopen(opt_.gnss_log.c_str(), "wb");
-    if (!gnss_log_) throw std::runtime_error("--gnss-log " + opt_.gnss_log + ": cannot open");
+    gnss_log_ = open_log("--gnss-log", opt_.gnss_log, "wb");
   }
   if (!opt_.gnss_truth_csv.empty()) {
-    gnss_truth_ = std::fopen(opt_.gnss_truth_csv.c_str(), "w");
-    if (!gnss_truth_)
-      throw std::runtime_error("--gnss-truth " + opt_.gnss_truth_csv + ": cannot open for writing");
+    gnss_truth_ = open_log("--gnss-truth", opt_.gnss_truth_csv, "w");
     // quality: 0 none, 4 RTK fixed, 5 RTK float (GGA); positions in the world frame of --truth.
-    std::fprintf(gnss_truth_,
-                 "t,utc,quality,antenna_x,antenna_y,reported_x,reported_y,sigma_reported_m,"
-                 "sigma_true_m,latency_s,outlier,wrong_fix,outage\n");
+    gnss_truth_->printf(
+        "t,utc,quality,antenna_x,antenna_y,reported_x,reported_y,sigma_reported_m,"
+        "sigma_true_m,latency_s,outlier,wrong_fix,outage\n");
   }
   t0_mono_ = mono_now_ns();
   // Drives boot with the simulator unless a drive-boot-late fault holds one back.
@@ -136,15 +139,12 @@ Simulator::Simulator(const Scenario& scenario, const SimOptions& options)
 Simulator::~Simulator() {
   if (render_thread_.joinable()) {
     {
-      std::lock_guard<std::mutex> lock(render_mutex_);
+      std::lock_guard<PiMutex> lock(render_mutex_);
       render_stop_ = true;
     }
     render_cv_.notify_one();
     render_thread_.join();
   }
-  if (truth_) std::fclose(truth_);
-  if (gnss_log_) std::fclose(gnss_log_);
-  if (gnss_truth_) std::fclose(gnss_truth_);
 }
 
 std::int64_t Simulator::mono_at(double t) const {
@@ -188,7 +188,7 @@ void Simulator::step() {
   gnss_line_.poll(t_, [this, silent](const char* bytes, std::size_t n) {
     if (silent) return;  // nothing reaches the pty
     if (pty_) pty_->write(bytes, n);
-    if (gnss_log_) std::fwrite(bytes, 1, n, gnss_log_);
+    if (gnss_log_) gnss_log_->append(bytes, n);
     stats_.gnss_bytes += n;
   });
   if (renderer_) {
@@ -232,7 +232,7 @@ void Simulator::step() {
   stats_.distance_m = plant_.distance_travelled();
   if (truth_) {
     const Pose2& p = plant_.pose();
-    std::fprintf(truth_, "%.4f,%.5f,%.5f,%.6f\n", t_, p.x, p.y, p.yaw);
+    truth_->printf("%.4f,%.5f,%.5f,%.6f\n", t_, p.x, p.y, p.yaw);
   }
 }
 
@@ -278,10 +278,10 @@ void Simulator::gnss_epoch() {
   ++stats_.gnss_epochs;
   if (gnss_truth_) {
     const GnssEpochTruth& g = gnss_.last_truth();
-    std::fprintf(gnss_truth_, "%.3f,%.3f,%d,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%d,%d,%d\n", g.t_s,
-                 g.utc_s, static_cast<int>(g.quality), g.antenna_x, g.antenna_y, g.reported_x,
-                 g.reported_y, g.sigma_h_m, g.sigma_true_m, g.latency_s, g.outlier ? 1 : 0,
-                 g.wrong_fix ? 1 : 0, g.outage ? 1 : 0);
+    gnss_truth_->printf("%.3f,%.3f,%d,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%d,%d,%d\n", g.t_s,
+                        g.utc_s, static_cast<int>(g.quality), g.antenna_x, g.antenna_y,
+                        g.reported_x, g.reported_y, g.sigma_h_m, g.sigma_true_m, g.latency_s,
+                        g.outlier ? 1 : 0, g.wrong_fix ? 1 : 0, g.outage ? 1 : 0);
   }
   stats_.gnss_outage += gnss_.last_truth().outage;
   stats_.gnss_wrong_fix += gnss_.last_truth().wrong_fix;
@@ -323,7 +323,7 @@ void Simulator::camera_frame() {
     return;
   }
   {
-    std::lock_guard<std::mutex> lock(render_mutex_);
+    std::lock_guard<PiMutex> lock(render_mutex_);
     if (job_pending_) ++stats_.frames_dropped;
     pending_job_ = job;
     job_pending_ = true;
@@ -347,7 +347,7 @@ void Simulator::render_and_publish(const RenderJob& job) {
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0).count();
   ring_->publish(left_img_.data(), right_img_.data(),
                  static_cast<std::size_t>(scenario_.camera.width), job.t_mono, job.t_sensor);
-  std::lock_guard<std::mutex> lock(render_mutex_);
+  std::lock_guard<PiMutex> lock(render_mutex_);
   ++stats_.frames_rendered;
   stats_.render_ms_total += ms;
   stats_.render_ms_max = std::max(stats_.render_ms_max, ms);
@@ -357,7 +357,7 @@ void Simulator::render_loop() {
   for (;;) {
     RenderJob job;
     {
-      std::unique_lock<std::mutex> lock(render_mutex_);
+      std::unique_lock<PiMutex> lock(render_mutex_);
       render_cv_.wait(lock, [&] { return job_pending_ || render_stop_; });
       if (render_stop_) return;
       job = pending_job_;
@@ -396,13 +396,13 @@ void Simulator::run(const std::atomic<bool>& stop) {
                    static_cast<unsigned long long>(st.frames_rendered));
     }
   }
-  if (truth_) std::fflush(truth_);
-  if (gnss_log_) std::fflush(gnss_log_);
-  if (gnss_truth_) std::fflush(gnss_truth_);
+  if (truth_) truth_->flush();
+  if (gnss_log_) gnss_log_->flush();
+  if (gnss_truth_) gnss_truth_->flush();
 }
 
 SimStats Simulator::stats() const {
-  std::lock_guard<std::mutex> lock(render_mutex_);
+  std::lock_guard<PiMutex> lock(render_mutex_);
   return stats_;
 }
 

@@ -28,6 +28,7 @@
 #include <thread>
 #include <vector>
 
+#include "tools/sim/world/async_log.hpp"
 #include "tools/sim/world/autopilot.hpp"
 #include "tools/sim/world/faults.hpp"
 #include "tools/sim/world/gnss_receiver.hpp"
@@ -155,14 +156,15 @@ class Simulator {
   // delays the CAN loop; a capture that arrives while the last one is still rendering replaces
   // the waiting one (counted). As fast as possible: frames render inline, none is dropped.
   std::thread render_thread_;
-  mutable std::mutex render_mutex_;
-  std::condition_variable render_cv_;
+  // Priority inheritance: the stepping thread (SCHED_FIFO in relazy-sim) shares it with the
+  // renderer (normal priority) and must not wait behind whatever preempts the renderer.
+  mutable PiMutex render_mutex_;
+  std::condition_variable_any render_cv_;
   RenderJob pending_job_;
   bool job_pending_ = false;
   bool render_stop_ = false;
-  std::FILE* truth_ = nullptr;
-  std::FILE* gnss_log_ = nullptr;
-  std::FILE* gnss_truth_ = nullptr;
+  // Written on their own threads: the stepping thread never waits for the disk (async_log.hpp).
+  std::unique_ptr<AsyncFile> truth_, gnss_log_, gnss_truth_;
   std::int64_t t0_mono_ = 0;
   double dt_ = 0.005;
   double t_ = 0.0;
