@@ -68,6 +68,10 @@ joystick:
 map:
   path: /var/lib/relazy/map.db
   cache_vertices: 64
+  # Repeat: a robot standing still while not localized (vision fails at the start in the dark,
+  # or it stopped for sigma) makes a keyframe this often so the GNSS fixes or the view it has can
+  # localize it; the motion rules alone would never give one. 0: off.
+  keyframe_standing_s: 1.0
 dead_reckoning:
   # VO lost: wheel odometry with a slip model, sigma per sqrt(metre) and sqrt(radian turned),
   # zero growth at a standstill. Calibrate on the site's ground: drive 20-30 m lost (lens cap)

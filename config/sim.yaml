@@ -57,6 +57,10 @@ safety:
   max_slip_fraction: 0.5
 map:
   path: /tmp/relazy-sim-map.db
+  # Repeat: a robot standing still while not localized (vision fails at the start in the dark,
+  # or it stopped for sigma) makes a keyframe this often so the GNSS fixes or the view it has can
+  # localize it; the motion rules alone would never give one. 0: off.
+  keyframe_standing_s: 1.0
 dead_reckoning:
   # VO lost (dark, blank wall): the motion is wheel odometry, its sigma grows per sqrt(metre)
   # driven and sqrt(radian) turned (independent slip per stretch of ground), not at a standstill.

@@ -19,6 +19,8 @@ const char* to_string(KeyframeReason r) {
       return "few-tracked";
     case KeyframeReason::kLost:
       return "lost";
+    case KeyframeReason::kRequested:
+      return "requested";
   }
   return "?";
 }

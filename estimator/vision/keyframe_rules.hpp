@@ -22,7 +22,17 @@
 
 namespace relazy::vision {
 
-enum class KeyframeReason { kNone, kFirst, kTranslation, kRotation, kFewTracked, kLost };
+// kRequested: the caller asked for one (VisualOdometry::request_keyframe: a repeat that must
+// localize a robot standing still).
+enum class KeyframeReason {
+  kNone,
+  kFirst,
+  kTranslation,
+  kRotation,
+  kFewTracked,
+  kLost,
+  kRequested
+};
 
 const char* to_string(KeyframeReason r);
 

@@ -382,9 +382,12 @@ VoResult VisualOdometry::process(const StereoInput& in) {
 
   // Lost: keyframes by the dead-reckoned motion (keyframe_rules.hpp); the frames in between carry
   // T_ck and go on trying to relock on the reference keyframe.
-  const KeyframeReason reason = ok ? keyframe_decision(config_.keyframes, T_ck.T, tracked)
-                                   : lost_keyframe_decision(config_.keyframes, T_ck.T, cur_.size,
-                                                            ref.size, config_.min_tracked);
+  KeyframeReason reason = ok ? keyframe_decision(config_.keyframes, T_ck.T, tracked)
+                             : lost_keyframe_decision(config_.keyframes, T_ck.T, cur_.size,
+                                                      ref.size, config_.min_tracked);
+  if (keyframe_requested_ && reason == KeyframeReason::kNone)
+    reason = ok ? KeyframeReason::kRequested : KeyframeReason::kLost;
+  keyframe_requested_ = false;
   const lie::Mat4 T_k_world_ref = ref.T_k_world;
   res.T_c_world = T_ck.T * T_k_world_ref;
   if (reason == KeyframeReason::kNone) {

@@ -145,6 +145,10 @@ class VisualOdometry {
   VisualOdometry& operator=(const VisualOdometry&) = delete;
 
   VoResult process(const StereoInput& in);
+  // The next frame that is not bad input becomes a keyframe, whatever the keyframe rules say
+  // (reason kRequested; kLost while tracking is lost). Repeat uses it to localize a robot that
+  // stands still, which the motion rules would never give a keyframe.
+  void request_keyframe() { keyframe_requested_ = true; }
 
   const VoTimings& timings() const { return timings_; }
   VoTimings& timings() { return timings_; }
@@ -182,6 +186,7 @@ class VisualOdometry {
   int window_count_ = 0;  // keyframes in the ring
   int window_head_ = -1;  // slot of the newest
   std::uint64_t next_keyframe_id_ = 0;
+  bool keyframe_requested_ = false;
   std::uint32_t next_track_id_ = 0;
   std::uint32_t frame_index_ = 0;
 

@@ -71,9 +71,9 @@ struct GnssConfig {
   // How a window's fixes give the pose at the keyframe: aligned to the odometry-predicted antenna
   // track (no lag on curves), or the paper's constant-velocity regression (eqs. 3-5).
   std::string window_model = "odometry";  // odometry | constant_velocity
-  int min_points = 4;                 // 2..64
-  double min_speed_mps = 0.05;        // [0, 5]
-  double max_gap_s = 1.0;             // (0, 30]
+  int min_points = 4;                     // 2..64
+  double min_speed_mps = 0.05;            // [0, 5]
+  double max_gap_s = 1.0;                 // (0, 30]
   // Floor of the GNSS path-tracking error's sigma, what the windows' own fit covariance cannot
   // see (teach-day vs repeat-day multipath; estimator/gnss/gnss_cost.hpp derives it): x, y, z
   // (m, (0, 100]), roll, pitch, yaw (deg, (0, 180]). Liberal on z, roll and pitch (a weak prior).
@@ -177,6 +177,9 @@ struct MapConfig {
   double keyframe_max_translation_m = 1.0;
   double keyframe_min_rotation_deg = 3.0;
   double keyframe_max_rotation_deg = 10.0;
+  // Repeat: while not localized (dead reckoning or unsafe) and standing, a keyframe this often,
+  // so the robot can localize before it moves (RepeatSessionConfig::standing_keyframe_s). 0: off.
+  double keyframe_standing_s = 1.0;  // 0 or [0.2, 60]
 };
 
 // How a repeat localizes against the map (src/app/repeat_session.hpp). lazy is relazy; the others

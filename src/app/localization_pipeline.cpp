@@ -81,6 +81,7 @@ RepeatSessionConfig repeat_session_config(const RelazyConfig& cfg) {
   rc.localizer.gnss.dcs_k = cfg.gnss.dcs_k;
   rc.localizer.max_position_sigma_m = cfg.safety.max_position_sigma_m;
   rc.cache_slots = static_cast<std::uint32_t>(cfg.map.cache_vertices);
+  rc.standing_keyframe_s = cfg.map.keyframe_standing_s;
   return rc;
 }
 

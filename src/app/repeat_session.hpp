@@ -94,6 +94,13 @@ struct RepeatSessionConfig {
   std::uint32_t max_gnss_per_vertex = 64;
   std::uint32_t teach_window_vertices = 8;  // vertices either side of m searched for teach fixes
   std::uint32_t start_vertex = 0;           // where the robot starts on the teach path
+  // A robot standing still makes no keyframe by the motion rules, and without a keyframe it is
+  // never localized; the tracker will not move it until it is. So while the last keyframe's
+  // estimate is not a correction (dead reckoning) or not safe, and the robot has moved less
+  // than the keyframe spacing since, VO makes a keyframe every standing_keyframe_s (map.
+  // keyframe_standing_s): at the start of a repeat in the dark the GNSS fixes that arrive then
+  // localize it, and after a stop for σ it is pulled back in when a sensor returns. 0: never.
+  double standing_keyframe_s = 1.0;
 };
 
 struct KeyframeReport {

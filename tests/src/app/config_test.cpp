@@ -91,8 +91,8 @@ TEST(Config, GnssWindowModelAndMinimumFixReachTheRepeatSession) {
   const RelazyConfig d = parse_config("", "empty.yaml");
   EXPECT_EQ(d.gnss.window_model, "odometry");
   EXPECT_EQ(repeat_session_config(d).path_error.window_model, gnss::WindowModel::odometry);
-  const RelazyConfig c = parse_config(
-      "gnss:\n  window_model: constant_velocity\n  min_fix: dgps\n", "robot.yaml");
+  const RelazyConfig c =
+      parse_config("gnss:\n  window_model: constant_velocity\n  min_fix: dgps\n", "robot.yaml");
   const RepeatSessionConfig rc = repeat_session_config(c);
   EXPECT_EQ(rc.path_error.window_model, gnss::WindowModel::constant_velocity);
   EXPECT_EQ(rc.path_error.min_fix, msg::FixType::dgps);  // was ignored: always rtk_float
@@ -148,7 +148,8 @@ TEST(Config, JoystickDeadmanAndControlSocket) {
   expect_error("joystick:\n  deadman_button: 32\n",
                "robot.yaml:2: joystick.deadman_button: must be -1..31");
   expect_error("joystick:\n  buttons: 3\n", "robot.yaml:2: joystick.buttons: unknown key");
-  expect_error("safety:\n  deadman_button: -1\n", "robot.yaml:2: safety.deadman_button: must be 0..31");
+  expect_error("safety:\n  deadman_button: -1\n",
+               "robot.yaml:2: safety.deadman_button: must be 0..31");
   expect_error("runtime:\n  control_socket: /" + std::string(120, 'x') + "\n",
                "robot.yaml:2: runtime.control_socket: longer than 107 bytes");
 }
@@ -288,6 +289,20 @@ TEST(Config, LookaheadIsRefusedBecauseTheTrackerHasNone) {
                "pursuit and has no look-ahead distance; its curvature feed-forward is taken "
                "tracker.preview_s ahead");
   EXPECT_EQ(parse_config("tracker:\n  preview_s: 0.3\n", "r.yaml").tracker.preview_s, 0.3);
+}
+
+TEST(Config, StandingKeyframeIntervalReachesTheRepeatAndIsRangeChecked) {
+  EXPECT_DOUBLE_EQ(repeat_session_config(parse_config("", "e.yaml")).standing_keyframe_s, 1.0);
+  EXPECT_DOUBLE_EQ(
+      repeat_session_config(parse_config("map:\n  keyframe_standing_s: 2.5\n", "r.yaml"))
+          .standing_keyframe_s,
+      2.5);
+  EXPECT_DOUBLE_EQ(repeat_session_config(parse_config("map:\n  keyframe_standing_s: 0\n", "r.yaml"))
+                       .standing_keyframe_s,
+                   0.0);
+  expect_error("map:\n  keyframe_standing_s: 0.05\n",
+               "robot.yaml:2: map.keyframe_standing_s: must be 0 (off) or at least 0.2 s (a "
+               "keyframe costs a localization)");
 }
 
 TEST(Config, MinFixAndKeyframeRulesReachTheSessions) {

@@ -7,7 +7,9 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+
 #include <filesystem>
+#include <opencv2/core.hpp>
 #include <vector>
 
 #include "tests/support/kitti.hpp"
@@ -90,6 +92,74 @@ TEST(RepeatSession, LocalizesOddFramesAgainstAMapOfEvenFramesOnKitti) {
   // Against ground truth: relative to a vertex at most ~1 m away, VO-grade accuracy.
   EXPECT_LT(max_err, 0.10);
   EXPECT_LT(sum_err / keyframes, 0.05);
+}
+
+// A robot standing still where vision cannot localize it (here: the world mirrored, so no map
+// descriptor matches) makes no keyframe by the motion rules; without one it would never be
+// localized, and the tracker would never move it (the night repeat of the experiment stood at
+// vertex 0 for its whole run). With map.keyframe_standing_s it makes one per interval, each a
+// fresh localization attempt, and none while it moves or once it is localized.
+TEST(RepeatSession, StandingUnlocalizedRobotMakesAKeyframeEveryInterval) {
+  RELAZY_REQUIRE_DATA("kitti/seq06_0-50/calib.txt");
+  const std::string dir = test::shared_data_path("kitti/seq06_0-50");
+  const std::string db = std::string(RELAZY_BINARY_DIR) + "/repeat_session_standing_test.db";
+  std::filesystem::remove(db);
+  const test::KittiFrames kitti = test::read_kitti_frames(dir);
+  {
+    map::MapStore store(db, map::MapStore::Mode::create);
+    TeachSessionConfig tc;
+    tc.T_vehicle_camera = test::kitti_vehicle_camera();
+    tc.source = "kitti:" + dir;
+    TeachSession teach(tc, store, kitti.camera);
+    for (std::size_t i = 0; i < kitti.left.size(); i += 2) {
+      vision::StereoInput in;
+      in.left = &kitti.left[i];
+      in.right = &kitti.right[i];
+      in.t_s = kitti.frames[i].t_sensor_s;
+      teach.process(in);
+    }
+    ASSERT_GE(teach.vertices(), 10u);
+  }
+  // The mirrored world: both images flipped left-right and swapped, still a rectified pair.
+  cv::Mat left, right;
+  cv::flip(kitti.right[0], left, 1);
+  cv::flip(kitti.left[0], right, 1);
+  map::MapStore store(db, map::MapStore::Mode::read_only);
+  for (const double interval : {1.0, 0.0}) {
+    RepeatSessionConfig rc;
+    rc.T_vehicle_camera = test::kitti_vehicle_camera();
+    rc.standing_keyframe_s = interval;
+    RepeatSession session(rc, store, 0, kitti.camera);
+    std::vector<double> keyframe_t;
+    int vision_used = 0;
+    for (int k = 0; k < 60; ++k) {  // 6 s standing at 10 Hz
+      vision::StereoInput in;
+      in.left = &left;
+      in.right = &right;
+      in.t_s = 0.1 * k;
+      bool kf = false;
+      KeyframeReport rep;
+      const msg::LocalizationEstimate e = session.process(in, &kf, &rep);
+      if (!kf) continue;
+      keyframe_t.push_back(in.t_s);
+      vision_used += rep.localization.vision_used ? 1 : 0;
+      EXPECT_EQ(e.source, msg::LocalizationSource::dead_reckoning);
+      if (keyframe_t.size() > 1) {  // the first frame initializes VO; then it tracks itself
+        EXPECT_EQ(rep.vo.status, vision::VoStatus::kTracking);
+      }
+    }
+    EXPECT_EQ(vision_used, 0);
+    if (interval == 0.0) {
+      EXPECT_EQ(keyframe_t.size(), 1u);  // the first frame only, as before
+      continue;
+    }
+    // The first frame, then one a frame after each interval: 0, 1.1, 2.2, ... (the request made
+    // at the frame the interval is up, the keyframe on the next).
+    ASSERT_GE(keyframe_t.size(), 5u);
+    EXPECT_LE(keyframe_t.size(), 7u);
+    for (std::size_t i = 1; i < keyframe_t.size(); ++i)
+      EXPECT_NEAR(keyframe_t[i] - keyframe_t[i - 1], 1.1, 1e-6) << i;
+  }
 }
 
 }  // namespace
