@@ -65,7 +65,9 @@ LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
   out.T_qm = in.T_qm_prior;
   out.cov = in.cov_prior;
   out.source = msg::LocalizationSource::dead_reckoning;
+  out.gnss_held = in.gnss_held && in.gnss != nullptr && in.gnss->valid() && !in.gnss_share.any();
   if (!in.T_qm_prior.allFinite() || !in.cov_prior.allFinite()) {
+    out.gnss_held = false;
     // Nothing to start a solve from; never safe (the caller counts it).
     out.non_finite = true;
     out.safe = false;
@@ -75,6 +77,7 @@ LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
   const bool have_gnss = in.gnss != nullptr && in.gnss->valid() && in.gnss_share.any();
   const int n_matches = std::min<int>(static_cast<int>(in.matches.size()), config_.max_matches);
   if (!have_gnss && n_matches == 0) {
+    if (out.gnss_held) out.source = msg::LocalizationSource::gnss;
     out.safe = is_safe(out.T_qm, out.cov, config_.max_position_sigma_m);
     return out;
   }
@@ -180,11 +183,12 @@ LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
       out.gnss_used = out.gnss_whitened_error <= config_.gnss.dcs_k;
     }
   }
-  if (out.vision_used && out.gnss_used)
+  const bool gnss = out.gnss_used || out.gnss_held;
+  if (out.vision_used && gnss)
     out.source = msg::LocalizationSource::vision_gnss;
   else if (out.vision_used)
     out.source = msg::LocalizationSource::vision;
-  else if (out.gnss_used)
+  else if (gnss)
     out.source = msg::LocalizationSource::gnss;
   else
     out.source = msg::LocalizationSource::dead_reckoning;

@@ -70,6 +70,11 @@ struct LocalizationInput {
   // the term enters with Σ_floor / floor + cov_teach / teach + cov_live / live. All 1: whole;
   // any 0: nothing new, no GNSS term.
   gnss::GnssTermShare gnss_share;
+  // The GNSS windows are valid but bring nothing the estimate lacks (a share of 0), and their
+  // fixes' information entered, not rejected by DCS, at an earlier keyframe: the estimate is
+  // still held by GNSS, and its source says so (`gnss_held` in the result), though no term is
+  // added. Keyframes come faster than fixes at night (every 0.1-0.2 m), so most of them are so.
+  bool gnss_held = false;
 };
 
 struct LocalizationResult {
@@ -78,6 +83,7 @@ struct LocalizationResult {
   msg::LocalizationSource source = msg::LocalizationSource::none;
   bool vision_used = false;  // at least min_vision_inliers inliers after the solve
   bool gnss_used = false;    // GNSS term present and not rejected by DCS (u < k)
+  bool gnss_held = false;    // no term (nothing new), the information an earlier one brought
   int vision_inliers = 0;
   double gnss_whitened_error = 0.0;  // |L e| of the GNSS term at the solution
   bool safe = false;                 // finite, and position_sigma(cov) <= max_position_sigma_m

@@ -472,10 +472,17 @@ void RepeatSession::localize_keyframe(const vision::VoResult& r, double t_q, Key
     rep.gnss_share =
         gnss_ledger_.share(rep.gnss, teach_window_, live_window_, s_now_, in.cov_prior);
   in.gnss_share = rep.gnss_share;
+  in.gnss_held = gnss_information_held_;
   rep.localization = localizer_.localize(in);
   chain_.correct(rep.localization.T_qm, rep.localization.cov);
   if (rep.localization.gnss_used)
     gnss_ledger_.commit(rep.gnss, teach_window_, live_window_, s_now_, chain_.cov());
+  // Held from here on while the windows stay valid and bring nothing new; a rejected term, an
+  // invalid window (no fixes) or a non-finite chain ends it.
+  if (rep.gnss.valid() && rep.gnss_share.any())
+    gnss_information_held_ = rep.localization.gnss_used;
+  else if (!rep.gnss.valid() || rep.localization.non_finite)
+    gnss_information_held_ = false;
   last_source_ = rep.localization.source;
   last_safe_ = rep.localization.safe;
   keyframe_latency_.record_ns(msg::mono_now_ns() - t0);

@@ -222,6 +222,7 @@ class RepeatSession {
   lie::Mat4 T_q_c_prev_ = lie::Mat4::Identity();
   msg::LocalizationSource last_source_ = msg::LocalizationSource::dead_reckoning;
   bool last_safe_ = true;
+  bool gnss_information_held_ = false;  // LocalizationInput::gnss_held
   double last_t_q_ = 0.0;
   std::uint64_t non_finite_estimates_ = 0;
   vision::VoStatus last_vo_status_ = vision::VoStatus::kBadInput;

@@ -319,6 +319,46 @@ TEST(RepeatLocalizer, NoSensorsDeadReckonsAndFlagsUnsafeUncertainty) {
   EXPECT_EQ(r.source, msg::LocalizationSource::dead_reckoning);
 }
 
+// Keyframes faster than new GNSS information (at night one every 0.1-0.2 m): a window with
+// nothing new adds no term, but the estimate is still the one GNSS corrected a keyframe ago, and
+// its source says GNSS, not dead reckoning — only while the caller says that information was
+// fused (gnss_held) and the window is valid.
+TEST(RepeatLocalizer, AWindowWithNothingNewKeepsTheEstimateButItsSourceStaysGnss) {
+  const LocalizerConfig cfg = make_config();
+  RepeatLocalizer loc(cfg);
+  gnss::PathError pe;
+  pe.status = gnss::PathErrorStatus::ok;
+  pe.T_qm = planar(0.05, -0.02, 0.0);
+  pe.cov = Eigen::Matrix3d::Zero();
+  LocalizationInput in;
+  in.T_qm_prior = planar(0.04, -0.02, 0.0);
+  in.cov_prior = diag6(0.02, 0.01);
+  in.gnss = &pe;
+  in.gnss_share = {0.0, 0.0, 0.0};
+  in.gnss_held = true;
+  LocalizationResult r = loc.localize(in);
+  EXPECT_EQ(r.T_qm, in.T_qm_prior);  // no term: the prior stands
+  EXPECT_EQ(r.cov, in.cov_prior);
+  EXPECT_FALSE(r.gnss_used);
+  EXPECT_TRUE(r.gnss_held);
+  EXPECT_EQ(r.source, msg::LocalizationSource::gnss);
+  in.gnss_held = false;  // never fused (or rejected): dead reckoning
+  r = loc.localize(in);
+  EXPECT_EQ(r.source, msg::LocalizationSource::dead_reckoning);
+  in.gnss_held = true;
+  gnss::PathError invalid;  // no window: nothing holds
+  in.gnss = &invalid;
+  r = loc.localize(in);
+  EXPECT_FALSE(r.gnss_held);
+  EXPECT_EQ(r.source, msg::LocalizationSource::dead_reckoning);
+  in.gnss = &pe;  // a share: the term is fused as usual, held is not needed
+  in.gnss_share = {1.0, 1.0, 1.0};
+  r = loc.localize(in);
+  EXPECT_TRUE(r.gnss_used);
+  EXPECT_FALSE(r.gnss_held);
+  EXPECT_EQ(r.source, msg::LocalizationSource::gnss);
+}
+
 TEST(RepeatLocalizer, ANonFiniteEstimateIsNeverSafe) {
   // std::sqrt(std::max(0.0, NaN)) is 0: a NaN covariance must not read as certainty.
   Mat6 nan_cov = diag6(0.01, 0.01);
