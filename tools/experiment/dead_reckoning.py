@@ -23,8 +23,10 @@ import re
 
 
 def read_truth(path):
+    """(t on relazy's clock after t0_mono_ns, x, y, yaw): relazy-sim's mono_s column (t plus the
+    clock's slips when its host stalled), t in files without it."""
     with open(path) as f:
-        return [(float(r["t"]), float(r["x"]), float(r["y"]), float(r["yaw"]))
+        return [(float(r.get("mono_s") or r["t"]), float(r["x"]), float(r["y"]), float(r["yaw"]))
                 for r in csv.DictReader(f)]
 
 

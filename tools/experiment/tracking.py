@@ -63,8 +63,11 @@ def read_csv(path):
 
 
 def truth_array(path):
+    """Columns t, x, y, yaw and the time on relazy's clock after t0_mono_ns (relazy-sim's mono_s:
+    t plus the clock's slips when the simulator's host stalled; t in older files)."""
     rows = read_csv(path)
-    return np.array([[float(r["t"]), float(r["x"]), float(r["y"]), float(r["yaw"])] for r in rows])
+    return np.array([[float(r["t"]), float(r["x"]), float(r["y"]), float(r["yaw"]),
+                      float(r.get("mono_s") or r["t"])] for r in rows])
 
 
 class TaughtPath:
@@ -208,8 +211,9 @@ def analyse(d, n, label, path, min_stretch, teach_gnss):
         c, sn = math.cos(yaw), math.sin(yaw)
         est_lat.append(sn * ex - c * ey)
     est_lat = np.array(est_lat)
-    idx = np.clip(np.searchsorted(te, truth[:, 0], side="right") - 1, 0, len(est) - 1)
-    before = truth[:, 0] < te[0]
+    t_mono = truth[:, 4]  # the truth on relazy's clock
+    idx = np.clip(np.searchsorted(te, t_mono, side="right") - 1, 0, len(est) - 1)
+    before = t_mono < te[0]
     src = np.array(["none" if b else srcs[i] for i, b in zip(idx, before)], dtype=object)
     res["src"] = src
     # Per metre: each sample's forward progress counts for its sensor set.
@@ -247,7 +251,7 @@ def analyse(d, n, label, path, min_stretch, teach_gnss):
                 item["noise"] = welch(ny)
         res["stretches"].append(item)
     # Jumps at changes of the sensor set, between consecutive frames.
-    t_truth = truth[:, 0]
+    t_truth = t_mono
     jumps = []
     for i in range(1, len(est)):
         if srcs[i] == srcs[i - 1]:

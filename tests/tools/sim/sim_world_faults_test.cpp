@@ -6,7 +6,14 @@
 #include <poll.h>
 #include <unistd.h>
 
+#include <time.h>
+
+#include <atomic>
+#include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <utility>
+#include <vector>
 
 #include <string>
 
@@ -28,7 +35,11 @@ TEST(FaultSchedule, ParsesEveryKindWithItsArgument) {
   ASSERT_TRUE(s.add("camera-freeze@60+3", &err)) << err;
   ASSERT_TRUE(s.add("camera-future@70", &err)) << err;
   ASSERT_TRUE(s.add("camera-blind@80+30", &err)) << err;
-  ASSERT_EQ(s.faults().size(), 9u);
+  ASSERT_TRUE(s.add("host-stall@120+0.2", &err)) << err;
+  EXPECT_FALSE(s.add("host-stall@120", &err)) << "a stall needs its duration";
+  ASSERT_EQ(s.faults().size(), 10u);
+  EXPECT_EQ(s.faults()[9].kind, FaultKind::host_stall);
+  EXPECT_DOUBLE_EQ(s.faults()[9].duration_s, 0.2);
   EXPECT_TRUE(s.active(FaultKind::camera_blind, 109.9));
   EXPECT_FALSE(s.active(FaultKind::camera_blind, 110.0));
   EXPECT_EQ(s.faults()[0].kind, FaultKind::drive_boot_late);
@@ -143,6 +154,59 @@ TEST(SimulatorFaults, UnpluggedReceiverHangsUpItsPortAndComesBackAtTheSamePath) 
   close(fd2);
   EXPECT_EQ(sim.stats().gnss_unplugs, 1u);
   std::filesystem::remove_all(dir);
+}
+
+// The simulator's host stalls (host-stall: the stepping thread sleeps 0.25 s at t = 0.5 s, as a
+// busy machine does to it): in real time the clock slips by the stall instead of catching up in
+// a burst of steps, so the emulated drives never see a CAN gap relazy did not leave. The truth
+// says when on relazy's clock each sample was (mono_s = t + the slips).
+TEST(SimulatorFaults, AHostStallSlipsTheClockInsteadOfCatchingUpInABurst) {
+  const Scenario sc = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
+  SimOptions o;
+  o.mode = SimMode::teach;
+  o.realtime_factor = 1.0;
+  o.duration_s = 1.2;
+  o.can_uri = "none";
+  o.gnss_link = "none";
+  o.camera_shm = "none";
+  o.verbose = false;
+  o.truth_csv = "/tmp/relazy-sim-stall-" + std::to_string(::getpid()) + ".csv";
+  ASSERT_TRUE(o.faults.add("host-stall@0.5+0.25", nullptr));
+  SimStats st;
+  std::int64_t wall_start = 0, wall_end = 0;
+  {
+    Simulator sim(sc, o);
+    std::atomic<bool> stop{false};
+    timespec ts{};
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    wall_start = ts.tv_sec * 1'000'000'000LL + ts.tv_nsec;
+    sim.run(stop);
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    wall_end = ts.tv_sec * 1'000'000'000LL + ts.tv_nsec;
+    st = sim.stats();
+  }
+  // 1.2 s of run time took 1.2 s + the stall of wall time: the 0.25 s were not caught up.
+  EXPECT_GE(static_cast<double>(wall_end - wall_start) * 1e-9, 1.2 + 0.25 - 0.01);
+  ASSERT_GE(st.slips, 1u);
+  EXPECT_GE(st.slipped_s, 0.24);
+  EXPECT_LT(st.slipped_s, 0.25 + 0.2 * static_cast<double>(st.slips));  // a loaded machine adds
+  // The truth's relazy-clock column jumps by the stall at t = 0.5 s, and ends at t + the slips.
+  std::ifstream in(o.truth_csv);
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "t,x,y,yaw,mono_s");
+  double before = 0.0, after = 0.0, last_t = 0.0, last_mono = 0.0;
+  while (std::getline(in, line)) {
+    double t, x, y, yaw, mono;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf,%lf", &t, &x, &y, &yaw, &mono), 5);
+    if (t <= 0.45) before = mono - t;
+    if (t >= 0.55 && after == 0.0) after = mono - t;
+    last_t = t;
+    last_mono = mono;
+  }
+  std::remove(o.truth_csv.c_str());
+  EXPECT_GE(after - before, 0.24);
+  EXPECT_NEAR(last_mono - last_t, st.slipped_s, 1e-3);
 }
 
 }  // namespace

@@ -22,6 +22,7 @@ constexpr KindInfo kKinds[] = {
     {"camera-freeze", FaultKind::camera_freeze, true, false},
     {"camera-future", FaultKind::camera_future, false, false},
     {"camera-blind", FaultKind::camera_blind, true, false},
+    {"host-stall", FaultKind::host_stall, true, false},
 };
 
 // A babbling node saturating a 1 Mbit/s CAN bus: ~7000 frames/s of 8 bytes (about 130 bits each

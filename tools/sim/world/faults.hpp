@@ -18,6 +18,10 @@
 //   camera-freeze@T+D     the camera keeps delivering its last image with new time stamps for D
 //                         seconds (a hung capture pipeline; what a frozen USB camera does)
 //   camera-future@T       one frame stamped ARG seconds (default 30) in the future
+//   host-stall@T+D        not the robot's hardware but the simulator's host: the stepping thread
+//                         stops for D wall seconds at T (a busy or preempted machine), to test
+//                         that the emulated hardware lets its clock slip instead of catching up
+//                         in a burst (Simulator::run)
 // Each window is [START, START + DURATION); a fault without a duration is an event at START.
 // Pure data and time queries: no I/O; the Simulator applies them.
 #include <cstdint>
@@ -36,6 +40,7 @@ enum class FaultKind : std::uint8_t {
   camera_freeze,
   camera_future,
   camera_blind,
+  host_stall,
 };
 const char* to_string(FaultKind k);
 

@@ -112,9 +112,10 @@ Simulator::Simulator(const Scenario& scenario, const SimOptions& options)
   }
   if (!opt_.truth_csv.empty()) {
     truth_ = open_log("--truth", opt_.truth_csv, "w");
-    truth_->printf("t,x,y,yaw\n");
-    truth_->printf("%.4f,%.5f,%.5f,%.6f\n", 0.0, plant_.pose().x, plant_.pose().y,
-                   plant_.pose().yaw);
+    // mono_s: the sample's time on relazy's clock, seconds after t0_mono_ns (t plus the slips).
+    truth_->printf("t,x,y,yaw,mono_s\n");
+    truth_->printf("%.4f,%.5f,%.5f,%.6f,%.4f\n", 0.0, plant_.pose().x, plant_.pose().y,
+                   plant_.pose().yaw, 0.0);
   }
   if (!opt_.gnss_log.empty()) {
     gnss_log_ = open_log("--gnss-log", opt_.gnss_log, "wb");
@@ -148,7 +149,7 @@ Simulator::~Simulator() {
 }
 
 std::int64_t Simulator::mono_at(double t) const {
-  return t0_mono_ + static_cast<std::int64_t>(std::llround(t * 1e9));
+  return t0_mono_ + slip_ns_ + static_cast<std::int64_t>(std::llround(t * 1e9));
 }
 
 void Simulator::wheel_speeds_from_drives(double& left, double& right) const {
@@ -232,7 +233,8 @@ void Simulator::step() {
   stats_.distance_m = plant_.distance_travelled();
   if (truth_) {
     const Pose2& p = plant_.pose();
-    truth_->printf("%.4f,%.5f,%.5f,%.6f\n", t_, p.x, p.y, p.yaw);
+    truth_->printf("%.4f,%.5f,%.5f,%.6f,%.4f\n", t_, p.x, p.y, p.yaw,
+                   static_cast<double>(mono_at(t_) - t0_mono_) * 1e-9);
   }
 }
 
@@ -369,7 +371,7 @@ void Simulator::render_loop() {
 
 void Simulator::run(const std::atomic<bool>& stop) {
   const double F = opt_.realtime_factor;
-  const std::int64_t wall0 = mono_now_ns();
+  std::int64_t wall0 = mono_now_ns();
   double next_report = 10.0;
   while (!stop.load(std::memory_order_relaxed) && !done()) {
     if (F > 0.0) {
@@ -378,8 +380,26 @@ void Simulator::run(const std::atomic<bool>& stop) {
       if (now < due) {
         sleep_until_ns(due);
       } else {
-        stats_.late_s_max = std::max(stats_.late_s_max, static_cast<double>(now - due) * 1e-9);
+        const std::int64_t late = now - due;
+        stats_.late_s_max = std::max(stats_.late_s_max, static_cast<double>(late) * 1e-9);
+        // A stall (the host busy, the thread preempted or blocked) is not caught up in a burst of
+        // steps: the drives would take every CAN frame that arrived meanwhile at the burst's first
+        // step and then see none for the stall's length, a heartbeat or RPDO "gap" relazy never
+        // left (EMCY 0x8130 / 0x8250). The clock slips instead: the world pauses, and the stamps
+        // of frames, CAN and truth move with relazy's clock (mono_at).
+        if (late > static_cast<std::int64_t>(kMaxCatchUpS * 1e9)) {
+          wall0 += late;
+          slip_ns_ += late;
+          ++stats_.slips;
+          stats_.slipped_s += static_cast<double>(late) * 1e-9;
+        }
       }
+    }
+    for (Fault& f : opt_.faults.faults()) {  // host-stall: the test of the slip above
+      if (f.kind != FaultKind::host_stall || f.fired || t_ < f.start_s) continue;
+      f.fired = true;
+      ++stats_.faults_applied;
+      sleep_until_ns(mono_now_ns() + static_cast<std::int64_t>(std::llround(f.duration_s * 1e9)));
     }
     step();
     if (opt_.verbose && t_ >= next_report) {
@@ -413,7 +433,7 @@ void Simulator::print_summary(std::FILE* out) const {
       "relazy-sim: %.2f s simulated, %llu steps, %.2f m driven, CAN frames in %llu, "
       "GNSS epochs %llu (fixed %llu of them wrong %llu, float %llu, none %llu of them outdoor "
       "outages %llu), frames %llu, dropped %llu (render mean %.1f ms, max %.1f ms), worst lag "
-      "%.3f s\n",
+      "%.3f s, %llu slips of the clock (%.3f s in all)\n",
       st.t_s, static_cast<unsigned long long>(st.steps), st.distance_m,
       static_cast<unsigned long long>(st.can_frames_rx),
       static_cast<unsigned long long>(st.gnss_epochs),
@@ -425,7 +445,7 @@ void Simulator::print_summary(std::FILE* out) const {
       static_cast<unsigned long long>(st.frames_rendered),
       static_cast<unsigned long long>(st.frames_dropped),
       st.frames_rendered ? st.render_ms_total / static_cast<double>(st.frames_rendered) : 0.0,
-      st.render_ms_max, st.late_s_max);
+      st.render_ms_max, st.late_s_max, static_cast<unsigned long long>(st.slips), st.slipped_s);
   if (!opt_.faults.empty()) {
     std::fprintf(out, "relazy-sim: faults: %zu scheduled, %llu events fired, %llu flood frames\n",
                  opt_.faults.faults().size(), static_cast<unsigned long long>(st.faults_applied),

@@ -93,6 +93,9 @@ struct SimStats {
   std::uint64_t frames_dropped = 0;  // real time: a capture replaced while the renderer was busy
   double render_ms_total = 0.0, render_ms_max = 0.0;
   double late_s_max = 0.0;  // worst lag behind the real-time schedule
+  // Real time: lags over kMaxCatchUpS the clock slipped by instead of catching up (run()).
+  std::uint64_t slips = 0;
+  double slipped_s = 0.0;
   double distance_m = 0.0;
 };
 
@@ -115,7 +118,9 @@ class Simulator {
   double time() const { return t_; }
   // CLOCK_MONOTONIC-based time of the current step (what the drives and the camera are given).
   std::int64_t mono_now() const { return mono_at(t_); }
-  std::int64_t mono_origin() const { return mono_at(0.0); }  // t = 0 on CLOCK_MONOTONIC, ns
+  std::int64_t mono_origin() const { return t0_mono_; }  // t = 0 on CLOCK_MONOTONIC, ns
+  // Real time: a step later than this behind its schedule is not caught up (see run()).
+  static constexpr double kMaxCatchUpS = 0.02;
   void print_summary(std::FILE* out) const;
 
  private:
@@ -166,6 +171,7 @@ class Simulator {
   // Written on their own threads: the stepping thread never waits for the disk (async_log.hpp).
   std::unique_ptr<AsyncFile> truth_, gnss_log_, gnss_truth_;
   std::int64_t t0_mono_ = 0;
+  std::int64_t slip_ns_ = 0;  // real time: how far the clock slipped behind t0_mono_ + t
   double dt_ = 0.005;
   double t_ = 0.0;
   std::uint64_t step_ = 0;
