@@ -44,14 +44,22 @@ RepeatLocalizer::RepeatLocalizer(const LocalizerConfig& config)
       prior_(&T_cc_, lie::Mat4::Identity(), lie::Mat6::Identity()),
       gnss_(&T_cc_, lie::Mat4::Identity(), lie::Mat6::Identity(),
             solver::RobustLoss::dcs(config.gnss.dcs_k)),
-      linear_(6) {
+      linear_(6 * (1 + kMaxLandmarkFrames)) {
   const lie::Mat3 L_px = lie::Mat3::Identity() / config_.pixel_sigma;
   vision_.reserve(static_cast<std::size_t>(config_.max_matches));
+  relay_.reserve(static_cast<std::size_t>(config_.max_matches));
   for (int i = 0; i < config_.max_matches; ++i) {
     vision_.emplace_back(&T_cc_, lie::Vec3::Zero(), config_.camera, lie::Vec3::Zero(), L_px,
                          solver::RobustLoss::dcs(config_.vision_dcs_k));
+    relay_.emplace_back(&T_cc_, &frame_corr_[0], lie::Vec3::Zero(), config_.camera,
+                        lie::Vec3::Zero(), L_px, solver::RobustLoss::dcs(config_.vision_dcs_k));
   }
-  problem_.reserve(1, config_.max_matches + 2, config_.max_matches + 2);
+  frame_prior_.reserve(kMaxLandmarkFrames + 1);
+  for (int g = 0; g <= kMaxLandmarkFrames; ++g)
+    frame_prior_.emplace_back(&frame_corr_[static_cast<std::size_t>(g)], lie::Mat4::Identity(),
+                              lie::Mat6::Identity());
+  problem_.reserve(1 + kMaxLandmarkFrames, config_.max_matches + 2 + kMaxLandmarkFrames,
+                   2 * config_.max_matches + 2 + kMaxLandmarkFrames);
 }
 
 namespace {
@@ -138,10 +146,39 @@ LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
     gnss_.set_sqrt_information(sqrt_information(cov_gnss) * Ad_vc_);
     problem_.add_cost_term(&gnss_);
   }
+  // Which neighbour transforms have a usable covariance; their corrections join on first use.
+  std::array<std::int8_t, kMaxLandmarkFrames + 1> frame_state{};  // 0 unknown, 1 used, -1 not
+  n_vision_ = n_relay_ = 0;
   for (int i = 0; i < n_matches; ++i) {
     const VisionMatch& m = in.matches[static_cast<std::size_t>(i)];
-    vision_[static_cast<std::size_t>(i)].set(m.p_in_map_camera, m.uvu);
-    problem_.add_cost_term(&vision_[static_cast<std::size_t>(i)]);
+    const int g = m.frame;
+    bool relay = false;
+    if (g >= 1 && g <= kMaxLandmarkFrames && static_cast<std::size_t>(g) < in.frame_cov.size()) {
+      auto& st = frame_state[static_cast<std::size_t>(g)];
+      if (st == 0) {
+        const lie::Mat6& cov = in.frame_cov[static_cast<std::size_t>(g)];
+        const Eigen::LLT<lie::Mat6> llt(cov);
+        st = cov.allFinite() && llt.info() == Eigen::Success ? 1 : -1;
+        if (st == 1) {
+          solver::PoseVar& E = frame_corr_[static_cast<std::size_t>(g)];
+          E.set_value(lie::Mat4::Identity());
+          problem_.add_variable(&E);
+          solver::PosePriorCost& pr = frame_prior_[static_cast<std::size_t>(g)];
+          pr.set_sqrt_information(sqrt_information(cov));
+          problem_.add_cost_term(&pr);
+        }
+      }
+      relay = st == 1;
+    }
+    if (relay) {
+      solver::StereoRelayLandmarkCost& term = relay_[static_cast<std::size_t>(n_relay_++)];
+      term.set(&frame_corr_[static_cast<std::size_t>(g)], m.p_in_map_camera, m.uvu);
+      problem_.add_cost_term(&term);
+    } else {
+      solver::StereoLandmarkCost& term = vision_[static_cast<std::size_t>(n_vision_++)];
+      term.set(m.p_in_map_camera, m.uvu);
+      problem_.add_cost_term(&term);
+    }
   }
 
   out.report = solver_.solve(problem_, linear_);
@@ -169,9 +206,15 @@ LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
   out.cov = cov;
 
   const double k2v = config_.vision_dcs_k * config_.vision_dcs_k;
-  for (int i = 0; i < n_matches; ++i) {
+  for (int i = 0; i < n_vision_; ++i) {
     const auto& term = vision_[static_cast<std::size_t>(i)];
     solver::StereoLandmarkCost::Residual r;
+    if (term.evaluate(r, nullptr) && (term.sqrt_information() * r).squaredNorm() <= k2v)
+      ++out.vision_inliers;
+  }
+  for (int i = 0; i < n_relay_; ++i) {
+    const auto& term = relay_[static_cast<std::size_t>(i)];
+    solver::StereoRelayLandmarkCost::Residual r;
     if (term.evaluate(r, nullptr) && (term.sqrt_information() * r).squaredNorm() <= k2v)
       ++out.vision_inliers;
   }

@@ -7,6 +7,11 @@
 //               a pose prior with its propagated covariance;
 //   - J_vision: map landmarks of vertex m (3D, in m's camera frame) matched to live stereo
 //               measurements (u_l, v, u_r) in q's camera, stereo reprojection under DCS;
+//               landmarks of neighbour vertices, brought into m's frame by the teach edges,
+//               through one correction E_g per neighbour with the edges' covariance as its prior:
+//               the edges' error is common to all of that neighbour's landmarks, so it is one
+//               more unknown (marginalised in the covariance of T_qm), not pixel noise that
+//               would average out over many landmarks;
 //   - J_GNSS:   the lazy path-tracking error T̂_qm (estimator/gnss/path_error) as
 //               e = ln(T̂_qm T_qm⁻¹)^∨ under DCS, with Σ_GNSS = the configured floor (what the
 //               windows cannot see; liberal on z, roll, pitch) plus the windows' fit covariances,
@@ -59,12 +64,23 @@ struct LocalizerConfig {
 struct VisionMatch {
   lie::Vec3 p_in_map_camera;  // landmark in vertex m's left camera frame
   lie::Vec3 uvu;              // live measurement (u_l, v, u_r), pixels
+  // 0: vertex m's own landmark. g >= 1: brought into m's frame by the uncertain transform g of
+  // LocalizationInput::frame_cov (a neighbour vertex's landmark through the teach edges).
+  int frame = 0;
+  int map_index = -1;  // index of the landmark in the matcher's input
 };
+
+// Transforms that bring neighbour landmarks into m's frame, at most this many per call.
+inline constexpr int kMaxLandmarkFrames = 6;
 
 struct LocalizationInput {
   lie::Mat4 T_qm_prior = lie::Mat4::Identity();  // vehicle frames
   lie::Mat6 cov_prior = lie::Mat6::Identity();
   std::span<const VisionMatch> matches;
+  // frame_cov[g]: covariance (camera frame m, left perturbation) of the transform that brought
+  // the matches with frame g into m's frame; entry 0 unused. A match whose g has no finite,
+  // positive-definite entry here (or g > kMaxLandmarkFrames) counts as m's own.
+  std::span<const lie::Mat6> frame_cov;
   const gnss::PathError* gnss = nullptr;  // null or !valid(): no GNSS term
   // The share of the term's information that is new to the prior (gnss/information_ledger.hpp):
   // the term enters with Σ_floor / floor + cov_teach / teach + cov_live / live. All 1: whole;
@@ -108,6 +124,12 @@ class RepeatLocalizer {
   solver::PosePriorCost prior_;
   solver::PosePriorCost gnss_;
   std::vector<solver::StereoLandmarkCost> vision_;  // pool, sized once
+  // Neighbour landmarks: one correction E_g per transform g (prior: identity, frame_cov[g]) and
+  // the terms through it (estimator/solver/stereo_cost.hpp, StereoRelayLandmarkCost).
+  std::array<solver::PoseVar, kMaxLandmarkFrames + 1> frame_corr_;
+  std::vector<solver::PosePriorCost> frame_prior_;
+  std::vector<solver::StereoRelayLandmarkCost> relay_;
+  int n_vision_ = 0, n_relay_ = 0;  // terms of each pool in the current problem
   solver::Problem problem_;
   solver::DenseSolver linear_;
   solver::Solver solver_;

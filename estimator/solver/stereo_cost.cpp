@@ -62,4 +62,31 @@ bool StereoLandmarkCost::evaluate(Residual& residual, Jacobians* jacobians) cons
   return true;
 }
 
+StereoRelayLandmarkCost::StereoRelayLandmarkCost(PoseVar* T_cam_world, PoseVar* E,
+                                                 const lie::Vec3& p_world,
+                                                 const StereoCamera& camera,
+                                                 const lie::Vec3& measurement,
+                                                 const lie::Mat3& sqrt_info, const RobustLoss& loss)
+    : SizedCostTerm({T_cam_world, E}, sqrt_info, loss),
+      camera_(camera),
+      p_world_(p_world),
+      measurement_(measurement) {}
+
+bool StereoRelayLandmarkCost::evaluate(Residual& residual, Jacobians* jacobians) const {
+  const lie::Mat4& T = var<PoseVar>(0).value();
+  const lie::Mat4& E = var<PoseVar>(1).value();
+  const lie::Vec3 p_corr = E.topLeftCorner<3, 3>() * p_world_ + E.topRightCorner<3, 1>();
+  const lie::Mat3 C = T.topLeftCorner<3, 3>();
+  const lie::Vec3 p_cam = C * p_corr + T.topRightCorner<3, 1>();
+  lie::Vec3 uvu;
+  lie::Mat3 P;
+  if (!camera_.project(p_cam, &uvu, jacobians ? &P : nullptr)) return false;
+  residual = measurement_ - uvu;
+  if (jacobians) {
+    pose_jacobian(P, p_cam, std::get<0>(*jacobians));
+    pose_jacobian(P * C, p_corr, std::get<1>(*jacobians));
+  }
+  return true;
+}
+
 }  // namespace relazy::solver

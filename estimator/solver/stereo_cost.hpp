@@ -14,6 +14,12 @@
 //   P = d project / d p_cam. Use it for bundle adjustment (landmarks are unknowns).
 // StereoLandmarkCost (3 residuals; only the pose): the same with a known landmark p_world (map
 //   landmarks during localisation). Both evaluate() return false when the point does not project.
+// StereoRelayLandmarkCost (3 residuals; the pose T_cam_world and a correction E): a known landmark
+//   p_world brought into the world frame by an uncertain transform (a neighbour vertex's landmark
+//   through the teach edges): r = y_meas - project(T E p_world), E a PoseVar near identity held
+//   by a prior with that transform's covariance (left perturbation in the world frame), shared by
+//   every landmark that came through the same transform, so their common error is one unknown,
+//   not independent noise. dr/d(dxi_T) = -P [I  -(p_cam)^], dr/d(dxi_E) = -P C [I  -(E p)^].
 // sqrt_info is 3x3 in 1/pixels (e.g. identity / sigma_px).
 #include "estimator/lie/se3.hpp"
 #include "estimator/solver/cost_term.hpp"
@@ -77,6 +83,26 @@ class StereoLandmarkCost final : public SizedCostTerm<3, 6> {
   const lie::Vec3& measurement() const { return measurement_; }
   // Re-targets a pooled term at another landmark and measurement (no structure change).
   void set(const lie::Vec3& p_world, const lie::Vec3& measurement) {
+    p_world_ = p_world;
+    measurement_ = measurement;
+  }
+
+ private:
+  StereoCamera camera_;
+  lie::Vec3 p_world_;
+  lie::Vec3 measurement_;
+};
+
+class StereoRelayLandmarkCost final : public SizedCostTerm<3, 6, 6> {
+ public:
+  StereoRelayLandmarkCost(PoseVar* T_cam_world, PoseVar* E, const lie::Vec3& p_world,
+                          const StereoCamera& camera, const lie::Vec3& measurement,
+                          const lie::Mat3& sqrt_info, const RobustLoss& loss = RobustLoss::l2());
+  bool evaluate(Residual& residual, Jacobians* jacobians) const override;
+
+  // Re-targets a pooled term (no structure change until it is added to a problem).
+  void set(PoseVar* E, const lie::Vec3& p_world, const lie::Vec3& measurement) {
+    set_variable(1, E);
     p_world_ = p_world;
     measurement_ = measurement;
   }

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <vector>
 
@@ -105,6 +106,61 @@ TEST(RepeatLocalizer, VisionOnlyRecoversTruthFromNoiseFreeMatches) {
 
 // The solver works in camera frames; the covariance it reports must describe the error of T_qm
 // in vehicle frames: the normalised estimation error squared averages 6 (6 DoF).
+TEST(RepeatLocalizer, ANeighboursEdgeErrorIsEstimatedNotAveragedAway) {
+  // Vertex m holds 15 of the landmarks q sees, its neighbour 200, brought into m's frame by
+  // teach edges whose mean is off by (4, -3, 2) cm and (2, -3, 1) mrad, within their stated σ of
+  // 5 cm and 5 mrad. Taken as exact, the neighbour's 200 landmarks pull T_qm by about that
+  // error; with the edges' covariance (one correction for all of them) the result stays with
+  // m's own landmarks, and its covariance says so.
+  const LocalizerConfig c = make_config();
+  RepeatLocalizer loc(c);
+  std::mt19937 rng(11);
+  const Mat4 T_true = planar(0.8, -0.2, 3 * kDeg);
+  std::vector<VisionMatch> own = make_matches(c, T_true, 15, 0.5, rng);
+  std::vector<VisionMatch> nb = make_matches(c, T_true, 200, 0.5, rng);
+  Vec6 err;
+  err << 0.04, -0.03, 0.02, 0.002, -0.003, 0.001;
+  const Mat4 T_err = lie::se3_exp(err);  // camera frame m
+  for (VisionMatch& m : nb)
+    m.p_in_map_camera =
+        T_err.topLeftCorner<3, 3>() * m.p_in_map_camera + T_err.topRightCorner<3, 1>();
+  std::vector<Mat6> frame_cov = {Mat6::Zero(), diag6(0.05, 0.005)};
+
+  std::vector<VisionMatch> all[2] = {own, own};
+  for (int f = 0; f < 2; ++f)
+    for (VisionMatch m : nb) {
+      m.frame = f;
+      all[f].push_back(m);
+    }
+  auto solve = [&](int neighbour_frame) {
+    LocalizationInput in;
+    in.T_qm_prior = planar(0.7, -0.1, 1 * kDeg);
+    in.cov_prior = diag6(0.5, 0.1);
+    in.matches = all[neighbour_frame];
+    in.frame_cov = frame_cov;
+    return loc.localize(in);
+  };
+  const LocalizationResult exact = solve(0);
+  LocalizationResult relay = solve(1);
+  {
+    test::AllocCounter allocations;  // the relay terms and corrections are pooled too
+    relay = solve(1);
+    EXPECT_EQ(allocations.count(), 0u);
+  }
+  const double e_exact = translation_error(exact.T_qm, T_true);
+  const double e_relay = translation_error(relay.T_qm, T_true);
+  std::printf(
+      "15 own + 200 neighbour landmarks, edge 5.4 cm off: error %.4f m taken as exact "
+      "(sigma %.4f), %.4f m with the edge covariance (sigma %.4f)\n",
+      e_exact, position_sigma(exact.cov), e_relay, position_sigma(relay.cov));
+  EXPECT_GT(e_exact, 0.03);
+  EXPECT_LT(e_relay, 0.5 * e_exact);
+  EXPECT_GT(position_sigma(relay.cov), 2.0 * position_sigma(exact.cov));
+  EXPECT_LT(e_relay, 3.0 * std::sqrt(relay.cov.topLeftCorner<3, 3>().trace()));
+  EXPECT_EQ(relay.vision_inliers, 215);
+  EXPECT_TRUE(relay.vision_used);
+}
+
 TEST(RepeatLocalizer, VisionCovarianceIsConsistentInVehicleFrames) {
   const LocalizerConfig cfg = make_config();
   RepeatLocalizer loc(cfg);

@@ -61,6 +61,38 @@ TEST(StereoReprojectionCost, JacobiansMatchCentralDifferences) {
   }
 }
 
+TEST(StereoRelayLandmarkCost, JacobiansMatchCentralDifferencesAndIdentityIsTheFixedCost) {
+  std::mt19937 rng(4);
+  const StereoCamera cam = test::test_camera();
+  for (int trial = 0; trial < 50; ++trial) {
+    const Mat4 T = lie::se3_exp(test::random_twist(rng, 2.0, 0.8));
+    const Vec3 p = test::random_landmarks(rng, T, 1, 1.0, 30.0)[0];
+    // A correction near identity (what the solver moves it to): a few cm, a few mrad.
+    const Mat4 E = lie::se3_exp(test::random_twist(rng, 0.05, 0.005));
+    PoseVar pose(T), corr(E);
+    StereoRelayLandmarkCost term(&pose, &corr, p, cam, Vec3(300, 200, 280), Mat3::Identity());
+    StereoRelayLandmarkCost::Residual r;
+    StereoRelayLandmarkCost::Jacobians J;
+    if (!term.evaluate(r, &J)) continue;  // the correction moved it behind the camera
+    // r = y - project(T E p).
+    const Vec3 pe = E.topLeftCorner<3, 3>() * p + E.topRightCorner<3, 1>();
+    EXPECT_LT(max_abs(r - (Vec3(300, 200, 280) - test::project_world(cam, T, pe))), 1e-9);
+    const auto Jn = test::numeric_jacobians(term);
+    const double scale = 1.0 + max_abs(std::get<0>(J)) + max_abs(std::get<1>(J));
+    EXPECT_LT(max_abs(std::get<0>(J) - std::get<0>(Jn)), 1e-6 * scale);
+    EXPECT_LT(max_abs(std::get<1>(J) - std::get<1>(Jn)), 1e-6 * scale);
+    // With E = identity the pose part is StereoLandmarkCost's.
+    corr.set_value(Mat4::Identity());
+    ASSERT_TRUE(term.evaluate(r, &J));
+    StereoLandmarkCost fixed(&pose, p, cam, Vec3(300, 200, 280), Mat3::Identity());
+    StereoLandmarkCost::Residual rf;
+    StereoLandmarkCost::Jacobians Jf;
+    ASSERT_TRUE(fixed.evaluate(rf, &Jf));
+    EXPECT_LT(max_abs(rf - r), 1e-12);
+    EXPECT_LT(max_abs(std::get<0>(Jf) - std::get<0>(J)), 1e-12);
+  }
+}
+
 TEST(PosePriorCost, JacobianMatchesCentralDifferences) {
   std::mt19937 rng(2);
   for (int trial = 0; trial < 50; ++trial) {
