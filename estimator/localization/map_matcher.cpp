@@ -1,6 +1,7 @@
 #include "estimator/localization/map_matcher.hpp"
 
 #include <algorithm>
+#include <array>
 #include <limits>
 
 namespace relazy::localization {
@@ -12,6 +13,7 @@ MapMatcher::MapMatcher(const MapMatcherConfig& config, const vision::StereoCamer
       ransac_(config.ransac, camera, std::min(max_map, max_live)),
       predicted_(static_cast<std::size_t>(max_map)),
       predicted_ok_(static_cast<std::size_t>(max_map)),
+      dup_ok_(static_cast<std::size_t>(max_map)),
       best_live_for_map_(static_cast<std::size_t>(max_map)),
       best_map_for_live_(static_cast<std::size_t>(max_live)),
       best_dist_map_(static_cast<std::size_t>(max_map)),
@@ -23,12 +25,14 @@ MapMatcher::MapMatcher(const MapMatcherConfig& config, const vision::StereoCamer
 
 MapMatchResult MapMatcher::match(std::span<const lie::Vec3> map_points,
                                  std::span<const vision::Descriptor> map_desc,
-                                 const vision::StereoFeatureSet& live,
-                                 const lie::Mat4* prior, std::span<VisionMatch> out) {
+                                 const vision::StereoFeatureSet& live, const lie::Mat4* prior,
+                                 std::span<VisionMatch> out,
+                                 std::span<const std::uint8_t> map_group) {
   MapMatchResult res;
-  const int n_map = std::min<int>({static_cast<int>(map_points.size()),
-                                   static_cast<int>(map_desc.size()),
-                                   static_cast<int>(predicted_.size())});
+  const int n_map =
+      std::min<int>({static_cast<int>(map_points.size()), static_cast<int>(map_desc.size()),
+                     static_cast<int>(predicted_.size())});
+  const bool groups = map_group.size() >= static_cast<std::size_t>(n_map) && n_map > 0;
   const int n_live = std::min(live.size, static_cast<int>(best_map_for_live_.size()));
   const double window2 = config_.window_px * config_.window_px;
 
@@ -38,16 +42,33 @@ MapMatchResult MapMatcher::match(std::span<const lie::Vec3> map_points,
     best_dist_map_[uj] = std::numeric_limits<int>::max();
     predicted_ok_[uj] = 1;
     if (prior) {
-      const lie::Vec3 p = prior->topLeftCorner<3, 3>() * map_points[uj] + prior->topRightCorner<3, 1>();
+      const lie::Vec3 p =
+          prior->topLeftCorner<3, 3>() * map_points[uj] + prior->topRightCorner<3, 1>();
       predicted_ok_[uj] = p.z() > 0.1;
       if (predicted_ok_[uj]) predicted_[uj] = vision::stereo_project(camera_, p);
+      dup_ok_[uj] = predicted_ok_[uj];
+    } else if (groups) {  // copies are told apart in m's own image
+      dup_ok_[uj] = map_points[uj].z() > 0.1;
+      if (dup_ok_[uj]) predicted_[uj] = vision::stereo_project(camera_, map_points[uj]);
     }
   }
+  // Landmarks a and b are one physical point seen from two vertices.
+  const double dup = config_.duplicate_px;
+  auto copies = [&](int a, int b) {
+    const auto ua = static_cast<std::size_t>(a), ub = static_cast<std::size_t>(b);
+    return map_group[ua] != map_group[ub] && dup_ok_[ua] && dup_ok_[ub] &&
+           (predicted_[ua] - predicted_[ub]).cwiseAbs().maxCoeff() <= dup;
+  };
 
   // Nearest map descriptor per live feature (ratio test), and nearest live per map (mutual).
   for (int i = 0; i < n_live; ++i) {
     const auto ui = static_cast<std::size_t>(i);
-    int best = std::numeric_limits<int>::max(), second = best, best_j = -1;
+    constexpr int kNone = std::numeric_limits<int>::max();
+    int best = kNone, second = kNone, best_j = -1;
+    // With groups: the kTop nearest candidates, nearest first (ties: first seen first), so the
+    // ratio test can skip the best one's copies. kTop exceeds the copies a window can hold.
+    std::array<int, kTop> top_d, top_j;
+    int n_top = 0;
     const vision::Vec3& m = live.meas[ui];
     for (int j = 0; j < n_map; ++j) {
       const auto uj = static_cast<std::size_t>(j);
@@ -64,14 +85,32 @@ MapMatchResult MapMatcher::match(std::span<const lie::Vec3> map_points,
       } else if (d < second) {
         second = d;
       }
+      if (groups && (n_top < kTop || d < top_d[kTop - 1])) {
+        int k = std::min(n_top, kTop - 1);
+        for (; k > 0 && top_d[static_cast<std::size_t>(k - 1)] > d; --k) {
+          top_d[static_cast<std::size_t>(k)] = top_d[static_cast<std::size_t>(k - 1)];
+          top_j[static_cast<std::size_t>(k)] = top_j[static_cast<std::size_t>(k - 1)];
+        }
+        top_d[static_cast<std::size_t>(k)] = d;
+        top_j[static_cast<std::size_t>(k)] = j;
+        n_top = std::min(n_top + 1, kTop);
+      }
       if (d < best_dist_map_[uj]) {
         best_dist_map_[uj] = d;
         best_live_for_map_[uj] = i;
       }
     }
+    if (groups && best_j >= 0) {  // the runner-up that is not a copy of the best
+      second = kNone;
+      for (int k = 1; k < n_top; ++k)
+        if (!copies(best_j, top_j[static_cast<std::size_t>(k)])) {
+          second = top_d[static_cast<std::size_t>(k)];
+          break;
+        }
+    }
     best_map_for_live_[ui] = -1;
     if (best_j < 0 || best > config_.max_hamming) continue;
-    if (second != std::numeric_limits<int>::max() && best >= config_.ratio * second) continue;
+    if (second != kNone && best >= config_.ratio * second) continue;
     best_map_for_live_[ui] = best_j;
   }
 
@@ -89,15 +128,18 @@ MapMatchResult MapMatcher::match(std::span<const lie::Vec3> map_points,
   res.candidates = n;
   if (n < config_.ransac.min_inliers) return res;
 
-  const vision::RansacResult r = ransac_.run(p_k_.data(), p_c_.data(), m_c_.data(), n, config_.seed,
-                                             inlier_.data());
+  const vision::RansacResult r =
+      ransac_.run(p_k_.data(), p_c_.data(), m_c_.data(), n, config_.seed, inlier_.data());
   if (!r.ok) return res;
   res.T_cq_cm = r.T_ck;
   int w = 0;
   for (int k = 0; k < n && w < static_cast<int>(out.size()); ++k) {
     if (!inlier_[static_cast<std::size_t>(k)]) continue;
-    out[static_cast<std::size_t>(w++)] = VisionMatch{p_k_[static_cast<std::size_t>(k)],
-                                                     m_c_[static_cast<std::size_t>(k)]};
+    VisionMatch& o = out[static_cast<std::size_t>(w++)];
+    o.p_in_map_camera = p_k_[static_cast<std::size_t>(k)];
+    o.uvu = m_c_[static_cast<std::size_t>(k)];
+    o.frame = 0;
+    o.map_index = pair_map_[static_cast<std::size_t>(k)];
   }
   res.inliers = w;
   res.ok = w >= config_.ransac.min_inliers;
