@@ -78,6 +78,13 @@ localization:
   # (tools/experiment/run.sh): vo_only (no localization), gnss_only (no vision against the map),
   # global_filter (one EKF over the UTM pose, as robot_localization + navsat_transform would).
   method: lazy
+  # Vision matches the live keyframe against the landmarks of the nearest teach vertex and
+  # window_vertices neighbours either side (0-3), brought into its frame through the teach edges:
+  # near a vertex boundary the live view shares landmarks with the next vertex, not only the
+  # nearest. At most max_window_landmarks (m's own first, then the nearest neighbours); matching
+  # time grows with it.
+  window_vertices: 1
+  max_window_landmarks: 4000
 runtime:
   mlockall: false
   # The motor loop at real-time priority, so a busy machine (VO on both cores) cannot starve the

@@ -400,6 +400,10 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
     Section s = top.sub("localization");
     s.get_one_of("method", c.localization.method,
                  {"lazy", "vo_only", "gnss_only", "global_filter"});
+    auto& l = c.localization;
+    s.get_range("window_vertices", l.window_vertices, 0,
+                static_cast<int>(RepeatSession::kMaxWindowVertices));
+    s.get_range("max_window_landmarks", l.max_window_landmarks, 100, 20000);
   }
   {
     Section s = top.sub("runtime");

@@ -189,8 +189,14 @@ struct MapConfig {
 //   global_filter  one EKF over the vehicle's UTM pose (estimator/global/global_filter.hpp), as a
 //                  robot_localization + navsat_transform user would build it, following the
 //                  teach run's UTM track recorded by the same filter (needs GNSS in the teach).
+//
+// Vision during a repeat (src/app/repeat_session.hpp step 2): the live keyframe is matched
+// against the landmarks of teach vertices m-window_vertices..m+window_vertices, at most
+// max_window_landmarks of them (m's own first).
 struct LocalizationConfig {
-  std::string method = "lazy";  // lazy | vo_only | gnss_only | global_filter
+  std::string method = "lazy";      // lazy | vo_only | gnss_only | global_filter
+  int window_vertices = 1;          // 0..3 (0: vertex m alone)
+  int max_window_landmarks = 4000;  // 100..20000
 };
 
 struct RuntimeConfig {

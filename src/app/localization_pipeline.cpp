@@ -82,6 +82,8 @@ RepeatSessionConfig repeat_session_config(const RelazyConfig& cfg) {
   rc.localizer.max_position_sigma_m = cfg.safety.max_position_sigma_m;
   rc.cache_slots = static_cast<std::uint32_t>(cfg.map.cache_vertices);
   rc.standing_keyframe_s = cfg.map.keyframe_standing_s;
+  rc.window_vertices = static_cast<std::uint32_t>(cfg.localization.window_vertices);
+  rc.max_window_landmarks = static_cast<std::uint32_t>(cfg.localization.max_window_landmarks);
   return rc;
 }
 

@@ -5,6 +5,8 @@
 #include <cstring>
 #include <stdexcept>
 
+#include "src/app/landmark_window.hpp"
+
 namespace relazy::app {
 namespace {
 
@@ -12,12 +14,6 @@ lie::TransformWithCovariance to_vehicle(const lie::TransformWithCovariance& T_ca
                                         const lie::Mat4& T_vc, const lie::Mat4& T_cv,
                                         const lie::Mat6& Ad_vc) {
   return {T_vc * T_cam.T * T_cv, Ad_vc * T_cam.cov * Ad_vc.transpose()};
-}
-
-vision::Descriptor to_vision(const std::array<std::uint8_t, 32>& d) {
-  vision::Descriptor out;
-  std::memcpy(out.data(), d.data(), sizeof out);
-  return out;
 }
 
 bool uses_vision(LocalizationMethod m) {
@@ -85,15 +81,16 @@ RepeatSession::RepeatSession(const RepeatSessionConfig& config, map::MapStore& s
         lc.max_matches = static_cast<int>(config.max_landmarks);
         return lc;
       }()),
-      matcher_(config.matcher, camera, static_cast<int>(config.max_landmarks),
+      matcher_(config.matcher, camera, static_cast<int>(config.max_window_landmarks),
                config.vo.features.max_features),
       T_cv_(lie::se3_inverse(config.T_vehicle_camera)),
       T_vc_(config.T_vehicle_camera),
       Ad_vc_(lie::se3_adjoint(config.T_vehicle_camera)),
       utm_(store.utm_zone().zone, store.utm_zone().northp),
       gnss_ledger_(config.path_error, config.localizer.gnss.floor_correlation_m),
-      map_points_(config.max_landmarks),
-      map_desc_(config.max_landmarks),
+      map_points_(config.max_window_landmarks),
+      map_desc_(config.max_window_landmarks),
+      map_group_(config.max_window_landmarks),
       live_(config.vo.features.max_features),
       matches_(config.max_landmarks),
       teach_points_(gnss::GnssWindow::kCapacity * 4),
@@ -107,6 +104,11 @@ RepeatSession::RepeatSession(const RepeatSessionConfig& config, map::MapStore& s
                              " has no vertices");
   if (2 * config.teach_window_vertices + 4 > config.cache_slots)
     throw std::runtime_error("repeat: cache_slots must exceed twice teach_window_vertices + 4");
+  if (config.window_vertices > std::min(kMaxWindowVertices, config.teach_window_vertices))
+    throw std::runtime_error("repeat: window_vertices must be at most " +
+                             std::to_string(kMaxWindowVertices) + " and teach_window_vertices");
+  if (config.max_window_landmarks == 0)
+    throw std::runtime_error("repeat: max_window_landmarks must be at least 1");
   vision::VoConfig vo = config.vo;
   vo.T_vehicle_camera = config.T_vehicle_camera;
   vo_ = std::make_unique<vision::VisualOdometry>(vo, camera);
@@ -320,6 +322,7 @@ void RepeatSession::publish_global(bool corrected, KeyframeReport& rep) {
 void RepeatSession::localize_global(const vision::VoResult& r, double t_q, KeyframeReport& rep) {
   const vision::Keyframe& kf = *r.keyframe;
   rep.match = {};
+  rep.map_landmarks = rep.window_vertices = 0;
   rep.gnss = {};
   rep.gnss_share = {};
   rep.filter_fixes_used = rep.filter_fixes_gated = rep.filter_fixes_skipped = 0;
@@ -452,6 +455,7 @@ void RepeatSession::localize_keyframe(const vision::VoResult& r, double t_q, Key
       [this](std::uint32_t k, lie::TransformWithCovariance& e) { return teach_edge(k, e); });
   const std::uint32_t m = chain_.vertex();
   // The baselines leave out vision (gnss_only, vo_only) or the GNSS term (vo_only).
+  rep.map_landmarks = rep.window_vertices = 0;
   if (uses_vision(config_.method))
     match_vision(kf, m, rep);
   else
@@ -467,6 +471,7 @@ void RepeatSession::localize_keyframe(const vision::VoResult& r, double t_q, Key
   in.T_qm_prior = chain_.T_qm();
   in.cov_prior = chain_.cov();
   in.matches = {matches_.data(), static_cast<std::size_t>(rep.match.inliers)};
+  in.frame_cov = {group_cov_.data(), static_cast<std::size_t>(rep.window_vertices)};
   in.gnss = &rep.gnss;
   if (rep.gnss.valid())
     rep.gnss_share =
@@ -489,16 +494,15 @@ void RepeatSession::localize_keyframe(const vision::VoResult& r, double t_q, Key
 }
 
 void RepeatSession::match_vision(const vision::Keyframe& kf, std::uint32_t m, KeyframeReport& rep) {
-  // Vision: vertex m's landmarks against the live keyframe's.
-  int n_map = 0;
-  if (const map::CachedVertex* v = cache_.find({run_, m})) {
-    for (const map::Landmark& l : v->vertex.landmarks) {
-      if (n_map >= static_cast<int>(map_points_.size())) break;
-      map_points_[static_cast<std::size_t>(n_map)] = l.p_in_vertex;
-      map_desc_[static_cast<std::size_t>(n_map)] = to_vision(l.descriptor);
-      ++n_map;
-    }
-  }
+  // Vision: the window's landmarks (in m's camera frame) against the live keyframe's.
+  // q ahead of m: x of q's position in m's vehicle frame (the translation of T_mq = T_qm⁻¹).
+  const bool q_ahead = lie::se3_inverse(chain_.T_qm())(0, 3) >= 0.0;
+  const LandmarkWindowResult win =
+      gather_landmark_window(cache_, run_, teach_vertices_, m, config_.window_vertices, q_ahead,
+                             map_points_, map_desc_, map_group_, group_cov_);
+  const int n_map = win.landmarks;
+  rep.map_landmarks = win.landmarks;
+  rep.window_vertices = win.vertices;
   live_.size = std::min(kf.size, live_.capacity());
   for (int i = 0; i < live_.size; ++i) {
     const auto u = static_cast<std::size_t>(i);
@@ -509,9 +513,16 @@ void RepeatSession::match_vision(const vision::Keyframe& kf, std::uint32_t m, Ke
     live_.left_index[u] = i;
   }
   const lie::Mat4 T_cc_prior = T_cv_ * chain_.T_qm() * T_vc_;
-  rep.match = matcher_.match({map_points_.data(), static_cast<std::size_t>(n_map)},
-                             {map_desc_.data(), static_cast<std::size_t>(n_map)}, live_,
-                             &T_cc_prior, matches_);
+  rep.match =
+      matcher_.match({map_points_.data(), static_cast<std::size_t>(n_map)},
+                     {map_desc_.data(), static_cast<std::size_t>(n_map)}, live_, &T_cc_prior,
+                     matches_, {map_group_.data(), static_cast<std::size_t>(n_map)});
+
+  // Which vertex of the window each match came from (its transform's covariance: group_cov_).
+  for (int i = 0; i < rep.match.inliers; ++i) {
+    localization::VisionMatch& vm = matches_[static_cast<std::size_t>(i)];
+    vm.frame = map_group_[static_cast<std::size_t>(vm.map_index)];
+  }
 }
 
 void RepeatSession::gnss_path_error(std::uint32_t m, double t_q, KeyframeReport& rep) {

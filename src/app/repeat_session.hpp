@@ -11,7 +11,23 @@
 // Per live keyframe q (paper, section III):
 //   1. prior: the chain carries T_qm forward by the VO edge and along the teach edges to the
 //      nearest vertex m (estimator/localization/localization_chain.hpp);
-//   2. vision: m's landmarks matched to q's (MapMatcher, prior-guided windows, RANSAC);
+//   2. vision: the landmarks of the teach vertices m-k..m+k (k = window_vertices), brought into
+//      m's left camera frame through the teach edges (camera frames, so no T_vehicle_camera
+//      here), matched to q's (MapMatcher, prior-guided windows, RANSAC). Near a vertex boundary,
+//      or where m's keyframe saw part of the scene only, q sees landmarks that m+1 or m-1 holds.
+//      The buffer holds at most max_window_landmarks: m's own first, then the neighbours nearest
+//      first (at equal distance, the side q is on first); a neighbour not in the cache window, or
+//      beyond a missing edge, is skipped, never waited for. Copies of one point from two vertices
+//      are told apart from rivals by the matcher (map_matcher.hpp). A neighbour's landmarks come
+//      in with its edges' mean T_{m,n}, and its edges' error with them: an error (δρ, δφ) moves
+//      all of them rigidly, a landmark at depth z by f(|δρ|/z + |δφ|) pixels. That is not
+//      negligible: KITTI taught every 2.4 m has edges of σ up to 1.3 cm and 0.5 mrad, every
+//      4.8 m up to 4 cm and 0.8 mrad, i.e. 1.4 px at 20 m plus 0.55 px at f = 707 px, against
+//      the 1 px pixel_sigma (tests/src/app/repeat_window_test.cpp prints them). Inflating each
+//      landmark's pixel noise would treat that common error as independent and let it average away
+//      over hundreds of landmarks, so instead RepeatLocalizer estimates one correction of T_{m,n}
+//      per neighbour with the edges' covariance (lie::compose / lie::inverse along the chain) as
+//      its prior, and marginalises it out of T_qm's covariance.
 //   3. GNSS: the teach fixes logged within ±width/2 of m along the teach edges and the live fixes
 //      of the last `width` metres of repeat odometry give T̂_qm (estimator/gnss/path_error). With
 //      path_error.window_model = odometry (the default) each window's fixes are aligned to the
@@ -93,7 +109,11 @@ struct RepeatSessionConfig {
   std::uint32_t max_landmarks = 2000;  // per vertex
   std::uint32_t max_gnss_per_vertex = 64;
   std::uint32_t teach_window_vertices = 8;  // vertices either side of m searched for teach fixes
-  std::uint32_t start_vertex = 0;           // where the robot starts on the teach path
+  // Vision: vertices either side of m whose landmarks are matched too (0..kMaxWindowVertices,
+  // at most teach_window_vertices), and the landmark budget of that window (m's own first).
+  std::uint32_t window_vertices = 1;
+  std::uint32_t max_window_landmarks = 4000;
+  std::uint32_t start_vertex = 0;  // where the robot starts on the teach path
   // A robot standing still makes no keyframe by the motion rules, and without a keyframe it is
   // never localized; the tracker will not move it until it is. So while the last keyframe's
   // estimate is not a correction (dead reckoning) or not safe, and the robot has moved less
@@ -114,10 +134,15 @@ struct KeyframeReport {
   // and the largest normalised innovation squared of those used.
   int filter_fixes_used = 0, filter_fixes_gated = 0, filter_fixes_skipped = 0;
   double filter_max_nis = 0.0;
+  int map_landmarks = 0;    // landmarks matched against (m's and its neighbours')
+  int window_vertices = 0;  // vertices they came from, m included
 };
 
 class RepeatSession {
  public:
+  static constexpr std::uint32_t kMaxWindowVertices = 3;  // the matcher tells 7 copies apart
+  static_assert(2 * kMaxWindowVertices <= localization::kMaxLandmarkFrames);
+
   // Opens the teach run `teach_run` of `store` (which must outlive the session). Throws
   // std::runtime_error when the run has no vertices or the camera does not match. Vertices are
   // read from `store` on this thread, or through `loader` (e.g. the runtime's MapIoThread on the
@@ -197,6 +222,8 @@ class RepeatSession {
   // Working buffers, sized once.
   std::vector<lie::Vec3> map_points_;
   std::vector<vision::Descriptor> map_desc_;
+  std::vector<std::uint8_t> map_group_;  // which window vertex each landmark came from
+  std::array<lie::Mat6, 2 * kMaxWindowVertices + 1> group_cov_{};  // of each one's T_{m,n}
   vision::StereoFeatureSet live_;
   std::vector<localization::VisionMatch> matches_;
   std::vector<gnss::GnssPoint> teach_points_;

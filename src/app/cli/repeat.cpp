@@ -64,6 +64,8 @@ int run_repeat(const Options& o) {
   rc.start_vertex = o.start_vertex;
   rc.path_error.width_m = cfg.gnss.window_width_m;
   rc.localizer.max_position_sigma_m = cfg.safety.max_position_sigma_m;
+  rc.window_vertices = static_cast<std::uint32_t>(cfg.localization.window_vertices);
+  rc.max_window_landmarks = static_cast<std::uint32_t>(cfg.localization.max_window_landmarks);
   app::RepeatSession session(rc, store, o.run, cam);
 
   std::FILE* out = nullptr;

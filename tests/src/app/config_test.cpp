@@ -119,6 +119,21 @@ TEST(Config, LocalizationMethodSelectsTheRepeatsBaseline) {
   expect_error("localization:\n  mode: lazy\n", "robot.yaml:2: localization.mode: unknown key");
 }
 
+TEST(Config, LocalizationWindowReachesTheRepeatSessionWithItsRanges) {
+  const RepeatSessionConfig d = repeat_session_config(parse_config("", "empty.yaml"));
+  EXPECT_EQ(d.window_vertices, 1u);
+  EXPECT_EQ(d.max_window_landmarks, 4000u);
+  const RepeatSessionConfig rc = repeat_session_config(parse_config(
+      "localization:\n  window_vertices: 3\n  max_window_landmarks: 9000\n", "robot.yaml"));
+  EXPECT_EQ(rc.window_vertices, 3u);
+  EXPECT_EQ(rc.max_window_landmarks, 9000u);
+  expect_error("localization:\n  window_vertices: 4\n",
+               "robot.yaml:2: localization.window_vertices: must be 0..3");
+  expect_error("localization:\n  max_window_landmarks: 50\n",
+               "robot.yaml:2: localization.max_window_landmarks: must be 100..20000");
+  expect_error("localization:\n  window: 1\n", "robot.yaml:2: localization.window: unknown key");
+}
+
 TEST(Config, InputLogLimits) {
   const RelazyConfig c =
       parse_config("runtime:\n  log_max_mb: 500\n  log_dir_max_mb: 2000\n", "robot.yaml");
