@@ -44,7 +44,21 @@ BASELINES=${EXP_BASELINES:-"vo_only gnss_only global_filter"}
 KEEP_LOGS=${EXP_KEEP_LOGS:-0}
 OUT=${EXP_OUT:-$(mktemp -d /tmp/relazy-exp.XXXXXX)}
 mkdir -p "$OUT"
-CONFIG=config/sim.yaml
+# This run's own camera ring, GNSS pseudo-terminal and CAN ports (from its pid), in a copy of
+# config/sim.yaml: two experiments, a demo or a HIL test on one machine must not read each other's
+# camera or GNSS, nor bind each other's ports.
+PORT=$((29000 + ($$ % 1800) * 2))
+SHM=shm:relazy-exp-$$
+PTY=$OUT/gnss-pty
+SIM_ENDPOINTS=(--can "udp:$((PORT + 1)):127.0.0.1:$PORT" --gnss-link "$PTY" --camera-shm "$SHM")
+CONFIG=$OUT/sim.yaml
+sed -e "s|source: shm:relazy-sim$|source: $SHM|" -e "s|device: /tmp/relazy-sim-gnss |device: $PTY |" \
+  -e "s|bus: udp:20000:127.0.0.1:20001 |bus: udp:$PORT:127.0.0.1:$((PORT + 1)) |" \
+  config/sim.yaml > "$CONFIG"
+for want in "source: $SHM" "device: $PTY" "bus: udp:$PORT:"; do
+  grep -q "$want" "$CONFIG" ||
+    { echo "run.sh: config/sim.yaml's camera, GNSS or CAN endpoint is not the one expected" >&2; exit 2; }
+done
 MAP=$OUT/map.db
 # Per scenario: the whole route's teach time and the jigs (report.py --jig NAME:X,Y).
 case "$(basename "$SCENARIO" .yaml)" in
@@ -65,7 +79,7 @@ REPEAT_S=$((TEACH_S + 40))
 # afternoon (5 h 19 min after the teach's clock time), one every 12 minutes, as the paper's.
 T0=$(sed -n 's/^start_utc_s: *\([0-9]*\).*/\1/p' "$SCENARIO")
 T0=${T0:-1781870400}
-trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
+trap 'kill $(jobs -p) 2>/dev/null || true; rm -f "/dev/shm/${SHM#shm:}"' EXIT
 
 # Vision only: the same configuration with the GNSS receiver switched off.
 sed 's/^gnss:$/gnss:\n  enabled: false/' "$CONFIG" > "$OUT/vision-only.yaml"
@@ -83,6 +97,7 @@ echo "== experiment: $SCENARIO, output in $OUT"
 echo "== teach: ${TEACH_S} s of the route at midday"
 rm -f "$MAP" "$MAP-wal" "$MAP-shm"
 "$BUILD/relazy-sim" --scenario "$SCENARIO" --mode teach --duration $((TEACH_S + 5)) --quiet \
+  "${SIM_ENDPOINTS[@]}" \
   --start-utc "$T0" --truth "$OUT/teach-truth.csv" --gnss-truth "$OUT/teach-gnss.csv" \
   > "$OUT/sim-teach.log" 2>&1 &
 sleep 2
@@ -98,6 +113,7 @@ repeat() {  # N LABEL LIGHTING CONFIG GNSS SEED START_UTC [METHOD]
   echo "== repeat $n: $label (lighting $light, GNSS $gnss, seed $seed," \
     "UTC $(date -u -d @"$utc" +%FT%TZ))"
   "$BUILD/relazy-sim" --scenario "$SCENARIO" --mode repeat --duration $((REPEAT_S + 10)) --quiet \
+    "${SIM_ENDPOINTS[@]}" \
     --rt-priority "${EXP_SIM_RT_PRIORITY:-40}" \
     --seed "$seed" --start-utc "$utc" --lighting-scale "$light" --truth "$OUT/repeat-$n-truth.csv" \
     --gnss-truth "$OUT/repeat-$n-gnss.csv" \
