@@ -10,6 +10,8 @@
 #include <tuple>
 #include <vector>
 
+#include "tests/support/alloc_counter.hpp"
+
 namespace relazy::localization {
 namespace {
 
@@ -133,6 +135,17 @@ TEST(MapMatcher, CopiesNeverGiveOneLiveFeatureTwoInliers) {
   EXPECT_EQ(o.distinct_live, o.r.inliers);
   // And the transform is the true one.
   EXPECT_LT((o.r.T_cq_cm.topRightCorner<3, 1>() - s.T_qm.topRightCorner<3, 1>()).norm(), 0.01);
+}
+
+TEST(MapMatcher, MatchingAWindowAllocatesNothing) {
+  const Scene s = make_scene(150, true);
+  MapMatcher matcher({}, s.cam, static_cast<int>(s.points.size()), s.live.size);
+  std::vector<VisionMatch> out(s.points.size());
+  matcher.match(s.points, s.desc, s.live, &s.T_qm, out, s.group);  // warm-up
+  test::AllocCounter allocations;
+  const MapMatchResult r = matcher.match(s.points, s.desc, s.live, &s.T_qm, out, s.group);
+  EXPECT_EQ(allocations.count(), 0u);
+  EXPECT_EQ(r.inliers, 150);
 }
 
 TEST(MapMatcher, LandmarksOfOneVertexAtOnePixelAreStillRivals) {
