@@ -3,6 +3,7 @@
 #include <fstream>
 #include <memory>
 #include <sstream>
+#include <stdexcept>
 
 #include "hal/camera/stereo_source.hpp"
 #include "src/app/camera_setup.hpp"
@@ -64,6 +65,29 @@ lie::Mat4 kitti_vehicle_camera() {
   T.topLeftCorner<3, 3>() << 0, 0, 1, -1, 0, 0, 0, -1, 0;
   T.topRightCorner<3, 1>() = lie::Vec3(0.0, 0.0, 1.65);
   return T;
+}
+
+std::string shipped_kitti_config(const std::string& data_dir, int max_features,
+                                 const std::string& extra) {
+  std::ifstream in(RELAZY_SOURCE_DIR "/config/kitti.yaml");
+  if (!in) throw std::runtime_error("config/kitti.yaml: cannot read");
+  std::ostringstream out;
+  std::string line;
+  bool source = false, features = max_features <= 0;
+  while (std::getline(in, line)) {
+    if (line.rfind("  source: kitti:", 0) == 0) {
+      line = "  source: kitti:" + data_dir;
+      source = true;
+    } else if (max_features > 0 && line.rfind("  max_features: ", 0) == 0) {
+      line = "  max_features: " + std::to_string(max_features);
+      features = true;
+    }
+    out << line << "\n";
+  }
+  if (!source || !features)
+    throw std::runtime_error("config/kitti.yaml: no camera.source kitti:... or max_features line");
+  out << extra;
+  return out.str();
 }
 
 }  // namespace relazy::test

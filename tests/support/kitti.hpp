@@ -16,6 +16,13 @@
 
 namespace relazy::test {
 
+// The shipped config/kitti.yaml (README's recording example), its camera.source pointed at
+// `data_dir` (the shared data may live elsewhere: RELAZY_DATA_DIR) and, when > 0, its
+// camera.max_features set; `extra` is appended (more sections). Throws if the file or its keys
+// are missing, so a test cannot silently drift from what users run.
+std::string shipped_kitti_config(const std::string& data_dir, int max_features = 0,
+                                 const std::string& extra = "");
+
 // Every well-formed line of poses.txt as a 4x4 transform; empty if the file cannot be read.
 std::vector<lie::Mat4> read_kitti_poses(const std::string& path);
 

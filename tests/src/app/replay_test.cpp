@@ -44,21 +44,9 @@ int run(const std::string& cmd, const std::string& log) {
   return WIFEXITED(st) ? WEXITSTATUS(st) : 128;
 }
 
-// A configuration for the KITTI car: the camera 1.65 m up looking forward; no GNSS, no drives.
+// The README's configuration for the KITTI car (config/kitti.yaml), on the shared data.
 std::string kitti_config(const std::string& data_dir, int max_features) {
-  std::ostringstream c;
-  c << "robot:\n"
-       "  name: kitti\n"
-       "  T_vehicle_camera: {xyz: [0.0, 0.0, 1.65], rpy_deg: [-90, 0, -90]}\n"
-       "camera:\n"
-       "  source: kitti:"
-    << data_dir << "\n"
-    << "  pool_frames: 8\n"
-       "  max_features: "
-    << max_features << "\n"
-    << "gnss:\n"
-       "  enabled: false\n";
-  return c.str();
+  return test::shipped_kitti_config(data_dir, max_features);
 }
 
 TEST(Replay, RelazyReplayReproducesARecordedRunBitForBit) {

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "estimator/map/map_store.hpp"
+#include "tests/support/kitti.hpp"
 #include "tests/support/process.hpp"
 #include "tests/support/shared_data.hpp"
 
@@ -27,14 +28,8 @@ std::string fresh_dir(const std::string& name) {
 
 // The KITTI car, no GNSS; `extra` appended (e.g. a can: section).
 std::string kitti_config(const std::string& extra = "") {
-  std::ostringstream c;
-  c << "robot:\n  name: kitti\n  T_vehicle_camera: {xyz: [0.0, 0.0, 1.65], rpy_deg: [-90, 0, "
-       "-90]}\n"
-    << "camera:\n  source: kitti:" << test::shared_data_path("kitti/seq06_0-50")
-    << "\n  max_features: 800\n"
-    << "gnss:\n  enabled: false\n"
-    << extra;
-  return c.str();
+  // The README's config/kitti.yaml, on the shared data, fewer features (a faster teach).
+  return test::shipped_kitti_config(test::shared_data_path("kitti/seq06_0-50"), 800, extra);
 }
 
 TEST(RelazyRunTeach, AMapWithRunsIsTaughtIntoOnlyWithAppend) {
@@ -103,6 +98,22 @@ TEST(RelazyRun, TheModeIsRequired) {
   EXPECT_FALSE(std::filesystem::exists(d + "/m.db")) << "it started anyway";
   auto help = test::run_command(relazy + " run --help");
   EXPECT_NE(help.out.find("REQUIRED"), std::string::npos) << help.out;
+}
+
+// The README's recording example names config/kitti.yaml as shipped: from the repository root
+// (where its relative camera.source points into ../shared/data) it passes the same check
+// `relazy run` makes.
+TEST(RelazyRunTeach, TheShippedKittiConfigurationChecksFromTheRepositoryRoot) {
+  const std::string relazy = kBin + "/relazy";
+  if (!std::filesystem::exists(relazy)) GTEST_SKIP() << relazy << " not built";
+  if (!std::filesystem::exists(RELAZY_SOURCE_DIR "/../shared/data/kitti/seq06_0-50/calib.txt"))
+    GTEST_SKIP() << "config/kitti.yaml's data (../shared/data/kitti/seq06_0-50) is not beside "
+                    "the repository";
+  const auto r = test::run_command("cd " RELAZY_SOURCE_DIR " && " + relazy +
+                                   " config check config/kitti.yaml");
+  EXPECT_EQ(WEXITSTATUS(r.status), 0) << r.out;
+  EXPECT_NE(r.out.find("config/kitti.yaml: ok (robot kitti, camera kitti:"), std::string::npos)
+      << r.out;
 }
 
 }  // namespace
