@@ -146,7 +146,11 @@ FrameOutcome LocalizationPipeline::process(const msg::StereoFrame& frame, const 
       if (recorder_) recorder_->record_vertex(kf.t_mono, out.teach_vertex);
     }
   } else {
-    out.estimate = repeat_->process(in, &out.keyframe);
+    out.estimate = repeat_->process(in, &out.keyframe, &report_);
+    if (out.keyframe) {
+      out.vision_inliers = report_.localization.vision_inliers;
+      out.gnss_status = report_.gnss.status;
+    }
     out.estimate.health = health_.update(frame.t_mono, pixel_signature(left),
                                          repeat_->travelled_m(), repeat_->vo_tracking(), wheel);
     out.vertex = out.estimate.vertex_index;

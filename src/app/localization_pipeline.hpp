@@ -41,9 +41,11 @@ RepeatSessionConfig repeat_session_config(const RelazyConfig& config);
 FrameHealthConfig frame_health_config(const RelazyConfig& config);
 
 struct FrameOutcome {
-  bool keyframe = false;                // repeat: a live keyframe; teach: a new map vertex
-  msg::LocalizationEstimate estimate;   // repeat only
-  std::uint32_t vertex = 0;             // repeat: vertex m; teach: vertices so far
+  bool keyframe = false;               // repeat: a live keyframe; teach: a new map vertex
+  msg::LocalizationEstimate estimate;  // repeat only
+  std::uint32_t vertex = 0;            // repeat: vertex m; teach: vertices so far
+  int vision_inliers = 0;              // repeat keyframes: the localizer's vision inliers
+  gnss::PathErrorStatus gnss_status = gnss::PathErrorStatus::too_few_points;  //   its GNSS term
   VertexRecord teach_vertex;            // teach, when keyframe: the vertex just stored
   msg::MonoNs teach_vertex_t_mono = 0;  //   and its keyframe's time
 };
@@ -78,7 +80,9 @@ class LocalizationPipeline {
   InputRecorder* recorder_ = nullptr;
   std::unique_ptr<TeachSession> teach_;
   std::unique_ptr<RepeatSession> repeat_;
-  FrameHealth health_;  // repeat: frozen camera, VO vs wheels (estimate.health)
+  FrameHealth health_;
+  KeyframeReport report_;  // repeat: the last keyframe's details (FrameOutcome's diagnostics)  //
+                           // repeat: frozen camera, VO vs wheels (estimate.health)
 };
 
 }  // namespace relazy::app

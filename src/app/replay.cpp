@@ -1,4 +1,5 @@
 #include "src/app/replay.hpp"
+#include "src/app/estimates_csv.hpp"
 
 #include <chrono>
 #include <cmath>
@@ -56,9 +57,10 @@ void replay_log(const ReplayOptions& o, ReplayReport& rep) {
   if (!o.estimates_path.empty()) {
     csv.f = std::fopen(o.estimates_path.c_str(), "w");
     if (!csv.f) throw std::runtime_error(o.estimates_path + ": cannot write");
-    std::fprintf(csv.f, rep.mode == RunMode::repeat
-                            ? "t_mono_ns,keyframe,vertex,x,y,z,yaw,sigma_xy,source,safe\n"
-                            : "t_mono_ns,vertex_created,vertices\n");
+    if (rep.mode == RunMode::repeat)
+      write_estimates_header(csv.f);  // src/app/estimates_csv.hpp
+    else
+      std::fputs("t_mono_ns,vertex_created,vertices\n", csv.f);
   }
 
   msg::WheelOdometry wheel;
@@ -118,13 +120,8 @@ void replay_log(const ReplayOptions& o, ReplayReport& rep) {
         ++rep.frames;
         unmatched = rep.mode == RunMode::repeat || last.keyframe;
         if (csv.f && rep.mode == RunMode::repeat) {
-          const msg::LocalizationEstimate& e = last.estimate;
-          const double yaw = std::atan2(e.T_qm(1, 0), e.T_qm(0, 0));
-          const double sxy = std::sqrt(std::max(0.0, e.cov_T_qm(0, 0) + e.cov_T_qm(1, 1)));
-          std::fprintf(csv.f, "%lld,%d,%u,%.17g,%.17g,%.17g,%.17g,%.17g,%d,%d\n",
-                       static_cast<long long>(e.t_mono), last.keyframe ? 1 : 0, e.vertex_index,
-                       e.T_qm(0, 3), e.T_qm(1, 3), e.T_qm(2, 3), yaw, sxy,
-                       static_cast<int>(e.source), e.safe ? 1 : 0);
+          write_estimate_row(csv.f, last.estimate, last.keyframe, last.vision_inliers,
+                             last.gnss_status);
         } else if (csv.f) {
           std::fprintf(csv.f, "%lld,%d,%u\n", static_cast<long long>(r.t_mono),
                        last.keyframe ? 1 : 0, last.vertex);

@@ -14,26 +14,10 @@
 #include "src/app/camera_setup.hpp"
 #include "src/app/cli/registry.hpp"
 #include "src/app/config.hpp"
+#include "src/app/estimates_csv.hpp"
 #include "src/app/repeat_session.hpp"
 
 namespace {
-
-const char* source_name(relazy::msg::LocalizationSource s) {
-  using S = relazy::msg::LocalizationSource;
-  switch (s) {
-    case S::none:
-      return "none";
-    case S::dead_reckoning:
-      return "dead_reckoning";
-    case S::vision:
-      return "vision";
-    case S::gnss:
-      return "gnss";
-    case S::vision_gnss:
-      return "vision_gnss";
-  }
-  return "none";
-}
 
 struct Options {
   std::string camera, map, config, estimates;
@@ -75,7 +59,7 @@ int run_repeat(const Options& o) {
       std::fprintf(stderr, "relazy repeat: cannot write %s\n", o.estimates.c_str());
       return 2;
     }
-    std::fprintf(out, "t,keyframe,vertex,x,y,z,yaw,sigma_xy,source,safe,vision_inliers,gnss\n");
+    app::write_estimates_header(out);  // src/app/estimates_csv.hpp, as relazy replay
   }
   int frames = 0, keyframes = 0, vision = 0;
   msg::StereoFrame f;
@@ -93,14 +77,7 @@ int run_repeat(const Options& o) {
     ++frames;
     keyframes += kf;
     vision += kf && rep.localization.vision_used;
-    if (out) {
-      const double yaw = std::atan2(e.T_qm(1, 0), e.T_qm(0, 0));
-      const double sxy = std::sqrt(std::max(0.0, e.cov_T_qm(0, 0) + e.cov_T_qm(1, 1)));
-      std::fprintf(out, "%.6f,%d,%u,%.4f,%.4f,%.4f,%.5f,%.4f,%s,%d,%d,%s\n", f.t_sensor_s,
-                   kf ? 1 : 0, e.vertex_index, e.T_qm(0, 3), e.T_qm(1, 3), e.T_qm(2, 3), yaw, sxy,
-                   source_name(e.source), e.safe ? 1 : 0, kf ? rep.localization.vision_inliers : 0,
-                   kf ? gnss::to_string(rep.gnss.status) : "");
-    }
+    if (out) app::write_estimate_row(out, e, kf, rep.localization.vision_inliers, rep.gnss.status);
   }
   if (out) std::fclose(out);
   if (st == hal::camera::ReadStatus::error)

@@ -106,6 +106,37 @@ TEST(Replay, RelazyReplayReproducesARecordedRunBitForBit) {
   const std::string a = slurp(d + "/replay-a.csv");
   EXPECT_EQ(std::count(a.begin(), a.end(), '\n'), 52);
   EXPECT_EQ(a, slurp(d + "/replay-b.csv"));
+  // relazy repeat (the same frames straight from the dataset) writes the same schema
+  // (src/app/estimates_csv.hpp): one header, one row per frame, keyframes with their diagnostics.
+  ASSERT_EQ(run(relazy + " repeat --camera kitti:" + data + " --map " + map + " --config " + config +
+                    " --estimates " + d + "/repeat-cli.csv",
+                d + "/repeat-cli.out"),
+            0)
+      << slurp(d + "/repeat-cli.out");
+  const std::string cli = slurp(d + "/repeat-cli.csv");
+  const std::string header =
+      "t_mono_ns,keyframe,vertex,x,y,z,yaw,sigma_xy,source,safe,vision_inliers,gnss\n";
+  EXPECT_EQ(a.substr(0, header.size()), header);
+  EXPECT_EQ(cli.substr(0, header.size()), header);
+  EXPECT_EQ(std::count(cli.begin(), cli.end(), '\n'), 52);
+  for (const std::string* text : {&a, &cli}) {
+    std::istringstream rows(*text);
+    std::string row;
+    std::getline(rows, row);
+    int keyframes = 0;
+    while (std::getline(rows, row)) {
+      EXPECT_EQ(std::count(row.begin(), row.end(), ','), 11) << row;
+      // A keyframe row ends with the GNSS term's status (no GNSS here), a frame between with "".
+      const bool kf = row.find(",1,", row.find(',')) == row.find(',');
+      if (kf) {
+        ++keyframes;
+        EXPECT_EQ(row.substr(row.rfind(',') + 1), "too_few_points") << row;
+      } else {
+        EXPECT_EQ(row.back(), ',') << row;
+      }
+    }
+    EXPECT_GT(keyframes, 5);
+  }
 
   // The check is not vacuous: the same inputs through an estimator configured differently (fewer
   // features) must be reported as different, with exit code 1.
