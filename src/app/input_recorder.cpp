@@ -42,6 +42,7 @@ InputRecorder::InputRecorder(const InputRecorderConfig& config, const LogHeader&
     throw InputLogError(writer_.error());
   stats_.records = 1;
   stats_.bytes = writer_.bytes();
+  committed_bytes_ = writer_.bytes();
 }
 
 InputRecorder::~InputRecorder() {
@@ -83,12 +84,23 @@ void InputRecorder::stop() {
 
 // ---- producer side
 
-InputRecorder::Slot* InputRecorder::acquire(Pool& p) {
+namespace {
+constexpr std::uint64_t kGapRecordBytes = kRecordOverheadBytes + 8;
+constexpr std::uint64_t kEndRecordBytes = kRecordOverheadBytes + 16;
+}  // namespace
+
+bool InputRecorder::fits(std::size_t payload) const {
+  if (config_.max_bytes == 0) return true;
+  const std::uint64_t gap = pending_drops_ > 0 ? kGapRecordBytes : 0;
+  return committed_bytes_ + gap + kRecordOverheadBytes + payload + kGapRecordBytes +
+             kEndRecordBytes <=
+         config_.max_bytes;
+}
+
+InputRecorder::Slot* InputRecorder::acquire(Pool& p, std::size_t payload) {
   // Slots are taken round-robin and the writer frees them in queue order, so the slot at the
   // cursor is the oldest one: busy means every slot is.
-  const bool log_full =
-      config_.max_bytes > 0 && stats_.bytes.load(std::memory_order_relaxed) >= config_.max_bytes;
-  if (closed_ || log_full || p.busy[p.next].load(std::memory_order_acquire) != 0) {
+  if (closed_ || !fits(payload) || p.busy[p.next].load(std::memory_order_acquire) != 0) {
     ++pending_drops_;
     stats_.dropped.fetch_add(1, std::memory_order_relaxed);
     return nullptr;
@@ -98,6 +110,7 @@ InputRecorder::Slot* InputRecorder::acquire(Pool& p) {
 
 void InputRecorder::commit(Pool& p, Slot* s, std::uint32_t ref) {
   s->drops_before = pending_drops_;
+  committed_bytes_ += (pending_drops_ > 0 ? kGapRecordBytes : 0) + kRecordOverheadBytes + s->size;
   pending_drops_ = 0;
   p.busy[p.next].store(1, std::memory_order_release);
   queue_.push(ref | p.next);  // never full: it holds at most every slot once
@@ -106,7 +119,7 @@ void InputRecorder::commit(Pool& p, Slot* s, std::uint32_t ref) {
 
 template <class Encode>
 bool InputRecorder::record_small(RecordType type, msg::MonoNs t_mono, Encode&& encode) {
-  Slot* s = acquire(small_);
+  Slot* s = acquire(small_, small_.stride);  // its exact size is known once encoded: at most this
   if (!s) return false;
   s->type = type;
   s->t_mono = t_mono;
@@ -124,7 +137,7 @@ bool InputRecorder::record_frame(const msg::StereoFrame& frame, const cv::Mat& l
     stats_.dropped.fetch_add(1, std::memory_order_relaxed);
     return false;
   }
-  Slot* s = acquire(frames_);
+  Slot* s = acquire(frames_, kFramePrefixBytes + 2 * static_cast<std::size_t>(w) * h);
   if (!s) return false;
   s->type = RecordType::frame;
   s->t_mono = frame.t_mono;

@@ -101,7 +101,12 @@ class InputRecorder {
   static constexpr std::uint32_t kFrameBit = 0x8000'0000u;
 
   static void make_pool(Pool& p, std::uint32_t count, std::uint32_t stride);
-  Slot* acquire(Pool& p);
+  // A free slot for a record of at most `payload` bytes, or nullptr (counted as a drop) when the
+  // pool is busy or the record would take the log past max_bytes.
+  Slot* acquire(Pool& p, std::size_t payload);
+  // Whether a record of `payload` bytes still fits under max_bytes, with the gap record it may
+  // carry and room left for the closing gap and end records (stop()).
+  bool fits(std::size_t payload) const;
   void commit(Pool& p, Slot* s, std::uint32_t ref);
   template <class Encode>
   bool record_small(RecordType type, msg::MonoNs t_mono, Encode&& encode);
@@ -113,6 +118,10 @@ class InputRecorder {
   Pool frames_, small_;
   SpscQueue<std::uint32_t, kMaxSlots> queue_;  // slot refs in record order
   std::uint64_t pending_drops_ = 0;            // producer-only
+  // Producer-only: the file's size once every committed record is written. The limit is checked
+  // against it, not against what the writer has written so far: that lags by up to the whole
+  // pool, and the log overshot max_bytes by the records queued when it was reached.
+  std::uint64_t committed_bytes_ = 0;
   std::atomic<bool> stop_{false};
   std::thread thread_;
   bool closed_ = false;

@@ -470,31 +470,36 @@ TEST(InputRecorder, StopsRecordingAtItsSizeLimit) {
       if (!ok) break;  // 200 ms without a free slot: the log is full
       ++accepted;
     }
-    EXPECT_FALSE(rec.record_gnss(sample_fix(0))) << "small records stop too";
+    // What still fits is still taken: a fix is a hundred bytes where a frame no longer fits.
+    EXPECT_TRUE(rec.record_gnss(sample_fix(0)));
     rec.stop();
     EXPECT_GT(rec.stats().dropped.load(), 0u);
     EXPECT_EQ(rec.stats().frames.load(), static_cast<std::uint64_t>(accepted));
   }
-  // Recording stops once the file has reached the limit; what was queued then (at most the
-  // frame pool) is still written.
-  EXPECT_GE(accepted, 10);
-  EXPECT_LE(accepted, 10 + 4 + 1);
+  // The limit holds for the file, closing records included: a record is taken only if it fits
+  // with what is already queued (before, the check was against what had been written, and the
+  // queued frames, up to the pool, overshot it). 10 frames' pixels do not fit in 10 frames'
+  // worth of bytes with the header and the records' framing: 9 do.
+  EXPECT_EQ(accepted, 9);
   const std::uint64_t size = std::filesystem::file_size(path);
-  EXPECT_GE(size, c.max_bytes);
-  EXPECT_LT(size, c.max_bytes + 5 * (frame_bytes + 4096));
+  EXPECT_LE(size, c.max_bytes);
+  EXPECT_GT(size, c.max_bytes - frame_bytes);
   // The log is whole: its frames (with gaps where the retries above found the pool busy), then
-  // one gap for everything refused at the limit, then the end record.
+  // one gap for the frames refused at the limit, the fix, and the end record.
   InputLogReader r(path);
   LogRecord rec;
   int frames = 0;
-  RecordType before_last = RecordType::header, last = RecordType::header;
+  RecordType third_last = RecordType::header, before_last = RecordType::header,
+             last = RecordType::header;
   while (r.next(rec)) {
     frames += rec.type == RecordType::frame;
+    third_last = before_last;
     before_last = last;
     last = rec.type;
   }
   EXPECT_EQ(frames, accepted);
-  EXPECT_EQ(before_last, RecordType::gap);
+  EXPECT_EQ(third_last, RecordType::gap);
+  EXPECT_EQ(before_last, RecordType::gnss);
   EXPECT_EQ(last, RecordType::end);
   EXPECT_EQ(r.torn_bytes(), 0u);
 }
