@@ -22,10 +22,12 @@ MAP=$OUT/map.db
 trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 rm -f "$MAP" "$MAP-wal" "$MAP-shm"
 echo "== teach ${TEACH_S} s, output in $OUT"
-"$BUILD/relazy-sim" --scenario "$SCENARIO" --mode teach --duration $((TEACH_S + 5)) --quiet \
+"$BUILD/relazy-sim" --scenario "$SCENARIO" --mode teach --teach-wait 4 --duration $((TEACH_S + 9)) \
+  --quiet \
   --truth "$OUT/teach-truth.csv" > "$OUT/sim-teach.log" 2>&1 &
 sleep 2
-"$BUILD/relazy" run --config "$CONFIG" --mode teach --no-drive --duration "$TEACH_S" --map "$MAP" \
+"$BUILD/relazy" run --config "$CONFIG" --mode teach --no-drive --duration $((TEACH_S + 3)) \
+  --map "$MAP" \
   > "$OUT/relazy-teach.log" 2>&1
 wait || true
 echo "== repeat, camera blind and GNSS silent from ${START} s for ${DURATION} s (seed $SEED)"

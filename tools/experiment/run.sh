@@ -96,12 +96,16 @@ START_WALL=$(date +%s)
 echo "== experiment: $SCENARIO, output in $OUT"
 echo "== teach: ${TEACH_S} s of the route at midday"
 rm -f "$MAP" "$MAP-wal" "$MAP-shm"
-"$BUILD/relazy-sim" --scenario "$SCENARIO" --mode teach --duration $((TEACH_S + 5)) --quiet \
+# The simulator stands 4 s at the start (--teach-wait) so that relazy, started 2 s later, teaches
+# the route from its start: the repeats are placed there (before, the map began ~0.9 m in).
+"$BUILD/relazy-sim" --scenario "$SCENARIO" --mode teach --teach-wait 4 --duration $((TEACH_S + 9)) \
+  --quiet \
   "${SIM_ENDPOINTS[@]}" \
   --start-utc "$T0" --truth "$OUT/teach-truth.csv" --gnss-truth "$OUT/teach-gnss.csv" \
   > "$OUT/sim-teach.log" 2>&1 &
 sleep 2
-"$BUILD/relazy" run --config "$CONFIG" --mode teach --no-drive --duration "$TEACH_S" --map "$MAP" \
+"$BUILD/relazy" run --config "$CONFIG" --mode teach --no-drive --duration $((TEACH_S + 3)) \
+  --map "$MAP" \
   > "$OUT/relazy-teach.log" 2>&1
 wait || true
 "$BUILD/relazy-map" info "$MAP" | tee "$OUT/map-info.txt"

@@ -100,6 +100,28 @@ TEST(Simulator, TeachAutopilotDrivesTheWholeRouteAndTheBuildingHasNoGnss) {
   EXPECT_GT(r.stats.gnss_fixed, r.stats.gnss_epochs / 2);
 }
 
+// --teach-wait: the autopilot stands at the start first, so a relazy started after the
+// simulator teaches the route from its start (the experiment's map began ~0.9 m in, and a repeat
+// placed at the route's start was that far behind its first vertex).
+TEST(Simulator, TeachWaitStandsAtTheStartThenDrivesTheRoute) {
+  const Scenario s = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
+  SimOptions o;
+  o.mode = SimMode::teach;
+  o.realtime_factor = 0.0;
+  o.duration_s = 6.0;
+  o.teach_wait_s = 3.0;
+  o.can_uri = o.gnss_link = o.camera_shm = "none";
+  o.verbose = false;
+  Simulator sim(s, o);
+  double moved_before = 0.0;
+  while (!sim.done()) {
+    sim.step();
+    if (sim.time() <= 3.0) moved_before = std::hypot(sim.plant().pose().x, sim.plant().pose().y);
+  }
+  EXPECT_LT(moved_before, 1e-9);
+  EXPECT_GT(std::hypot(sim.plant().pose().x, sim.plant().pose().y), 0.5);  // ~3 s of driving
+}
+
 // --gnss-truth: one row per epoch with the true antenna and what the receiver reported, the
 // reference tools/experiment/tracking.py measures the GNSS noise with. The antenna is the lever
 // arm (0.35 m ahead, 0.15 m right, 1 m up, tilted by the terrain) from the true pose of --truth;

@@ -79,6 +79,11 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--linger", opt.linger_s, "teach: seconds standing still after the route end")
       ->capture_default_str();
+  app.add_option("--teach-wait", opt.teach_wait_s,
+                 "teach (autopilot): seconds standing still at the start before driving, so that "
+                 "relazy started after the simulator teaches the route from its start")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 600.0));
   std::string teach_driver = "autopilot";
   app.add_option("--teach-driver", teach_driver,
                  "teach: autopilot (the simulator drives the route) or can (the vehicle moves "

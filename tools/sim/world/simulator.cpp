@@ -207,7 +207,10 @@ void Simulator::step() {
   }
   double left = 0.0, right = 0.0;
   if (opt_.mode == SimMode::teach && !opt_.teach_from_can) {
-    const WheelCommand cmd = autopilot_.update(plant_.pose(), dt_);
+    // Standing at the start for teach_wait_s: relazy, started after the simulator, then sees the
+    // whole route (its first vertex at the route's start, where a repeat is placed).
+    const WheelCommand cmd =
+        t_ < opt_.teach_wait_s ? WheelCommand{} : autopilot_.update(plant_.pose(), dt_);
     left = cmd.left_mps;
     right = cmd.right_mps;
     // The person teaching drives the wheels; the drives' encoders still measure them, so relazy

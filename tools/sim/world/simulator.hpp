@@ -59,6 +59,7 @@ struct SimOptions {
   double realtime_factor = 1.0;  // <= 0: as fast as possible
   double duration_s = 0.0;       // 0: teach ends with the route (+ linger_s); repeat runs on
   double linger_s = 2.0;         // teach: keep publishing, standing still, after the route end
+  double teach_wait_s = 0.0;     // teach (autopilot): stand still at the start this long first
   // teach: who drives. false: the autopilot follows the route (and back-drives the drives, a
   // person pushing the robot); true: the plant moves only by the wheel speeds relazy commands on
   // CAN, as in repeat (a person teaching with relazy's joystick), from the teach start pose.
