@@ -15,6 +15,7 @@
 #include "src/app/cli/registry.hpp"
 #include "src/app/config.hpp"
 #include "src/app/estimates_csv.hpp"
+#include "src/app/localization_pipeline.hpp"
 #include "src/app/repeat_session.hpp"
 
 namespace {
@@ -41,15 +42,13 @@ int run_repeat(const Options& o) {
   auto src = hal::camera::open_stereo_source(o.camera);
   const auto& c = src->calibration();
   const vision::StereoCamera cam = relazy::app::stereo_camera(c);
-  app::RepeatSessionConfig rc;
+  // The session `relazy run --mode repeat` builds from the same configuration (every key: GNSS,
+  // dead reckoning, keyframes, the vertex window, the method), not a hand-picked few.
+  app::RepeatSessionConfig rc = app::repeat_session_config(cfg);
   // The map remembers how its camera was mounted; a config given here overrides it.
   rc.T_vehicle_camera =
       o.config.empty() ? teach->camera.T_vehicle_camera : cfg.robot.T_vehicle_camera.matrix();
   rc.start_vertex = o.start_vertex;
-  rc.path_error.width_m = cfg.gnss.window_width_m;
-  rc.localizer.max_position_sigma_m = cfg.safety.max_position_sigma_m;
-  rc.window_vertices = static_cast<std::uint32_t>(cfg.localization.window_vertices);
-  rc.max_window_landmarks = static_cast<std::uint32_t>(cfg.localization.max_window_landmarks);
   app::RepeatSession session(rc, store, o.run, cam);
 
   std::FILE* out = nullptr;

@@ -108,8 +108,8 @@ TEST(Replay, RelazyReplayReproducesARecordedRunBitForBit) {
   EXPECT_EQ(a, slurp(d + "/replay-b.csv"));
   // relazy repeat (the same frames straight from the dataset) writes the same schema
   // (src/app/estimates_csv.hpp): one header, one row per frame, keyframes with their diagnostics.
-  ASSERT_EQ(run(relazy + " repeat --camera kitti:" + data + " --map " + map + " --config " + config +
-                    " --estimates " + d + "/repeat-cli.csv",
+  ASSERT_EQ(run(relazy + " repeat --camera kitti:" + data + " --map " + map + " --config " +
+                    config + " --estimates " + d + "/repeat-cli.csv",
                 d + "/repeat-cli.out"),
             0)
       << slurp(d + "/repeat-cli.out");
@@ -136,6 +136,31 @@ TEST(Replay, RelazyReplayReproducesARecordedRunBitForBit) {
       }
     }
     EXPECT_GT(keyframes, 5);
+  }
+  // relazy repeat takes its session from the whole configuration, as relazy run does: with
+  // localization.method vo_only nothing is localized against the map (it picked a few keys by
+  // hand before and ignored the method, most GNSS keys and the dead-reckoning model).
+  std::ofstream(d + "/vo-only.yaml")
+      << test::shipped_kitti_config(data, 1500, "localization:\n  method: vo_only\n");
+  ASSERT_EQ(run(relazy + " repeat --camera kitti:" + data + " --map " + map + " --config " + d +
+                    "/vo-only.yaml --estimates " + d + "/repeat-vo-only.csv",
+                d + "/repeat-vo-only.out"),
+            0)
+      << slurp(d + "/repeat-vo-only.out");
+  {
+    std::istringstream rows(slurp(d + "/repeat-vo-only.csv"));
+    std::string row;
+    std::getline(rows, row);
+    int n = 0;
+    while (std::getline(rows, row)) {
+      // source (the 9th column) is 1, dead reckoning, on every frame; vision_inliers 0.
+      std::istringstream cols(row);
+      std::string col;
+      for (int i = 0; i < 9; ++i) std::getline(cols, col, ',');
+      EXPECT_EQ(col, "1") << row;
+      ++n;
+    }
+    EXPECT_EQ(n, 51);
   }
 
   // The check is not vacuous: the same inputs through an estimator configured differently (fewer
