@@ -245,8 +245,12 @@ def analyse(d, n, label, path, min_stretch, teach_gnss):
             noise = gnss_lateral_noise(path, teach_gnss,
                                        read_csv(os.path.join(d, f"repeat-{n}-gnss.csv")),
                                        (truth[i0, 0], truth[i1 - 1, 0]))
+            if noise is not None:  # places the teach had no fix near give no reference
+                noise = noise[np.isfinite(noise[:, 1])]
+            ny = np.zeros(0)
             if noise is not None and len(noise) > 10:
                 g, ny = resample(noise[:, 0], noise[:, 1])
+            if noise is not None and len(noise) > 10 and len(ny) > 10:
                 item["noise_rms"] = float(np.sqrt(np.mean(ny ** 2)))
                 item["noise"] = welch(ny)
         res["stretches"].append(item)
@@ -300,6 +304,9 @@ def main():
                       teach_gnss)
         results.append(res)
 
+    if not results:
+        print(f"{d}: no repeat with its truth (repeat-N-truth.csv) to analyse")
+        return 0
     print(f"taught route {path.s[-1]:.1f} m; true lateral error per sensor set "
           "(metres of route: RMS / max, m)")
     print(f"{'repeat':<28}" + "".join(f"{n:>26}" for n in SETS[:4]))
