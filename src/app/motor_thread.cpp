@@ -151,10 +151,7 @@ void MotorThread::cycle(msg::MonoNs now) {
       est_ = mail;
       est_rx_ = now;
       have_est_ = true;
-      if (mail.source == msg::LocalizationSource::vision ||
-          mail.source == msg::LocalizationSource::gnss ||
-          mail.source == msg::LocalizationSource::vision_gnss || cfg_.start_prior_is_localization)
-        localized_ = true;
+      if (msg::is_correction(mail.source) || cfg_.start_prior_is_localization) localized_ = true;
       est_invalid_ = false;
       new_est = true;
       tracker_.set_estimate(est_);

@@ -593,10 +593,8 @@ msg::LocalizationEstimate RepeatSession::process(const vision::StereoInput& in, 
   }
   // Not localized and standing (see RepeatSessionConfig::standing_keyframe_s): the next frame
   // becomes a keyframe, so the chain is corrected again with what vision and GNSS say now.
-  const bool corrected = last_source_ == msg::LocalizationSource::vision ||
-                         last_source_ == msg::LocalizationSource::gnss ||
-                         last_source_ == msg::LocalizationSource::vision_gnss;
-  if (!kf && config_.standing_keyframe_s > 0.0 && (!corrected || !last_safe_) &&
+  if (!kf && config_.standing_keyframe_s > 0.0 &&
+      (!msg::is_correction(last_source_) || !last_safe_) &&
       in.t_s - last_t_q_ + 1e-9 >= config_.standing_keyframe_s &&
       s_now_ - s_keyframe_ < config_.vo.keyframes.min_translation_m)
     vo_->request_keyframe();

@@ -21,6 +21,12 @@ enum class LocalizationSource : std::uint8_t {
   vision_gnss,
 };
 
+// Whether the source is a correction by a sensor (vision, GNSS or both), not VO or the prior.
+constexpr bool is_correction(LocalizationSource s) {
+  return s == LocalizationSource::vision || s == LocalizationSource::gnss ||
+         s == LocalizationSource::vision_gnss;
+}
+
 // Health of the frame an estimate came from (src/app/frame_health.hpp); each flag stops the robot.
 constexpr std::uint8_t kHealthCameraFrozen = 1u << 0;      // repeated frames / times
 constexpr std::uint8_t kHealthOdometryMismatch = 1u << 1;  // VO and wheels disagree (slip, kidnap)
