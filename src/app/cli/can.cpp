@@ -98,8 +98,10 @@ void add_can(CLI::App& app) {
       can->add_subcommand("dump", "Print received frames, one per line: (monotonic s) BUS ID#DATA");
   d->add_option("bus", dump.bus, "socketcan:IFACE or udp:LOCAL_PORT:PEER_HOST:PEER_PORT")
       ->required();
-  d->add_option("-n,--count", dump.count, "Stop after this many frames (0: never)");
-  d->add_option("-t,--timeout", dump.timeout_s, "Stop after this many seconds (0: never)");
+  d->add_option("-n,--count", dump.count, "Stop after this many frames (0: never)")
+      ->capture_default_str();
+  d->add_option("-t,--timeout", dump.timeout_s, "Stop after this many seconds (0: never)")
+      ->capture_default_str();
   d->callback([] { relazy::cli::set_exit_code(run_dump(dump)); });
   static SendArgs send;
   auto* s = can->add_subcommand("send", "Send one frame given as ID#DATA (can-utils notation)");

@@ -27,7 +27,9 @@ void add_ctl(CLI::App& app) {
   auto* sock =
       cmd->add_option("--socket", socket_path,
                       std::string("the service's control socket (default ") + kDefaultSocket + ")");
-  cmd->add_option("--config", config_path, "take the socket from runtime.control_socket of this")
+  cmd->add_option("--config", config_path,
+                  "take the socket from runtime.control_socket of this configuration (default: "
+                  "--socket's)")
       ->excludes(sock);
   cmd->callback([] {
     std::string path = socket_path;

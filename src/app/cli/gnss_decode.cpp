@@ -218,7 +218,7 @@ void add_gnss_decode(CLI::App& app) {
   cmd->add_option("input", o.input,
                   "capture file, serial device (e.g. /dev/ttyUSB0), or - for stdin")
       ->required();
-  cmd->add_option("--baud", o.baud, "baud rate when INPUT is a serial device")
+  cmd->add_option("--baud", o.baud, "baud rate when INPUT is a serial device, bit/s")
       ->capture_default_str();
   cmd->add_flag("--stats", o.stats, "print frame/decoder counters to stderr at the end");
   cmd->callback([] { run(o); });

@@ -98,10 +98,14 @@ void add_repeat(CLI::App& app) {
                   "stereo source URI (kitti:DIR, euroc:DIR, shm:NAME, v4l2:...)")
       ->required();
   cmd->add_option("--map", o.map, "map file written by relazy teach")->required();
-  cmd->add_option("--run", o.run, "teach run id in the map (default 0)");
-  cmd->add_option("--start-vertex", o.start_vertex, "vertex the robot starts at (default 0)");
-  cmd->add_option("--config", o.config, "relazy YAML configuration (extrinsics, GNSS window)");
-  cmd->add_option("--estimates", o.estimates, "write one CSV row per frame");
+  cmd->add_option("--run", o.run, "teach run id in the map")->capture_default_str();
+  cmd->add_option("--start-vertex", o.start_vertex, "vertex the robot starts at")
+      ->capture_default_str();
+  cmd->add_option("--config", o.config,
+                  "relazy YAML configuration, every key as relazy run uses it (default: none, the "
+                  "built-in defaults with the camera mounting the map recorded)");
+  cmd->add_option("--estimates", o.estimates,
+                  "write one CSV row per frame (src/app/estimates_csv.hpp; default: none)");
   cmd->callback([] {
     try {
       relazy::cli::set_exit_code(run_repeat(o));

@@ -24,7 +24,8 @@ void add_replay(CLI::App& app) {
   cmd->add_option(
       "--map", opt.map_path,
       "repeat: the teach map (default: the recorded path); teach: the new map to write");
-  cmd->add_option("--estimates", opt.estimates_path, "write one CSV row per frame");
+  cmd->add_option("--estimates", opt.estimates_path,
+                  "write one CSV row per frame (src/app/estimates_csv.hpp; default: none)");
   cmd->callback([] {
     try {
       relazy::app::ReplayReport rep;

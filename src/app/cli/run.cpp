@@ -35,18 +35,22 @@ void add_run(CLI::App& app) {
       ->check(CLI::IsMember({"teach", "repeat"}))
       ->required();
   cmd->add_option("--map", opt.map_path, "map file (default: map.path of the configuration)");
-  cmd->add_option("--run", opt.teach_run, "repeat: the teach run to follow (default 0)");
+  cmd->add_option("--run", opt.teach_run, "repeat: the teach run to follow (its id in the map)")
+      ->capture_default_str();
   cmd->add_flag("--append", opt.append,
                 "teach: add the new run to a map that already holds runs (without it such a map "
                 "is refused)");
   cmd->add_flag("--no-drive", no_drive, "do not start the motor thread (localize only)");
   cmd->add_flag("--auto-resume", opt.auto_resume,
                 "release the power-up safety latch once the drives are enabled (simulation)");
-  cmd->add_option("--duration", opt.duration_s, "stop after this many seconds");
+  cmd->add_option("--duration", opt.duration_s,
+                  "stop after this many seconds (0: no limit; SIGINT/SIGTERM, or the end of a "
+                  "recorded camera source, stop it too)")
+      ->capture_default_str();
   static std::string nan_hook;
   cmd->add_option("--test-nan-estimate", nan_hook,
                   "TEST HOOK (hardware-in-the-loop tests): START+DURATION seconds after start-up "
-                  "every published estimate gets a NaN while claiming to be safe");
+                  "every published estimate gets a NaN while claiming to be safe (default: off)");
   cmd->add_option(
       "--record", opt.record_path,
       "record the inputs to this new input log for `relazy replay` (default: a new file "

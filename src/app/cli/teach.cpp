@@ -233,8 +233,10 @@ void add_teach(CLI::App& app) {
   cmd->add_flag("--append", opt->append,
                 "add the new run to a map that already holds runs (without it such a map is "
                 "refused)");
-  cmd->add_option("--gnss", opt->gnss, "GNSS capture file (merged by receiver time) or device");
-  cmd->add_option("--baud", opt->baud, "GNSS device baud rate");
+  cmd->add_option("--gnss", opt->gnss,
+                  "GNSS capture file (merged by receiver time) or device (default: none, the map "
+                  "holds no GNSS)");
+  cmd->add_option("--baud", opt->baud, "GNSS device baud rate, bit/s")->capture_default_str();
   cmd->add_option("--gnss-time-offset", opt->gnss_time_offset,
                   "seconds added to GNSS receiver time to get camera time (default: automatic)");
   cmd->callback([opt] { relazy::cli::set_exit_code(run_teach(*opt)); });
