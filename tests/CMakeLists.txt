@@ -19,3 +19,14 @@ relazy_add_test_dirs()
 add_test(NAME vcan_vm COMMAND bash ${CMAKE_SOURCE_DIR}/tools/vm/vcan-test.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(vcan_vm PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS vm
   RUN_SERIAL TRUE ENVIRONMENT RELAZY_VM_BENCH=0)
+
+# The documentation's examples (tests/docs/README.md): README.md's and the scenarios README's code
+# blocks run as written, the tools table against `relazy --help`, every option's default in its
+# --help. docs_sim_examples runs relazy-sim in real time: alone, like the HIL tests.
+add_test(NAME docs_examples COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/docs/run_examples.py
+  --source ${CMAKE_SOURCE_DIR} --build ${CMAKE_BINARY_DIR} --kinds static,run)
+set_tests_properties(docs_examples PROPERTIES TIMEOUT 300 LABELS docs)
+add_test(NAME docs_sim_examples COMMAND /usr/bin/python3
+  ${CMAKE_SOURCE_DIR}/tests/docs/run_examples.py --source ${CMAKE_SOURCE_DIR}
+  --build ${CMAKE_BINARY_DIR} --kinds shells)
+set_tests_properties(docs_sim_examples PROPERTIES TIMEOUT 300 LABELS docs RUN_SERIAL TRUE)
