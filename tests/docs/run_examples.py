@@ -305,21 +305,27 @@ class Runner:
                 out = (e.stdout or b"").decode(errors="replace") if isinstance(
                     e.stdout, bytes) else (e.stdout or "")
             ok = self.check_output(block, cmd, code, out, expected)
-            print(f"  {'ok  ' if ok else 'FAIL'} {time.monotonic() - t0:5.1f} s  {cmd}", flush=True)
+            self.report(ok, time.monotonic() - t0, cmd, real)
             if not ok:
                 return
+
+    @staticmethod
+    def report(ok, seconds, cmd, real):
+        print(f"  {'ok  ' if ok else 'FAIL'} {seconds:5.1f} s  {cmd}", flush=True)
+        if real != cmd:
+            print(f"               as run: {real}", flush=True)
 
     def run_shells(self, block, scratch):
         cmds = commands(block.lines)
         duration = block.args.get("duration")
-        procs = []
-        logs = []
+        procs, logs, reals = [], [], []
         t0 = time.monotonic()
         try:
             for k, (cmd, _) in enumerate(cmds):
                 real = self.prepare(block, cmd, scratch)
                 if k == 0 and duration:
                     real += f" --duration {duration}"
+                reals.append(real)
                 log = open(os.path.join(scratch.dir, f"shell-{block.line}-{k}.log"), "w+")
                 logs.append(log)
                 procs.append(subprocess.Popen(["bash", "-c", "exec " + real], cwd=scratch.root,
@@ -346,12 +352,12 @@ class Runner:
                 if p.poll() is None:
                     os.killpg(p.pid, signal.SIGKILL)
                     p.wait()
-        for (cmd, expected), p, log in zip(cmds, procs, logs):
+        for (cmd, expected), p, log, real in zip(cmds, procs, logs, reals):
             log.seek(0)
             out = log.read()
             log.close()
             ok = self.check_output(block, cmd, p.returncode, out, expected)
-            print(f"  {'ok  ' if ok else 'FAIL'} {time.monotonic() - t0:5.1f} s  {cmd}", flush=True)
+            self.report(ok, time.monotonic() - t0, cmd, real)
 
     def run_synopsis(self, block):
         program = block.args and next(iter(block.args))
@@ -459,6 +465,8 @@ class Runner:
         data = self.a.data if self.a.data and os.path.isdir(self.a.data) else None
         wanted = [b for b in blocks if (b.kind == "run" and "run" in kinds) or
                   (b.kind == "shells" and "shells" in kinds)]
+        if self.a.block:
+            wanted = [b for b in wanted if b.where() in self.a.block]
         for b in wanted:
             if "needs-data" in b.args and not data:
                 msg = f"{b.where()}: skipped: the shared data ({self.a.data}) is absent"
@@ -492,6 +500,8 @@ def main():
                    help="what to check: static (markers, tools table, --help, synopses), run, "
                         "shells (default: all)")
     p.add_argument("--keep", action="store_true", help="keep the scratch directories")
+    p.add_argument("--block", action="append", metavar="DOC:LINE",
+                   help="run only this block (as the listing names it; repeatable)")
     a = p.parse_args()
     a.source = os.path.abspath(a.source)
     a.build = os.path.abspath(a.build)
