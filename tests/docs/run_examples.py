@@ -1,6 +1,7 @@
 #!/usr/bin/python3
 """Runs the examples of README.md and tools/sim/scenarios/README.md, and checks that the README's
-tools table and the command-line help agree with the binaries (issue 17, "Make it stay true").
+tools table and the command-line help agree with the binaries, and that the binaries and tests
+the prose names exist (issue 17, "Make it stay true").
 
 Every fenced code block in those files carries a marker on the line before it (an HTML comment,
 invisible in the rendered page), tests/docs/README.md has the grammar:
@@ -36,6 +37,7 @@ Exit code 0: all checks passed (blocks that need the shared data are skipped, sa
 is absent); 1: a check failed; 2: bad arguments.
 """
 import argparse
+import fnmatch
 import os
 import re
 import shlex
@@ -97,6 +99,21 @@ def read_blocks(source):
             blocks.append(Block(doc, start + 1, mm.group(1) if mm else None, text[start + 1:j]))
             i = j + 1
     return blocks
+
+
+def prose(text):
+    """The text without its fenced blocks (their ``` would pair with the prose's backticks)."""
+    out, fence = [], None
+    for line in text.splitlines():
+        m = FENCE.match(line)
+        if fence:
+            if line.startswith(fence):
+                fence = None
+        elif m:
+            fence = m.group(1)
+        else:
+            out.append(line)
+    return "\n".join(out)
 
 
 def commands(lines):
@@ -430,6 +447,62 @@ class Runner:
                 self.fail(f"relazy {' '.join(leaf)} --help: {names[-1]} shows no default")
         print(f"  {count} options that take a value, in {len(leaves)} commands", flush=True)
 
+    # ---- the commands and tests the prose names ---------------------------------------------
+
+    def test_names(self):
+        """{binary: [Suite.Test, ...]} of every build/test_* (gtest --gtest_list_tests)."""
+        out = {}
+        for name in sorted(os.listdir(self.a.build)):
+            path = os.path.join(self.a.build, name)
+            if not name.startswith("test_") or not os.access(path, os.X_OK) or \
+                    os.path.isdir(path):
+                continue
+            r = subprocess.run([path, "--gtest_list_tests"], capture_output=True, text=True,
+                               timeout=60)
+            names, suite = [], ""
+            for line in r.stdout.splitlines():
+                if not line.strip() or line.startswith("Running main"):
+                    continue
+                if not line.startswith(" "):
+                    suite = line.split("#")[0].strip()
+                else:
+                    names.append(suite + line.split("#")[0].strip())
+            out[name] = names
+        return out
+
+    def check_references(self):
+        """Every `build/NAME` the prose names is built; every --gtest_filter it gives, and every
+        `Suite.Test` it cites, matches a test."""
+        tests = self.test_names()
+        every = [n for names in tests.values() for n in names]
+        cited = filtered = 0
+
+        def matches(pattern, names):
+            positive = pattern.split("-")[0] if not pattern.startswith("-") else "*"
+            return any(fnmatch.fnmatchcase(n, p) for p in positive.split(":") if p
+                       for n in names)
+
+        for doc in DOCS:
+            with open(os.path.join(self.a.source, doc), encoding="utf-8") as f:
+                text = prose(f.read())
+            for span in re.findall(r"`([^`]+)`", text):
+                span = " ".join(span.split())
+                for name in re.findall(r"(?:^|[\s=])build/([A-Za-z0-9_.-]+)", span):
+                    if not os.access(os.path.join(self.a.build, name), os.X_OK):
+                        self.fail(f"{doc}: `{span}`: build/{name} is not built")
+                        continue
+                    m = re.search(r"--gtest_filter=(?:'([^']*)'|(\S+))", span)
+                    if name.startswith("test_") and m:
+                        filtered += 1
+                        if not matches(m.group(1) or m.group(2), tests.get(name, [])):
+                            self.fail(f"{doc}: `{span}`: no test of {name} matches the filter")
+                if re.fullmatch(r"[A-Z][a-z][A-Za-z0-9]*(/[A-Za-z0-9_]+)?\.[A-Za-z0-9_*]+(/[A-Za-z0-9_]+)?", span):
+                    cited += 1
+                    if not matches(span, every):
+                        self.fail(f"{doc}: `{span}` names no test of build/test_*")
+        print(f"  {sum(map(len, tests.values()))} tests in {len(tests)} binaries; "
+              f"{filtered} --gtest_filter commands and {cited} test names checked", flush=True)
+
     # ---- all of it -------------------------------------------------------------------------
 
     def main(self):
@@ -457,6 +530,8 @@ class Runner:
             leaves = self.check_tools_table()
             if leaves:
                 self.check_help_defaults(leaves)
+            print("commands and tests the prose names:", flush=True)
+            self.check_references()
             for b in blocks:
                 if b.kind == "synopsis":
                     print(f"synopsis {b.where()}", flush=True)
