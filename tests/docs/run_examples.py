@@ -377,7 +377,10 @@ class Runner:
             self.report(ok, time.monotonic() - t0, cmd, real)
 
     def run_synopsis(self, block):
-        program = block.args and next(iter(block.args))
+        program = next(iter(block.args), None)
+        if program not in PROGRAMS:
+            self.fail(f"{block.where()}: 'synopsis' names no program of {', '.join(PROGRAMS)}")
+            return
         text = " ".join(block.lines)
         shown = set(re.findall(r"(--[a-z][a-z-]*)", text))
         actual = option_names(self.a.build, program)
