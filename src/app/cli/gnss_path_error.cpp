@@ -278,14 +278,21 @@ void add_gnss_path_error(CLI::App& app) {
   auto* cmd = group->add_subcommand(
       "path-error", "Lazy GNSS path-tracking error of a teach and a live window (CSV) as JSON");
   static Options o;
-  cmd->add_option("--teach", o.teach, "teach window CSV: t,x,y,sigma,s[,fix]")->required();
-  cmd->add_option("--live", o.live, "live window CSV: t,x,y,sigma[,s][,fix]")->required();
+  cmd->add_option("--teach", o.teach,
+                  "teach window CSV: t (s), x, y (UTM, m), sigma (m), s (m along the path, the "
+                  "vertex at 0)[, fix]")
+      ->required();
+  cmd->add_option("--live", o.live,
+                  "live window CSV: t (s), x, y (UTM, m), sigma (m)[, s (m travelled)][, fix]")
+      ->required();
   cmd->add_option("--t-map", o.t_map, "map vertex time t_m, s")->required();
   cmd->add_option("--t-live", o.t_live, "live keyframe time t_q, s")->required();
   cmd->add_option("--lever", o.lever, "antenna in the vehicle frame X,Y,Z, m (default 0,0,0)");
   cmd->add_option("--width", o.width, "window width W, m (teach ±W/2, live the last W)")
       ->capture_default_str();
-  cmd->add_option("--min-fix", o.min_fix, "weakest fix type used when the CSVs have a fix column")
+  cmd->add_option("--min-fix", o.min_fix,
+                  "weakest fix type used when the CSVs have a fix column (single, dgps, rtk_float, "
+                  "rtk_fixed, ...)")
       ->capture_default_str();
   cmd->add_flag("--teach-reverse", o.teach_reverse, "the teach run drove backwards here");
   cmd->add_flag("--live-reverse", o.live_reverse, "the live run drives backwards");
