@@ -403,35 +403,47 @@ class Runner:
         return leaves
 
     def check_tools_table(self):
+        """The commands the README's tools table names (`relazy gnss decode ...`,
+        `build/relazy-map info\\|export ...`) and the subcommands relazy --help and relazy-map
+        --help list are the same; returns relazy's."""
         with open(os.path.join(self.a.source, "README.md"), encoding="utf-8") as f:
             text = f.read()
         m = re.search(r"^## Tools\n(.*?)(?=^## )", text, re.S | re.M)
         if not m:
             self.fail("README.md: no '## Tools' section")
-            return
-        table = set()
+            return []
+        table = {"relazy": set(), "relazy-map": set()}
         for row in m.group(1).splitlines():
             if not row.startswith("|"):
                 continue
             first = re.split(r"(?<!\\)\|", row)[1]  # `\|` is a | inside a cell
             for span in re.findall(r"`([^`]*)`", first):
                 words = span.split()
-                if len(words) < 2 or words[0] != "relazy":
+                program = os.path.basename(words[0]) if words else ""
+                if len(words) < 2 or program not in table:
                     continue
-                table.add(tuple(w for w in words[1:3] if re.fullmatch(r"[a-z][a-z-]*", w)))
-        leaves = self.command_tree()
-        for leaf in leaves:
-            # `relazy can dump BUS` names the leaf; `relazy run` too.
-            if leaf not in table:
-                self.fail("README.md '## Tools': relazy --help has `relazy " + " ".join(leaf) +
-                          "`, the table does not")
-        for entry in sorted(table):
-            if not any(leaf[:len(entry)] == entry for leaf in leaves):
-                self.fail("README.md '## Tools': the table has `relazy " + " ".join(entry) +
-                          "`, relazy --help does not")
-        print(f"  relazy --help: {len(leaves)} commands ({', '.join(' '.join(l) for l in leaves)})"
-              f"; the tools table names {len(table)}", flush=True)
-        return leaves
+                if program == "relazy":
+                    table[program].add(
+                        tuple(w for w in words[1:3] if re.fullmatch(r"[a-z][a-z-]*", w)))
+                else:  # info\|export
+                    table[program].update((w,) for w in re.split(r"\\?\|", words[1]))
+        relazy_leaves = []
+        for program, named in table.items():
+            leaves = self.command_tree((program,))
+            if program == "relazy":
+                relazy_leaves = leaves
+            for leaf in leaves:
+                if leaf not in named:
+                    self.fail(f"README.md '## Tools': {program} --help has `{program} " +
+                              " ".join(leaf) + "`, the table does not")
+            for entry in sorted(named):
+                if not any(leaf[:len(entry)] == entry for leaf in leaves):
+                    self.fail(f"README.md '## Tools': the table has `{program} " +
+                              " ".join(entry) + f"`, {program} --help does not")
+            print(f"  {program} --help: {len(leaves)} commands "
+                  f"({', '.join(' '.join(l) for l in leaves)}); the tools table names "
+                  f"{len(named)}", flush=True)
+        return relazy_leaves
 
     def check_help_defaults(self, leaves):
         """Every option that takes a value and is not required says its default: CLI11's
