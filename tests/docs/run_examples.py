@@ -53,6 +53,7 @@ DOCS = ["README.md", "tools/sim/scenarios/README.md"]
 MARKER = re.compile(r"^<!--\s*example:\s*(.*?)\s*-->\s*$")
 FENCE = re.compile(r"^(```+|~~~+)(.*)$")
 PROGRAMS = ("relazy", "relazy-sim", "relazy-map")
+REPO_PATH = r"(src|tools|tests|config|estimator|hal|control|cmake)/[^\s<>*]+"
 
 
 class Block:
@@ -487,10 +488,11 @@ class Runner:
 
     def check_references(self):
         """Every `build/NAME` the prose names is built; every --gtest_filter it gives, and every
-        `Suite.Test` it cites, matches a test."""
+        `Suite.Test` it cites, matches a test; every `src/...`, `tools/...` (a file or folder of
+        the repository) it names is there."""
         tests = self.test_names()
         every = [n for names in tests.values() for n in names]
-        cited = filtered = 0
+        cited = filtered = paths = 0
 
         def matches(pattern, names):
             positive = pattern.split("-")[0] if not pattern.startswith("-") else "*"
@@ -511,12 +513,18 @@ class Runner:
                         filtered += 1
                         if not matches(m.group(1) or m.group(2), tests.get(name, [])):
                             self.fail(f"{doc}: `{span}`: no test of {name} matches the filter")
+                for word in span.split():
+                    if re.fullmatch(REPO_PATH, word):
+                        paths += 1
+                        if not os.path.exists(os.path.join(self.a.source, word.rstrip(",.;:)"))):
+                            self.fail(f"{doc}: `{span}`: {word} is not in the repository")
                 if re.fullmatch(r"[A-Z][a-z][A-Za-z0-9]*(/[A-Za-z0-9_]+)?\.[A-Za-z0-9_*]+(/[A-Za-z0-9_]+)?", span):
                     cited += 1
                     if not matches(span, every):
                         self.fail(f"{doc}: `{span}` names no test of build/test_*")
         print(f"  {sum(map(len, tests.values()))} tests in {len(tests)} binaries; "
-              f"{filtered} --gtest_filter commands and {cited} test names checked", flush=True)
+              f"{filtered} --gtest_filter commands, {cited} test names and {paths} repository "
+              "paths checked", flush=True)
 
     # ---- all of it -------------------------------------------------------------------------
 
