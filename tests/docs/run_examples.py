@@ -564,6 +564,9 @@ class Runner:
         wanted = [b for b in blocks if (b.kind == "run" and "run" in kinds) or
                   (b.kind == "shells" and "shells" in kinds)]
         if self.a.block:
+            for where in self.a.block:
+                if where not in (b.where() for b in wanted):
+                    self.fail(f"--block {where}: no {'/'.join(sorted(kinds))} block there")
             wanted = [b for b in wanted if b.where() in self.a.block]
         for b in wanted:
             if "needs-data" in b.args and not data:
