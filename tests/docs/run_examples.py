@@ -526,6 +526,27 @@ class Runner:
               f"{filtered} --gtest_filter commands, {cited} test names and {paths} repository "
               "paths checked", flush=True)
 
+    def check_config_keys(self):
+        """Every `section.key` README.md names is a key relazy's configuration has: `relazy config
+        check` on a file that sets it (to a value of no type) must not call it unknown."""
+        with open(os.path.join(self.a.source, "README.md"), encoding="utf-8") as f:
+            text = prose(f.read())
+        sections = "robot|camera|gnss|can|tracker|safety|map|dead_reckoning|localization|" \
+                   "runtime|joystick"
+        keys = sorted(set(re.findall(rf"`((?:{sections})\.[a-z_0-9]+)`", text)))
+        with tempfile.TemporaryDirectory(prefix="relazy-docs-keys.") as d:
+            path = os.path.join(d, "key.yaml")
+            for key in keys:
+                section, name = key.split(".")
+                with open(path, "w", encoding="utf-8") as f:
+                    f.write(f"{section}:\n  {name}: [documented-key-check]\n")
+                r = subprocess.run([os.path.join(self.a.build, "relazy"), "config", "check", path],
+                                   capture_output=True, text=True, timeout=30)
+                if "unknown key" in r.stdout + r.stderr:
+                    self.fail(f"README.md: `{key}` is not a configuration key "
+                              f"({(r.stdout + r.stderr).strip()})")
+        print(f"  {len(keys)} configuration keys named in README.md", flush=True)
+
     # ---- all of it -------------------------------------------------------------------------
 
     def main(self):
@@ -553,8 +574,9 @@ class Runner:
             leaves = self.check_tools_table()
             if leaves:
                 self.check_help_defaults(leaves)
-            print("commands and tests the prose names:", flush=True)
+            print("commands, tests, paths and configuration keys the prose names:", flush=True)
             self.check_references()
+            self.check_config_keys()
             for b in blocks:
                 if b.kind == "synopsis":
                     print(f"synopsis {b.where()}", flush=True)
