@@ -23,6 +23,10 @@ gnss:
   # receiver's numbers in estimator/gnss/gnss_cost.hpp; the code's default.
   sigma: [0.033, 0.033, 1.0, 10.0, 10.0, 0.6]
   floor_correlation_m: 12
+  # Fixes below RTK fixed (float, DGPS, single): their sigma is a slowly wandering bias, not noise
+  # a 1 m window averages away, and the windows of 60 s of driving share it (the code's default;
+  # longer is the cautious side, 0 treats them as white noise like RTK fixed).
+  bias_correlation_s: 60
 can:
   bus: socketcan:can0
   drives:

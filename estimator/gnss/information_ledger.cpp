@@ -30,8 +30,7 @@ double GnssInformationLedger::new_fraction(const WindowFit& fit, const GnssWindo
   for (int i = 0; i < w.size(); ++i) {
     if (!fit.inlier[static_cast<std::size_t>(i)]) continue;
     const GnssPoint& p = w[i];
-    const double sigma = std::max(
-        std::isfinite(p.sigma) && p.sigma > 0.0 ? p.sigma : cfg_.default_sigma_m, cfg_.min_sigma_m);
+    const double sigma = fix_sigma(p, cfg_);
     const double wi = 1.0 / (sigma * sigma);
     all += wi;
     const bool is_new = teach ? (p.t < teach_t_lo_ || p.t > teach_t_hi_) : p.t > live_t_hi_;
@@ -52,6 +51,17 @@ double GnssInformationLedger::retained(const Eigen::Matrix<double, 6, 6>& cov_pr
   return std::isfinite(r) ? std::clamp(r, 0.0, 1.0) : 1.0;
 }
 
+double GnssInformationLedger::bias_share(const WindowFit& fit, double t_last, double r) const {
+  if (!fit.has_bias()) return 1.0;
+  double h = 1.0;
+  if (committed_ && std::isfinite(t_last)) {
+    const double rho =
+        std::exp(-std::abs(fit.t_bias - t_last) / std::max(cfg_.bias_correlation_s, 1e-9));
+    h = (1.0 - rho) / (1.0 + rho);
+  }
+  return clamp_share(h + (1.0 - h) * (1.0 - r));
+}
+
 GnssTermShare GnssInformationLedger::share(const PathError& e, const GnssWindow& teach,
                                            const GnssWindow& live, double s_live,
                                            const Eigen::Matrix<double, 6, 6>& cov_prior) const {
@@ -66,13 +76,24 @@ GnssTermShare GnssInformationLedger::share(const PathError& e, const GnssWindow&
   s.teach = clamp_share(nu_t + (1.0 - nu_t) * (1.0 - r));
   s.live = clamp_share(nu_l + (1.0 - nu_l) * (1.0 - r));
   s.floor = clamp_share(gamma + (1.0 - gamma) * (1.0 - r));
+  s.teach_bias = bias_share(e.teach, teach_bias_t_, r);
+  s.live_bias = bias_share(e.live, live_bias_t_, r);
   return s;
 }
 
 void GnssInformationLedger::commit(const PathError& e, const GnssWindow& teach,
                                    const GnssWindow& live, double s_live,
-                                   const Eigen::Matrix<double, 6, 6>& cov_post) {
+                                   const Eigen::Matrix<double, 6, 6>& cov_post,
+                                   const GnssTermShare& used) {
   if (!e.valid()) return;
+  auto episode = [](const WindowFit& fit, double share, double& t_last) {
+    if (!fit.has_bias())
+      t_last = std::numeric_limits<double>::quiet_NaN();
+    else if (share > 0.0)
+      t_last = fit.t_bias;
+  };
+  episode(e.teach, used.teach_bias, teach_bias_t_);
+  episode(e.live, used.live_bias, live_bias_t_);
   for (int i = 0; i < teach.size(); ++i) {
     if (!e.teach.inlier[static_cast<std::size_t>(i)]) continue;
     teach_t_lo_ = std::min(teach_t_lo_, teach[i].t);

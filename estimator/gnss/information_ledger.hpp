@@ -38,6 +38,15 @@
 // Schmidt filter: the term-prior correlation is bounded by size, not modelled in full.
 // A share below kMinShare is 0: nothing new, no term (e.g. a second keyframe at the same vertex
 // while the prior forgot nothing).
+// Biased windows (fixes below RTK fixed, PathError::cov_teach_bias / cov_live_bias): their common
+// bias is a Gauss-Markov error, correlation ρ = exp(−Δt/τ) between two terms Δt apart in the
+// window's time (τ = bias_correlation_s). Over K terms of a static state, each of variance σ_b²,
+// that information is (1 + (K − 1)(1 − ρ)/(1 + ρ))/σ_b², so each term after the first adds the
+// share h = (1 − ρ)/(1 + ρ) (≈ Δt / 2τ); with the prior's forgetting, h + (1 − h)(1 − r), as
+// above. Below kMinShare the bias share is 0, which here means "not this time": the term still
+// enters with its heading and with no position information from that window, and Δt keeps
+// growing from the last term that did fuse the bias. A window without bias (back to RTK fixed)
+// ends the episode: the next bias is a new one (a receiver re-converging draws it afresh).
 // Measured: tests/estimator/localization/gnss_information_test.cpp (NEES of x, y, yaw).
 //
 // Pure bookkeeping: no I/O, no allocation.
@@ -51,6 +60,8 @@ namespace relazy::gnss {
 
 struct GnssTermShare {
   double teach = 1.0, live = 1.0, floor = 1.0;  // in [0, 1]; all 1: the term counted whole
+  // The windows' biases (cov_teach_bias, cov_live_bias); 0: that bias is not fused this time.
+  double teach_bias = 1.0, live_bias = 1.0;
   bool any() const { return teach > 0.0 && live > 0.0 && floor > 0.0; }
 };
 
@@ -69,13 +80,15 @@ class GnssInformationLedger {
   // prior covariance (6x6, left perturbation of T_qm; the (x, y, yaw) block is used).
   GnssTermShare share(const PathError& e, const GnssWindow& teach, const GnssWindow& live,
                       double s_live, const Eigen::Matrix<double, 6, 6>& cov_prior) const;
-  // Records that `e` was fused, leaving the posterior covariance cov_post.
+  // Records that `e` was fused with the shares `used` (as share() gave them), leaving the
+  // posterior covariance cov_post.
   void commit(const PathError& e, const GnssWindow& teach, const GnssWindow& live, double s_live,
-              const Eigen::Matrix<double, 6, 6>& cov_post);
+              const Eigen::Matrix<double, 6, 6>& cov_post, const GnssTermShare& used);
 
  private:
   double new_fraction(const WindowFit& fit, const GnssWindow& w, bool teach) const;
   double retained(const Eigen::Matrix<double, 6, 6>& cov_prior) const;
+  double bias_share(const WindowFit& fit, double t_last, double r) const;
 
   PathErrorConfig cfg_;
   double floor_correlation_m_;
@@ -84,6 +97,9 @@ class GnssInformationLedger {
   double teach_t_lo_ = std::numeric_limits<double>::infinity();
   double teach_t_hi_ = -std::numeric_limits<double>::infinity();
   double s_committed_ = 0.0;
+  // Window time of the last fused bias per side; NaN: no bias episode under way.
+  double teach_bias_t_ = std::numeric_limits<double>::quiet_NaN();
+  double live_bias_t_ = std::numeric_limits<double>::quiet_NaN();
   Eigen::Matrix3d cov_post_ = Eigen::Matrix3d::Zero();
 };
 

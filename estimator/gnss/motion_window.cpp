@@ -156,8 +156,7 @@ PathErrorStatus gather_samples(const GnssWindow& window,
       s.x0 = p.x;
       s.y0 = p.y;
     }
-    const double sigma = std::max(
-        std::isfinite(p.sigma) && p.sigma > 0.0 ? p.sigma : cfg.default_sigma_m, cfg.min_sigma_m);
+    const double sigma = fix_sigma(p, cfg);
     s.t[s.n] = p.t;
     s.f[s.n] = Eigen::Vector2d(p.x - s.x0, p.y - s.y0);
     s.a[s.n] = a;
@@ -300,6 +299,7 @@ WindowFit fit_window_odometry(const GnssWindow& window,
   f.y = fit.p.y() + s.y0;
   f.theta = wrap_angle(fit.theta);
   f.status = PathErrorStatus::ok;
+  set_window_bias(window, cfg, f);
   return f;
 }
 
@@ -375,6 +375,7 @@ WindowFit fit_window_position(const GnssWindow& window,
   f.antenna_key = ab;
   f.theta = wrap_angle(theta_hint);
   f.status = PathErrorStatus::ok;
+  set_window_bias(window, cfg, f);
   return f;
 }
 

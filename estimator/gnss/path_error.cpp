@@ -164,8 +164,7 @@ WindowFit fit_window(const GnssWindow& window, double t_key, DriveDirection dire
       s.x0 = p.x;
       s.y0 = p.y;
     }
-    const double sigma = std::max(
-        std::isfinite(p.sigma) && p.sigma > 0.0 ? p.sigma : cfg.default_sigma_m, cfg.min_sigma_m);
+    const double sigma = fix_sigma(p, cfg);
     s.t[s.n] = p.t - s.t0;
     s.x[s.n] = p.x - s.x0;
     s.y[s.n] = p.y - s.y0;
@@ -305,7 +304,38 @@ WindowFit fit_window(const GnssWindow& window, double t_key, DriveDirection dire
   J.block<1, 2>(2, 2) = dtheta_dbeta;
   f.cov_pose = J * f.cov_fit * J.transpose();
   f.status = PathErrorStatus::ok;
+  set_window_bias(window, cfg, f);
   return f;
+}
+
+double fix_sigma(const GnssPoint& p, const PathErrorConfig& cfg) {
+  return std::max(std::isfinite(p.sigma) && p.sigma > 0.0 ? p.sigma : cfg.default_sigma_m,
+                  cfg.min_sigma_m);
+}
+
+void set_window_bias(const GnssWindow& window, const PathErrorConfig& cfg, WindowFit& f) {
+  f.cov_bias.setZero();
+  f.t_bias = std::numeric_limits<double>::quiet_NaN();
+  if (!(cfg.bias_correlation_s > 0.0)) return;
+  const int fixed_rank = fix_quality_rank(msg::FixType::rtk_fixed);
+  double w_all = 0.0, w_biased = 0.0, wt_biased = 0.0, sigma2_sum = 0.0;
+  int n_biased = 0;
+  for (int i = 0; i < window.size(); ++i) {
+    if (!f.inlier[static_cast<std::size_t>(i)]) continue;
+    const GnssPoint& p = window[i];
+    const double sigma = fix_sigma(p, cfg);
+    const double w = 1.0 / (sigma * sigma);
+    w_all += w;
+    if (fix_quality_rank(p.fix) >= fixed_rank) continue;
+    w_biased += w;
+    wt_biased += w * p.t;
+    sigma2_sum += sigma * sigma;
+    ++n_biased;
+  }
+  if (n_biased == 0 || !(w_all > 0.0)) return;
+  const double share = w_biased / w_all;
+  f.cov_bias = (share * share * sigma2_sum / n_biased) * Eigen::Matrix2d::Identity();
+  f.t_bias = wt_biased / w_biased;
 }
 
 PathError compute_path_error(const GnssWindow& teach, double t_m, DriveDirection teach_direction,
@@ -368,7 +398,12 @@ PathError combine_window_fits(const WindowFit& teach, const WindowFit& live) {
   Jq(2, 2) = -1.0;
   e.cov_teach = Jm * teach.cov_pose * Jm.transpose();
   e.cov_live = Jq * live.cov_pose * Jq.transpose();
-  e.cov = e.cov_teach + e.cov_live;
+  // A position bias moves r_q^{mq} by ∓C_q0 b and leaves the yaw.
+  e.cov_teach_bias.setZero();
+  e.cov_live_bias.setZero();
+  e.cov_teach_bias.topLeftCorner<2, 2>() = Cq0 * teach.cov_bias * Cq0.transpose();
+  e.cov_live_bias.topLeftCorner<2, 2>() = Cq0 * live.cov_bias * Cq0.transpose();
+  e.cov = e.cov_teach + e.cov_live + e.cov_teach_bias + e.cov_live_bias;
   e.status = PathErrorStatus::ok;
   e.side = WindowSide::none;
   return e;
@@ -395,7 +430,11 @@ PathError combine_position_only(const WindowFit& teach, const WindowFit& live) {
   e.cov_live.setZero();
   e.cov_teach.topLeftCorner<2, 2>() = Jm * teach.cov_pose * Jm.transpose();
   e.cov_live.topLeftCorner<2, 2>() = Cm0 * live.cov_pose.topLeftCorner<2, 2>() * Cm0.transpose();
-  e.cov = e.cov_teach + e.cov_live;
+  e.cov_teach_bias.setZero();
+  e.cov_live_bias.setZero();
+  e.cov_teach_bias.topLeftCorner<2, 2>() = Cm0 * teach.cov_bias * Cm0.transpose();
+  e.cov_live_bias.topLeftCorner<2, 2>() = Cm0 * live.cov_bias * Cm0.transpose();
+  e.cov = e.cov_teach + e.cov_live + e.cov_teach_bias + e.cov_live_bias;
   e.status = PathErrorStatus::ok;
   e.side = WindowSide::none;
   return e;

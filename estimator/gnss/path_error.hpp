@@ -26,6 +26,7 @@
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
+#include <limits>
 
 #include "estimator/gnss/gnss_window.hpp"
 
@@ -69,6 +70,11 @@ struct PathErrorConfig {
   double max_extrapolation_s = 1.0;                // keyframe time outside the window's time span
   double default_sigma_m = 0.05;                   // σ of fixes that report none
   double min_sigma_m = 0.005;                      // floor on a reported σ
+  // Fixes below RTK fixed (float, DGPS, single point): their error is mostly a bias that wanders
+  // slowly (unresolved ambiguities, atmosphere, multipath), not noise that a window averages
+  // away. Their reported σ is taken as that bias (WindowFit::cov_bias), correlated over this
+  // time, s (Gauss-Markov: exp(−Δt/τ)); a longer time is the cautious side. 0: white, as fixed.
+  double bias_correlation_s = 60.0;
   double inlier_sigma_multiple = 3.5;              // 2-dof χ² at 99.8 %: 3.5 σ
   int ransac_max_iterations = 64;
   double ransac_confidence = 0.999;
@@ -96,6 +102,15 @@ struct WindowFit {
   // the hint it was given, and cov_pose has only its x, y block.
   bool heading_observed = true;
   Eigen::Vector2d antenna_key = Eigen::Vector2d::Zero();
+  // The part of the vehicle position's error (UTM x, y) that the window's fixes share: the bias
+  // of its inliers below RTK fixed (bias_correlation_s), not in cov_pose, which holds what the
+  // fit sees of the fixes' own scatter. (W_c / W)² σ_b² I, W the inliers' weights, W_c those of
+  // the biased ones, σ_b² their mean reported σ²: a common bias b moves the Procrustes (and the
+  // regression's) position by (W_c / W) b and leaves its heading as it is. Zero and t_bias NaN
+  // when every inlier is RTK fixed (or bias_correlation_s is 0).
+  Eigen::Matrix2d cov_bias = Eigen::Matrix2d::Zero();
+  double t_bias = std::numeric_limits<double>::quiet_NaN();  // weighted mean time of those fixes
+  bool has_bias() const { return t_bias == t_bias; }
 };
 
 struct PathError {
@@ -109,6 +124,11 @@ struct PathError {
   // The two windows' parts of cov (independent fix noise): a recursive estimate that already
   // holds some of a window's fixes weighs each part by its new share (information_ledger.hpp).
   Eigen::Matrix3d cov_teach = Eigen::Matrix3d::Zero(), cov_live = Eigen::Matrix3d::Zero();
+  // The windows' shared biases (WindowFit::cov_bias) carried into (x, y, yaw): position only.
+  // Terms that follow each other within bias_correlation_s share them (information_ledger.hpp);
+  // cov includes them.
+  Eigen::Matrix3d cov_teach_bias = Eigen::Matrix3d::Zero(),
+                  cov_live_bias = Eigen::Matrix3d::Zero();
   // Position only (combine_position_only): the live window had no heading. Then T_qm, yaw are
   // unset; the constraint is T_qm⁻¹ antenna_in_q = antenna_in_m (x, y), its covariance the x, y
   // blocks of cov_teach and cov_live, and the localizer takes the heading from its prior.
@@ -132,6 +152,14 @@ PathError combine_window_fits(const WindowFit& teach, const WindowFit& live);
 // (fit_window_position). g = C_m0 (f̄ − p_m), the live antenna's mean in m's frame, with its
 // covariance from the teach pose's (x, y, θ) and the live mean's; teach failure first.
 PathError combine_position_only(const WindowFit& teach, const WindowFit& live);
+
+// The σ the fits give a fix: its reported σ (default_sigma_m when it reports none), at least
+// min_sigma_m.
+double fix_sigma(const GnssPoint& p, const PathErrorConfig& cfg);
+
+// Sets f.cov_bias and f.t_bias from the window's inliers (f.inlier) below RTK fixed; every fit
+// calls it on success.
+void set_window_bias(const GnssWindow& window, const PathErrorConfig& cfg, WindowFit& f);
 
 // The path-tracking error between map vertex m (teach time t_m) and live keyframe q (time t_q),
 // both windows by the constant-velocity model.

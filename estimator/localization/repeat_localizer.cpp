@@ -63,6 +63,18 @@ RepeatLocalizer::RepeatLocalizer(const LocalizerConfig& config)
 }
 
 namespace {
+// The windows' biases, each divided by its share; a bias not fused this time (share 0) leaves
+// the term without that window's position information: a variance of kUnfusedBiasScale times its
+// own, which the solve sees as none.
+constexpr double kUnfusedBiasScale = 1e8;
+
+Eigen::Matrix3d gnss_bias_cov(const gnss::PathError& e, const gnss::GnssTermShare& sh) {
+  auto part = [](const Eigen::Matrix3d& cov, double share) -> Eigen::Matrix3d {
+    return share > 0.0 ? Eigen::Matrix3d(cov / share) : Eigen::Matrix3d(kUnfusedBiasScale * cov);
+  };
+  return part(e.cov_teach_bias, sh.teach_bias) + part(e.cov_live_bias, sh.live_bias);
+}
+
 bool is_safe(const lie::Mat4& T, const lie::Mat6& cov, double max_sigma) {
   return T.allFinite() && position_sigma(cov) <= max_sigma;
 }
@@ -124,7 +136,8 @@ LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
     const Eigen::Matrix2d cov_g =
         Eigen::Matrix2d(floor2.cwiseProduct(floor2).asDiagonal()) / sh.floor +
         in.gnss->cov_teach.topLeftCorner<2, 2>() / sh.teach +
-        in.gnss->cov_live.topLeftCorner<2, 2>() / sh.live;
+        in.gnss->cov_live.topLeftCorner<2, 2>() / sh.live +
+        gnss_bias_cov(*in.gnss, sh).topLeftCorner<2, 2>();
     lie::Mat6 info = M.transpose() * cov_g.inverse() * M;
     for (int i = 2; i < 5; ++i)  // z, roll, pitch: the weak planar prior, as in the full term
       info(i, i) += sh.floor / (config_.gnss.sigma(i) * config_.gnss.sigma(i));
@@ -138,7 +151,8 @@ LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
     const gnss::GnssTermShare& sh = in.gnss_share;
     lie::Mat6 cov_gnss = lie::Mat6::Zero();
     cov_gnss.diagonal() = config_.gnss.sigma.cwiseProduct(config_.gnss.sigma) / sh.floor;
-    const Eigen::Matrix3d cov_fit = in.gnss->cov_teach / sh.teach + in.gnss->cov_live / sh.live;
+    const Eigen::Matrix3d cov_fit = in.gnss->cov_teach / sh.teach +
+                                    in.gnss->cov_live / sh.live + gnss_bias_cov(*in.gnss, sh);
     constexpr int kIdx[3] = {0, 1, 5};
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) cov_gnss(kIdx[r], kIdx[c]) += cov_fit(r, c);

@@ -241,6 +241,7 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
                "every sigma must be > 0 and at most 100 m (x, y, z) or 180 deg (roll, pitch, yaw)");
     }
     s.get_range("floor_correlation_m", g.floor_correlation_m, 0.0, 1000.0);
+    s.get_range("bias_correlation_s", g.bias_correlation_s, 0.0, 3600.0, /*lo_open=*/false);
     s.get_range("dcs_k", g.dcs_k, 0.0, 100.0);
   }
   {

@@ -80,6 +80,9 @@ struct GnssConfig {
   std::array<double, 6> sigma = {0.033, 0.033, 1.0, 10.0, 10.0, 0.6};
   // Path distance over which the floor's error keeps its sign: counted once per it, (0, 1000] m.
   double floor_correlation_m = 12.0;
+  // Fixes below RTK fixed (float, DGPS, single): their σ is a bias that wanders over this time,
+  // not noise a window averages (estimator/gnss/path_error.hpp), [0, 3600] s; 0: white noise.
+  double bias_correlation_s = 60.0;
   double dcs_k = 2.0;  // (0, 100]
 };
 

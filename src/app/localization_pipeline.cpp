@@ -73,6 +73,7 @@ RepeatSessionConfig repeat_session_config(const RelazyConfig& cfg) {
   rc.path_error.min_points = cfg.gnss.min_points;
   rc.path_error.min_speed_mps = cfg.gnss.min_speed_mps;
   rc.path_error.max_time_gap_s = cfg.gnss.max_gap_s;
+  rc.path_error.bias_correlation_s = cfg.gnss.bias_correlation_s;
   rc.path_error.T_vehicle_antenna = cfg.robot.T_vehicle_antenna.matrix();
   for (int i = 0; i < 6; ++i)
     rc.localizer.gnss.sigma(i) =

@@ -35,6 +35,11 @@ What it measures, per repeat:
   and below it at short ones; a peak the input does not have is the loop's own.
 - The estimate's jump at each change of sensor set: the change of (estimated - true) lateral
   between the frames before and after the change (what the tracker sees as a step).
+- With the --gnss-truth log, the GNSS-only metres split by what the receiver reported then (RTK
+  fixed, RTK float): a float bias does not cancel between teach and repeat, so the two differ.
+- Whether the estimate's sigma tells the truth: per sensor set, over the estimates, the RMS of
+  (estimated - true) lateral over sigma_xy (1 for an honest sigma; sigma_xy is the larger axis,
+  so a little below 1) and the share of estimates with |error| <= 3 sigma_xy (99.7 % if Gaussian).
 """
 import argparse
 import csv
@@ -228,6 +233,38 @@ def analyse(d, n, label, path, min_stretch, teach_gnss):
         per[name] = (metres, math.sqrt((w * lat[m] ** 2).sum() / w.sum()),
                      float(np.abs(lat[m][w > 0]).max()))
     res["per"] = per
+    # The estimate's error against its sigma, per estimate (the truth at the estimate's time).
+    k_est = np.clip(np.searchsorted(t_mono, te), 0, len(t_mono) - 1)
+    err = est_lat - lat[k_est]
+    sig = np.array([float(e["sigma_xy"]) for e in est])
+    moving = np.concatenate([[False], np.diff(s[k_est]) > 1e-3])  # standing still weighs nothing
+    consistency = {}
+    for name in SETS:
+        m = (np.array(srcs, dtype=object) == name) & moving & np.isfinite(sig) & (sig > 0)
+        if m.sum() < 20:
+            continue
+        z = err[m] / sig[m]
+        consistency[name] = (int(m.sum()), float(np.sqrt(np.mean(z ** 2))),
+                             float(np.mean(np.abs(z) <= 3.0)), float(np.abs(err[m]).max()))
+    res["consistency"] = consistency
+    # GNSS-only metres by the receiver's fix then (relazy-sim --gnss-truth: quality 4 fixed, 5
+    # float, 0 none).
+    gpath = os.path.join(d, f"repeat-{n}-gnss.csv")
+    if os.path.exists(gpath):
+        g = read_csv(gpath)
+        gt = np.array([float(r["t"]) for r in g])
+        gq = np.array([int(r["quality"]) for r in g])
+        if len(gt):
+            q = gq[np.clip(np.searchsorted(gt, truth[:, 0], side="right") - 1, 0, len(gt) - 1)]
+            by_fix = {}
+            for qname, qv in (("rtk_fixed", 4), ("rtk_float", 5)):
+                m = (src == "gnss") & (q == qv)
+                w = ds[m]
+                if w.sum() < 0.5:
+                    continue
+                by_fix[qname] = (w.sum(), math.sqrt((w * lat[m] ** 2).sum() / w.sum()),
+                                 float(np.abs(lat[m][w > 0]).max()))
+            res["gnss_by_fix"] = by_fix
     # GNSS-only stretches.
     st = stretches(s, src, "gnss", min_stretch)
     res["stretches"] = []
@@ -322,6 +359,24 @@ def main():
             else:
                 cells.append("--")
         print(f"{res['label']:<28}" + "".join(f"{c:>26}" for c in cells))
+
+    if any(res.get("gnss_by_fix") for res in results):
+        print("\nGNSS-only metres by the receiver's fix then: metres, true lateral RMS / max (m)")
+        for res in results:
+            bf = res.get("gnss_by_fix")
+            if not bf:
+                continue
+            print(f"{res['label']:<28}" + "".join(
+                f"{k:>12}: {m:6.1f} m {rms:.3f} / {mx:.3f}" for k, (m, rms, mx) in bf.items()))
+
+    print("\nThe estimate's sigma against its error, per sensor set (moving): estimates, RMS of "
+          "(estimated - true lateral) / sigma_xy, share within 3 sigma_xy, max |error| m")
+    for res in results:
+        c = res.get("consistency")
+        if not c:
+            continue
+        print(f"{res['label']:<28}" + "; ".join(
+            f"{k} {n_} est: {z:.2f}, {100 * w3:.1f} %, {mx:.3f}" for k, (n_, z, w3, mx) in c.items()))
 
     print(f"\nGNSS-only stretches (>= {a.min_stretch:g} m): true lateral RMS / max; spectral peaks "
           "(wavelength m, x local median) above the 99.998 % point of Welch's chi^2 (a spurious one in 0.1 % of noise spectra); with the "

@@ -301,5 +301,116 @@ TEST(MotionWindow, AStationaryWindowGivesTheAntennaMeanWithoutHeading) {
   EXPECT_TRUE(f.antenna_key.isApprox(lever));
 }
 
+
+// RTK float: each window's fixes share one bias (drawn per window, N(0, σ_b²) per axis) besides
+// their white noise; the fit's cov_pose sees only the scatter, cov_bias the shared part. Over many
+// windows the position error's covariance is cov_pose + cov_bias (NEES of x, y near 2), while
+// cov_pose alone is far too small; the heading is untouched by the bias. RTK fixed windows carry
+// no bias part, and bias_correlation_s = 0 turns it off.
+TEST(MotionWindow, FloatFixesShareABiasThatTheWindowDoesNotAverageAway) {
+  Drive d;
+  d.heading0 = 0.4;
+  d.speed = 0.8;
+  d.curvature = 1.0 / 15.0;
+  d.t0 = 30.0;
+  constexpr double kBias = 0.10, kWhite = 0.02;
+  FixModel m;
+  m.noise = kWhite;
+  m.sigma = std::hypot(kBias, kWhite);  // the whole error, as an honest float receiver says
+  PathErrorConfig cfg;
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  const test::Pose2 truth = d.pose(30.0);
+  double nees_total = 0.0, nees_scatter = 0.0, nees_heading = 0.0;
+  int n = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    m.bias = kBias * Eigen::Vector2d(n01(rng), n01(rng));
+    std::vector<GnssPoint> fixes = test::live_fixes(d, 30.0, 1.0, m, &rng);
+    for (GnssPoint& p : fixes) p.fix = msg::FixType::rtk_float;
+    const GnssWindow w = test::live_window(fixes, d.speed * 30.0, 1.0);
+    const WindowFit f = odometry_fit(w, d, 30.0, cfg);
+    ASSERT_EQ(f.status, PathErrorStatus::ok);
+    ASSERT_TRUE(f.has_bias());
+    EXPECT_NEAR(f.cov_bias(0, 0), m.sigma * m.sigma, 1e-12);  // every inlier float: share 1
+    EXPECT_EQ(f.cov_bias(0, 1), 0.0);
+    EXPECT_GT(f.t_bias, w[0].t);
+    EXPECT_LT(f.t_bias, w[w.size() - 1].t);
+    const Eigen::Vector2d e(f.x - truth.p.x(), f.y - truth.p.y());
+    nees_total += e.dot((f.cov_pose.topLeftCorner<2, 2>() + f.cov_bias).ldlt().solve(e));
+    nees_scatter += e.dot(f.cov_pose.topLeftCorner<2, 2>().ldlt().solve(e));
+    const double eh = wrap_angle(f.theta - truth.theta);
+    nees_heading += eh * eh / f.cov_pose(2, 2);
+    ++n;
+  }
+  nees_total /= n;
+  nees_scatter /= n;
+  nees_heading /= n;
+  std::printf(
+      "float windows: position NEES %.2f with the bias part, %.1f without; heading NEES %.2f\n",
+      nees_total, nees_scatter, nees_heading);
+  // The σ is the whole error, counted once as scatter and once as bias: conservative by at most
+  // a factor 2 in variance (E[NEES] = 2 × (b² + w²)/(b² + w² + (b² + w²)/n) ≈ 1.8 here).
+  EXPECT_GT(nees_total, 1.2);
+  EXPECT_LT(nees_total, 2.4);
+  EXPECT_GT(nees_scatter, 8.0);
+  EXPECT_LT(nees_heading, 1.5);  // the heading's σ from σ = 0.102 m per fix: the bias adds nothing
+
+  // Half the window RTK fixed (σ 0.01 m): the bias enters by the float fixes' weight share (no
+  // bias drawn here, so that every fix is an inlier).
+  m.bias.setZero();
+  m.noise = 0.005;
+  std::vector<GnssPoint> mixed = test::live_fixes(d, 30.0, 1.0, m, &rng);
+  double w_all = 0.0, w_float = 0.0;
+  for (std::size_t i = 0; i < mixed.size(); ++i) {
+    if (i % 2 == 0) {
+      mixed[i].fix = msg::FixType::rtk_float;
+      w_float += 1.0 / (m.sigma * m.sigma);
+    } else {
+      mixed[i].sigma = 0.01;
+      mixed[i].fix = msg::FixType::rtk_fixed;
+    }
+  }
+  const GnssWindow wm = test::live_window(mixed, d.speed * 30.0, 1.0);
+  const WindowFit fm = odometry_fit(wm, d, 30.0, cfg);
+  ASSERT_EQ(fm.status, PathErrorStatus::ok);
+  for (int i = 0; i < wm.size(); ++i) {
+    ASSERT_TRUE(fm.inlier[static_cast<std::size_t>(i)]);
+    w_all += 1.0 / (wm[i].sigma * wm[i].sigma);
+  }
+  w_float = 0.0;
+  for (int i = 0; i < wm.size(); ++i)
+    if (wm[i].fix == msg::FixType::rtk_float) w_float += 1.0 / (wm[i].sigma * wm[i].sigma);
+  const double share = w_float / w_all;
+  EXPECT_NEAR(fm.cov_bias(1, 1), share * share * m.sigma * m.sigma, 1e-12);
+
+  // RTK fixed only, or the model off: no bias part.
+  std::vector<GnssPoint> fixed = test::live_fixes(d, 30.0, 1.0, m, &rng);
+  const WindowFit ff = odometry_fit(test::live_window(fixed, d.speed * 30.0, 1.0), d, 30.0, cfg);
+  ASSERT_EQ(ff.status, PathErrorStatus::ok);
+  EXPECT_FALSE(ff.has_bias());
+  EXPECT_EQ(ff.cov_bias.norm(), 0.0);
+  PathErrorConfig white = cfg;
+  white.bias_correlation_s = 0.0;
+  for (GnssPoint& p : fixed) p.fix = msg::FixType::rtk_float;
+  const WindowFit fw =
+      odometry_fit(test::live_window(fixed, d.speed * 30.0, 1.0), d, 30.0, white);
+  ASSERT_EQ(fw.status, PathErrorStatus::ok);
+  EXPECT_FALSE(fw.has_bias());
+
+  // (`fixed` is all float now.) The paper's regression carries it the same way, and the path error keeps it apart from the
+  // fits' scatter (position only: the live vehicle's position bias, rotated into q).
+  const WindowFit fc = fit_window(test::live_window(fixed, d.speed * 30.0, 1.0), 30.0,
+                                  DriveDirection::forward, cfg);
+  ASSERT_EQ(fc.status, PathErrorStatus::ok);
+  EXPECT_NEAR(fc.cov_bias(0, 0), m.sigma * m.sigma, 1e-12);
+  const PathError pe = combine_window_fits(ff, fc);
+  ASSERT_TRUE(pe.valid());
+  EXPECT_EQ(pe.cov_teach_bias.norm(), 0.0);
+  EXPECT_NEAR(pe.cov_live_bias(0, 0), m.sigma * m.sigma, 1e-12);
+  EXPECT_NEAR(pe.cov_live_bias(1, 1), m.sigma * m.sigma, 1e-12);
+  EXPECT_EQ(pe.cov_live_bias.col(2).norm() + pe.cov_live_bias.row(2).norm(), 0.0);
+  EXPECT_NEAR((pe.cov - pe.cov_teach - pe.cov_live - pe.cov_live_bias).norm(), 0.0, 1e-15);
+}
+
 }  // namespace
 }  // namespace relazy::gnss

@@ -126,28 +126,44 @@ class WaveField {
   double amp_ = 0.0;
 };
 
-// One day's receiver: fixes of the antenna at `poses` times.
+// RTK float as relazy-sim's receiver has it: a wandering bias (Gauss-Markov) plus white noise,
+// the sum's rms reported as the fix's σ (an honest receiver).
+constexpr double kFloatBiasM = 0.10, kFloatTauS = 30.0, kFloatWhiteM = 0.02;
+
+// One day's receiver: fixes of the antenna at `poses` times; in RTK float for the whole day when
+// `in_float`.
 struct Day {
   const WaveField* place;
   WaveField sky;
-  Eigen::Vector2d drift = Eigen::Vector2d::Zero();
+  bool in_float = false;
+  Eigen::Vector2d drift = Eigen::Vector2d::Zero(), float_bias = Eigen::Vector2d::Zero();
   double t_drift = 0.0;
-  Day(const WaveField* p, std::mt19937_64& rng) : place(p), sky(16, 12.5, 0.02, rng) {}
+  bool started = false;
+  Day(const WaveField* p, std::mt19937_64& rng, bool in_float = false)
+      : place(p), sky(16, 12.5, 0.02, rng), in_float(in_float) {}
 
   gnss::GnssPoint fix(double t, const Eigen::Vector2d& p, double psi, std::mt19937_64& rng) {
     std::normal_distribution<double> n(0.0, 1.0);
     const double phi = std::exp(-(t - t_drift) / 60.0);
     drift = phi * drift + 0.01 * std::sqrt(1 - phi * phi) * Eigen::Vector2d(n(rng), n(rng));
+    if (in_float) {  // (a fixed day draws exactly what it did before float existed)
+      const double phi_f = started ? std::exp(-(t - t_drift) / kFloatTauS) : 0.0;
+      float_bias = phi_f * float_bias +
+                   kFloatBiasM * std::sqrt(1 - phi_f * phi_f) * Eigen::Vector2d(n(rng), n(rng));
+      started = true;
+    }
     t_drift = t;
+    const double white = in_float ? kFloatWhiteM : 0.015;
     const Eigen::Vector2d a = p + Eigen::Rotation2Dd(psi) * kLever;
-    const Eigen::Vector2d f =
-        a + place->at(a) + sky.at(a) + drift + 0.015 * Eigen::Vector2d(n(rng), n(rng));
+    const Eigen::Vector2d f = a + place->at(a) + sky.at(a) + drift +
+                              (in_float ? float_bias : Eigen::Vector2d::Zero()) +
+                              white * Eigen::Vector2d(n(rng), n(rng));
     gnss::GnssPoint g;
     g.t = t;
     g.x = f.x();
     g.y = f.y();
-    g.sigma = 0.015;
-    g.fix = msg::FixType::rtk_fixed;
+    g.sigma = in_float ? std::hypot(kFloatBiasM, kFloatWhiteM) : 0.015;
+    g.fix = in_float ? msg::FixType::rtk_float : msg::FixType::rtk_fixed;
     return g;
   }
 };
@@ -157,15 +173,23 @@ struct NeesRun {
   int keyframes = 0, gnss_used = 0;
 };
 
-// One teach and one GNSS-only repeat; count_once: the ledger's shares (false: every term whole).
-NeesRun drive(std::uint64_t seed, bool count_once) {
+struct DriveSetup {
+  bool count_once = true;  // the ledger's shares (false: every term whole)
+  bool repeat_in_float = false;
+  double bias_correlation_s = 60.0;  // relazy's model of float fixes (0: white noise)
+};
+
+// One teach and one GNSS-only repeat.
+NeesRun drive(std::uint64_t seed, const DriveSetup& setup) {
+  const bool count_once = setup.count_once;
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> n01(0.0, 1.0);
   const Route route;
   const WaveField place(6, 25.0, 0.12, rng);
-  Day teach_day(&place, rng), repeat_day(&place, rng);
+  Day teach_day(&place, rng), repeat_day(&place, rng, setup.repeat_in_float);
 
   gnss::PathErrorConfig pcfg;
+  pcfg.bias_correlation_s = setup.bias_correlation_s;
   pcfg.width_m = 1.0;
   pcfg.T_vehicle_antenna = Eigen::Matrix4d::Identity();
   pcfg.T_vehicle_antenna(0, 3) = kLever.x();
@@ -306,7 +330,8 @@ NeesRun drive(std::uint64_t seed, bool count_once) {
       in.gnss_share = ledger.share(pe, teach_window, live_window, s_q, in.cov_prior);
     const LocalizationResult r = localizer.localize(in);
     chain.correct(r.T_qm, r.cov);
-    if (count_once && r.gnss_used) ledger.commit(pe, teach_window, live_window, s_q, chain.cov());
+    if (count_once && r.gnss_used)
+      ledger.commit(pe, teach_window, live_window, s_q, chain.cov(), in.gnss_share);
 
     if (s_q < kBurnInM) continue;
     const Mat4 T_true = lie::se3_inverse(live_truth(j)) * T_0m[m];
@@ -332,11 +357,11 @@ struct NeesSummary {
   double gnss_used_fraction;
 };
 
-NeesSummary run_drives(bool count_once, int n_drives) {
+NeesSummary run_drives(const DriveSetup& setup, int n_drives) {
   std::vector<double> means;
   int kf = 0, used = 0;
   for (int d = 0; d < n_drives; ++d) {
-    const NeesRun r = drive(1000 + d, count_once);
+    const NeesRun r = drive(1000 + d, setup);
     means.push_back(r.mean);
 
     kf += r.keyframes;
@@ -350,7 +375,7 @@ NeesSummary run_drives(bool count_once, int n_drives) {
 }
 
 TEST(GnssInformation, OverlappingWindowsCountedOnceGiveNeesOfThree) {
-  const NeesSummary s = run_drives(true, kDrives);
+  const NeesSummary s = run_drives({}, kDrives);
   std::printf(
       "count once: NEES(x, y, yaw) mean %.2f, 95%% CI +-%.2f over %d drives; GNSS used at "
       "%.0f %% of keyframes\n",
@@ -361,12 +386,45 @@ TEST(GnssInformation, OverlappingWindowsCountedOnceGiveNeesOfThree) {
 }
 
 TEST(GnssInformation, EveryTermFusedWholeIsOverconfident) {
-  const NeesSummary s = run_drives(false, kDrives);
+  const NeesSummary s = run_drives({.count_once = false}, kDrives);
   std::printf(
       "every term whole: NEES(x, y, yaw) mean %.2f, 95%% CI +-%.2f over %d drives; GNSS "
       "used at %.0f %% of keyframes\n",
       s.mean, s.half_ci, kDrives, 100.0 * s.gnss_used_fraction);
   EXPECT_GT(s.mean - s.half_ci, 10.0);
+}
+
+// The repeat in RTK float throughout (a 0.10 m bias wandering over 30 s, reported honestly): with
+// the fixes' σ taken as that bias, shared by terms within its correlation time, the estimate is
+// consistent on the cautious side; taken as white noise that each 1 m window averages, it is
+// overconfident. Cautious because the receiver reports one σ for the whole error: relazy counts
+// it once as the window's scatter and once as its bias, up to twice the position variance (the
+// heading, from the scatter part alone, is right: the bias moves no heading).
+TEST(GnssInformation, FloatBiasSharedByTermsWithinItsCorrelationTimeIsConsistentOrCautious) {
+  const NeesSummary s =
+      run_drives({.repeat_in_float = true, .bias_correlation_s = kFloatTauS}, kDrives);
+  std::printf(
+      "float, bias model at the true 30 s: NEES(x, y, yaw) mean %.2f, 95%% CI +-%.2f over %d "
+      "drives; GNSS used at %.0f %% of keyframes\n",
+      s.mean, s.half_ci, kDrives, 100.0 * s.gnss_used_fraction);
+  // χ²(3) averages 3; between 3/2 (every position variance doubled) and 3, never above.
+  EXPECT_GT(s.mean, 1.5);
+  EXPECT_LT(s.mean + s.half_ci, 3.2);
+  // The default (60 s) errs on the cautious side: a smaller NEES, never a larger one.
+  const NeesSummary c = run_drives({.repeat_in_float = true}, kDrives);
+  std::printf("float, bias model at the default 60 s: NEES mean %.2f, 95%% CI +-%.2f\n", c.mean,
+              c.half_ci);
+  EXPECT_LT(c.mean, s.mean + s.half_ci);
+  EXPECT_GT(c.mean, 1.2);
+}
+
+TEST(GnssInformation, FloatFixesTakenAsWhiteNoiseAreOverconfident) {
+  const NeesSummary s =
+      run_drives({.repeat_in_float = true, .bias_correlation_s = 0.0}, kDrives);
+  std::printf(
+      "float, fixes as white noise: NEES(x, y, yaw) mean %.2f, 95%% CI +-%.2f over %d drives\n",
+      s.mean, s.half_ci, kDrives);
+  EXPECT_GT(s.mean - s.half_ci, 6.0);
 }
 
 }  // namespace

@@ -222,6 +222,8 @@ TEST(Config, EveryNumberHasAnUpperBound) {
   expect_error("gnss:\n  min_speed_mps: -1\n", "robot.yaml:2: gnss.min_speed_mps: must be 0..5");
   expect_error("runtime:\n  threads:\n    motor: {cpu: 5000}\n",
                "robot.yaml:3: runtime.threads.motor.cpu: must be -1..1023");
+  expect_error("gnss:\n  bias_correlation_s: -1\n",
+               "robot.yaml:2: gnss.bias_correlation_s: must be 0..3600");
   expect_error("gnss:\n  floor_correlation_m: 0\n",
                "robot.yaml:2: gnss.floor_correlation_m: must be > 0 and <= 1000");
   expect_error("gnss:\n  sigma: [0.05, 0.05, 1.0, 10.0, 10.0, 1000.0]\n",
