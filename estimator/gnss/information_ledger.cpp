@@ -59,7 +59,8 @@ double GnssInformationLedger::bias_share(const WindowFit& fit, double t_last, do
         std::exp(-std::abs(fit.t_bias - t_last) / std::max(cfg_.bias_correlation_s, 1e-9));
     h = (1.0 - rho) / (1.0 + rho);
   }
-  return clamp_share(h + (1.0 - h) * (1.0 - r));
+  const double f = h + (1.0 - h) * (1.0 - r);
+  return std::isfinite(f) ? std::clamp(f, kMinBiasShare, 1.0) : 1.0;
 }
 
 GnssTermShare GnssInformationLedger::share(const PathError& e, const GnssWindow& teach,
@@ -83,17 +84,10 @@ GnssTermShare GnssInformationLedger::share(const PathError& e, const GnssWindow&
 
 void GnssInformationLedger::commit(const PathError& e, const GnssWindow& teach,
                                    const GnssWindow& live, double s_live,
-                                   const Eigen::Matrix<double, 6, 6>& cov_post,
-                                   const GnssTermShare& used) {
+                                   const Eigen::Matrix<double, 6, 6>& cov_post) {
   if (!e.valid()) return;
-  auto episode = [](const WindowFit& fit, double share, double& t_last) {
-    if (!fit.has_bias())
-      t_last = std::numeric_limits<double>::quiet_NaN();
-    else if (share > 0.0)
-      t_last = fit.t_bias;
-  };
-  episode(e.teach, used.teach_bias, teach_bias_t_);
-  episode(e.live, used.live_bias, live_bias_t_);
+  teach_bias_t_ = e.teach.has_bias() ? e.teach.t_bias : std::numeric_limits<double>::quiet_NaN();
+  live_bias_t_ = e.live.has_bias() ? e.live.t_bias : std::numeric_limits<double>::quiet_NaN();
   for (int i = 0; i < teach.size(); ++i) {
     if (!e.teach.inlier[static_cast<std::size_t>(i)]) continue;
     teach_t_lo_ = std::min(teach_t_lo_, teach[i].t);

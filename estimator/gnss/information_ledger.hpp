@@ -43,10 +43,12 @@
 // window's time (τ = bias_correlation_s). Over K terms of a static state, each of variance σ_b²,
 // that information is (1 + (K − 1)(1 − ρ)/(1 + ρ))/σ_b², so each term after the first adds the
 // share h = (1 − ρ)/(1 + ρ) (≈ Δt / 2τ); with the prior's forgetting, h + (1 − h)(1 − r), as
-// above. Below kMinShare the bias share is 0, which here means "not this time": the term still
-// enters with its heading and with no position information from that window, and Δt keeps
-// growing from the last term that did fuse the bias. A window without bias (back to RTK fixed)
-// ends the episode: the next bias is a new one (a receiver re-converging draws it afresh).
+// above. Unlike the other shares it is never rounded to 0 below kMinShare: the bias part enters
+// as cov_bias / h, so a small share only makes that part large, which is right whatever its size
+// (a window with one float fix among twelve fixed has a tiny cov_bias; one that is all float in a
+// 0.1 s keyframe rhythm a large one), and every term that fuses it restarts Δt. A window without
+// bias (back to RTK fixed) ends the episode: the next bias is a new one (a receiver re-converging
+// draws it afresh).
 // Measured: tests/estimator/localization/gnss_information_test.cpp (NEES of x, y, yaw).
 //
 // Pure bookkeeping: no I/O, no allocation.
@@ -60,7 +62,7 @@ namespace relazy::gnss {
 
 struct GnssTermShare {
   double teach = 1.0, live = 1.0, floor = 1.0;  // in [0, 1]; all 1: the term counted whole
-  // The windows' biases (cov_teach_bias, cov_live_bias); 0: that bias is not fused this time.
+  // The windows' biases (cov_teach_bias, cov_live_bias), in [kMinBiasShare, 1].
   double teach_bias = 1.0, live_bias = 1.0;
   bool any() const { return teach > 0.0 && live > 0.0 && floor > 0.0; }
 };
@@ -68,6 +70,7 @@ struct GnssTermShare {
 class GnssInformationLedger {
  public:
   static constexpr double kMinShare = 0.01;
+  static constexpr double kMinBiasShare = 1e-9;  // only to keep cov_bias / share finite
 
   // cfg: the σ rules for fixes (default_sigma_m, min_sigma_m), as the window fits use them.
   GnssInformationLedger(const PathErrorConfig& cfg, double floor_correlation_m)
@@ -80,10 +83,9 @@ class GnssInformationLedger {
   // prior covariance (6x6, left perturbation of T_qm; the (x, y, yaw) block is used).
   GnssTermShare share(const PathError& e, const GnssWindow& teach, const GnssWindow& live,
                       double s_live, const Eigen::Matrix<double, 6, 6>& cov_prior) const;
-  // Records that `e` was fused with the shares `used` (as share() gave them), leaving the
-  // posterior covariance cov_post.
+  // Records that `e` was fused, leaving the posterior covariance cov_post.
   void commit(const PathError& e, const GnssWindow& teach, const GnssWindow& live, double s_live,
-              const Eigen::Matrix<double, 6, 6>& cov_post, const GnssTermShare& used);
+              const Eigen::Matrix<double, 6, 6>& cov_post);
 
  private:
   double new_fraction(const WindowFit& fit, const GnssWindow& w, bool teach) const;

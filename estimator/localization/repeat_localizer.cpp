@@ -63,16 +63,9 @@ RepeatLocalizer::RepeatLocalizer(const LocalizerConfig& config)
 }
 
 namespace {
-// The windows' biases, each divided by its share; a bias not fused this time (share 0) leaves
-// the term without that window's position information: a variance of kUnfusedBiasScale times its
-// own, which the solve sees as none.
-constexpr double kUnfusedBiasScale = 1e8;
-
+// The windows' biases, each divided by its share (information_ledger.hpp; never 0).
 Eigen::Matrix3d gnss_bias_cov(const gnss::PathError& e, const gnss::GnssTermShare& sh) {
-  auto part = [](const Eigen::Matrix3d& cov, double share) -> Eigen::Matrix3d {
-    return share > 0.0 ? Eigen::Matrix3d(cov / share) : Eigen::Matrix3d(kUnfusedBiasScale * cov);
-  };
-  return part(e.cov_teach_bias, sh.teach_bias) + part(e.cov_live_bias, sh.live_bias);
+  return e.cov_teach_bias / sh.teach_bias + e.cov_live_bias / sh.live_bias;
 }
 
 bool is_safe(const lie::Mat4& T, const lie::Mat6& cov, double max_sigma) {

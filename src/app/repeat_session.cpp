@@ -481,8 +481,7 @@ void RepeatSession::localize_keyframe(const vision::VoResult& r, double t_q, Key
   rep.localization = localizer_.localize(in);
   chain_.correct(rep.localization.T_qm, rep.localization.cov);
   if (rep.localization.gnss_used)
-    gnss_ledger_.commit(rep.gnss, teach_window_, live_window_, s_now_, chain_.cov(),
-                        rep.gnss_share);
+    gnss_ledger_.commit(rep.gnss, teach_window_, live_window_, s_now_, chain_.cov());
   // Held from here on while the windows stay valid and bring nothing new; a rejected term, an
   // invalid window (no fixes) or a non-finite chain ends it.
   if (rep.gnss.valid() && rep.gnss_share.any())

@@ -55,7 +55,7 @@ TEST(GnssInformationLedger, ASlidingWindowSharesOnlyItsNewFixes) {
   GnssInformationLedger ledger(PathErrorConfig{}, 12.0);
   WindowFit tf, lf;
   const GnssWindow teach = window_from(100.0, 10, tf), live = window_from(500.0, 10, lf);
-  ledger.commit(valid_error(tf, lf), teach, live, 3.0, iso(1e-4), {});
+  ledger.commit(valid_error(tf, lf), teach, live, 3.0, iso(1e-4));
   // Next keyframe 0.3 m on: the same teach window (same vertex), the live window one fix on.
   WindowFit lf2;
   const GnssWindow live2 = window_from(500.125, 10, lf2);
@@ -71,7 +71,7 @@ TEST(GnssInformationLedger, WhatThePriorForgotCountsAgain) {
   GnssInformationLedger ledger(PathErrorConfig{}, 12.0);
   WindowFit tf, lf;
   const GnssWindow teach = window_from(100.0, 10, tf), live = window_from(500.0, 10, lf);
-  ledger.commit(valid_error(tf, lf), teach, live, 3.0, iso(1e-4), {});
+  ledger.commit(valid_error(tf, lf), teach, live, 3.0, iso(1e-4));
   WindowFit tf2, lf2;
   const GnssWindow teach2 = window_from(100.625, 10, tf2), live2 = window_from(500.125, 10, lf2);
   // Odometry doubled the variance in x and y, less in yaw: the prior keeps at most 1/2 of what
@@ -91,7 +91,7 @@ TEST(GnssInformationLedger, OutliersAreNotCounted) {
   WindowFit tf, lf;
   const GnssWindow teach = window_from(100.0, 10, tf), live = window_from(500.0, 10, lf);
   lf.inlier[9] = 0;  // the newest live fix was an outlier: not fused
-  ledger.commit(valid_error(tf, lf), teach, live, 3.0, iso(1e-4), {});
+  ledger.commit(valid_error(tf, lf), teach, live, 3.0, iso(1e-4));
   WindowFit lf2;
   const GnssWindow live2 = window_from(500.125, 10, lf2);  // 500.125 .. 501.25
   const GnssTermShare s = ledger.share(valid_error(tf, lf2), teach, live2, 3.3, iso(1e-4));
@@ -101,8 +101,8 @@ TEST(GnssInformationLedger, OutliersAreNotCounted) {
 
 // A float live window's bias (WindowFit::t_bias) is shared by the terms that follow within its
 // correlation time: each adds h = (1 − ρ)/(1 + ρ), ρ = exp(−Δt/τ), of it (plus what the prior
-// forgot); below kMinShare it waits, Δt growing from the last term that fused it; a window back in
-// RTK fixed ends the episode, and the next bias counts whole.
+// forgot), however small (the bias part then enters large, the rest of the term as it is); a
+// window back in RTK fixed ends the episode, and the next bias counts whole.
 TEST(GnssInformationLedger, AFloatBiasCountsByItsCorrelationTime) {
   PathErrorConfig cfg;
   cfg.bias_correlation_s = 60.0;
@@ -113,7 +113,7 @@ TEST(GnssInformationLedger, AFloatBiasCountsByItsCorrelationTime) {
   GnssTermShare s = ledger.share(valid_error(tf, lf), teach, live, 3.0, iso(1e-4));
   EXPECT_DOUBLE_EQ(s.live_bias, 1.0);  // the first
   EXPECT_DOUBLE_EQ(s.teach_bias, 1.0);  // no teach bias: nothing to share
-  ledger.commit(valid_error(tf, lf), teach, live, 3.0, iso(1e-4), s);
+  ledger.commit(valid_error(tf, lf), teach, live, 3.0, iso(1e-4));
 
   auto h = [](double dt) {
     const double rho = std::exp(-dt / 60.0);
@@ -124,26 +124,26 @@ TEST(GnssInformationLedger, AFloatBiasCountsByItsCorrelationTime) {
   lf2.t_bias = 502.5;  // 2 s later: h = 0.0167
   s = ledger.share(valid_error(tf, lf2), teach, live2, 4.6, iso(1e-4));  // nothing forgotten
   EXPECT_NEAR(s.live_bias, h(2.0), 1e-12);
-  ledger.commit(valid_error(tf, lf2), teach, live2, 4.6, iso(1e-4), s);
+  ledger.commit(valid_error(tf, lf2), teach, live2, 4.6, iso(1e-4));
 
   WindowFit lf3;
   const GnssWindow live3 = window_from(503.0, 10, lf3);
-  lf3.t_bias = 503.5;  // 1 s after the last fused bias: h = 0.0083 < kMinShare, not this time
+  lf3.t_bias = 503.5;  // 1 s on: h = 0.0083, below the kMinShare that drops whole terms
   s = ledger.share(valid_error(tf, lf3), teach, live3, 5.4, iso(1e-4));
-  EXPECT_EQ(s.live_bias, 0.0);
-  ledger.commit(valid_error(tf, lf3), teach, live3, 5.4, iso(1e-4), s);
+  EXPECT_NEAR(s.live_bias, h(1.0), 1e-12);
+  ledger.commit(valid_error(tf, lf3), teach, live3, 5.4, iso(1e-4));
   WindowFit lf4;
   const GnssWindow live4 = window_from(504.0, 10, lf4);
-  lf4.t_bias = 504.5;  // 2 s after the last that fused it
+  lf4.t_bias = 504.5;  // 1 s after the last that fused it
   s = ledger.share(valid_error(tf, lf4), teach, live4, 6.2, iso(1e-4));
-  EXPECT_NEAR(s.live_bias, h(2.0), 1e-12);
+  EXPECT_NEAR(s.live_bias, h(1.0), 1e-12);
   // What the prior forgot counts again, as for the fixes: r = 0.5.
   s = ledger.share(valid_error(tf, lf4), teach, live4, 6.2, iso(2e-4));
-  EXPECT_NEAR(s.live_bias, h(2.0) + (1 - h(2.0)) * 0.5, 1e-9);
+  EXPECT_NEAR(s.live_bias, h(1.0) + (1 - h(1.0)) * 0.5, 1e-9);
   // Back in RTK fixed: the episode ends, the next float bias is new.
   WindowFit lf5;
   const GnssWindow live5 = window_from(505.0, 10, lf5);
-  ledger.commit(valid_error(tf, lf5), teach, live5, 7.0, iso(1e-4), {});
+  ledger.commit(valid_error(tf, lf5), teach, live5, 7.0, iso(1e-4));
   WindowFit lf6;
   const GnssWindow live6 = window_from(506.0, 10, lf6);
   lf6.t_bias = 506.5;

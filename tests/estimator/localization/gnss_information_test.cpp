@@ -331,7 +331,7 @@ NeesRun drive(std::uint64_t seed, const DriveSetup& setup) {
     const LocalizationResult r = localizer.localize(in);
     chain.correct(r.T_qm, r.cov);
     if (count_once && r.gnss_used)
-      ledger.commit(pe, teach_window, live_window, s_q, chain.cov(), in.gnss_share);
+      ledger.commit(pe, teach_window, live_window, s_q, chain.cov());
 
     if (s_q < kBurnInM) continue;
     const Mat4 T_true = lie::se3_inverse(live_truth(j)) * T_0m[m];
