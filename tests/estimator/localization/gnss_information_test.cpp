@@ -136,6 +136,8 @@ struct Day {
   const WaveField* place;
   WaveField sky;
   bool in_float = false;
+  int float_every = 0;  // > 0: every float_every-th fix says RTK float (σ 0.04 m), its error fixed's
+  int n_fixes = 0;
   Eigen::Vector2d drift = Eigen::Vector2d::Zero(), float_bias = Eigen::Vector2d::Zero();
   double t_drift = 0.0;
   bool started = false;
@@ -164,6 +166,10 @@ struct Day {
     g.y = f.y();
     g.sigma = in_float ? std::hypot(kFloatBiasM, kFloatWhiteM) : 0.015;
     g.fix = in_float ? msg::FixType::rtk_float : msg::FixType::rtk_fixed;
+    if (float_every > 0 && ++n_fixes % float_every == 0) {
+      g.sigma = 0.04;
+      g.fix = msg::FixType::rtk_float;
+    }
     return g;
   }
 };
@@ -171,11 +177,13 @@ struct Day {
 struct NeesRun {
   double mean = 0.0;  // over the keyframes past the burn-in
   int keyframes = 0, gnss_used = 0;
+  double sigma_xy = 0.0;  // mean horizontal σ (the larger axis) of the estimate, m
 };
 
 struct DriveSetup {
   bool count_once = true;  // the ledger's shares (false: every term whole)
   bool repeat_in_float = false;
+  int repeat_float_every = 0;  // a receiver flickering: every n-th fix labelled float
   double bias_correlation_s = 60.0;  // relazy's model of float fixes (0: white noise)
 };
 
@@ -187,6 +195,7 @@ NeesRun drive(std::uint64_t seed, const DriveSetup& setup) {
   const Route route;
   const WaveField place(6, 25.0, 0.12, rng);
   Day teach_day(&place, rng), repeat_day(&place, rng, setup.repeat_in_float);
+  repeat_day.float_every = setup.repeat_float_every;
 
   gnss::PathErrorConfig pcfg;
   pcfg.bias_correlation_s = setup.bias_correlation_s;
@@ -342,11 +351,13 @@ NeesRun drive(std::uint64_t seed, const DriveSetup& setup) {
     for (int a = 0; a < 3; ++a)
       for (int b = 0; b < 3; ++b) P(a, b) = chain.cov()(kIdx[a], kIdx[b]);
     nees_sum += e.dot(P.ldlt().solve(e));
+    out.sigma_xy += std::sqrt(std::max(P(0, 0), P(1, 1)));
 
     ++out.keyframes;
     out.gnss_used += r.gnss_used ? 1 : 0;
   }
   out.mean = out.keyframes > 0 ? nees_sum / out.keyframes : 0.0;
+  if (out.keyframes > 0) out.sigma_xy /= out.keyframes;
   return out;
 }
 
@@ -416,6 +427,25 @@ TEST(GnssInformation, FloatBiasSharedByTermsWithinItsCorrelationTimeIsConsistent
               c.half_ci);
   EXPECT_LT(c.mean, s.mean + s.half_ci);
   EXPECT_GT(c.mean, 1.2);
+}
+
+// A receiver that flickers into float for one epoch in ten, its error still RTK fixed's: each
+// window then holds a float fix or two, whose small shared bias must not cost the term its
+// position (it once did: a bias share under 1 % was rounded to 0, and the term lost its x, y).
+TEST(GnssInformation, AFewFloatFixesInAWindowKeepItsPosition) {
+  double sigma_fixed = 0.0, sigma_flicker = 0.0;
+  std::vector<double> nees;
+  for (int d = 0; d < 4; ++d) {
+    sigma_fixed += drive(1000 + d, {}).sigma_xy / 4;
+    const NeesRun r = drive(1000 + d, {.repeat_float_every = 10});
+    sigma_flicker += r.sigma_xy / 4;
+    nees.push_back(r.mean);
+  }
+  std::printf("one float fix in ten: mean sigma_xy %.4f m (all fixed %.4f m), NEES %.2f %.2f %.2f "
+              "%.2f\n",
+              sigma_flicker, sigma_fixed, nees[0], nees[1], nees[2], nees[3]);
+  EXPECT_LT(sigma_flicker, 1.1 * sigma_fixed);  // with the bias share rounded to 0: 1.22x
+  for (double n : nees) EXPECT_LT(n, 4.5);
 }
 
 TEST(GnssInformation, FloatFixesTakenAsWhiteNoiseAreOverconfident) {
