@@ -23,9 +23,11 @@ struct TruthSample {
   double t, x, y, yaw;
 };
 
-// fork + exec with stdout and stderr to `log`, in `cwd`.
+// fork + exec with stdout and stderr to `log`, in `cwd`; `env` ("NAME=value") is added to the
+// child's environment.
 inline pid_t spawn(const std::vector<std::string>& args, const std::string& log,
-                   const std::string& cwd) {
+                   const std::string& cwd, const std::vector<std::string>& env = {}) {
+  std::fflush(nullptr);  // or the child's freopen writes the test's buffered output again
   const pid_t pid = fork();
   if (pid == 0) {
     // One open file for both: stdout's buffered writes must not overwrite stderr's lines.
@@ -34,6 +36,7 @@ inline pid_t spawn(const std::vector<std::string>& args, const std::string& log,
     for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
     argv.push_back(nullptr);
     if (chdir(cwd.c_str()) != 0) _exit(125);
+    for (const auto& e : env) putenv(const_cast<char*>(e.c_str()));
     execv(argv[0], argv.data());
     _exit(127);
   }
