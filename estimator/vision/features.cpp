@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <opencv2/features2d.hpp>
 
 namespace relazy::vision {
 namespace {
@@ -26,17 +25,19 @@ constexpr int kPatchRadius = 15;  // 31 x 31 patch as in ORB
 }  // namespace
 
 FeatureExtractor::FeatureExtractor(const FeatureConfig& config, int width, int height)
-    : config_(config), width_(width), height_(height) {
+    : config_(config),
+      width_(width),
+      height_(height),
+      // FAST with non-maximum suppression finds at most one corner per 3x3 block in practice:
+      // the capacity is generous.
+      fast_(width, height, width * height / 9 + 16) {
   config_.border_px = std::max(config_.border_px, kPatchRadius + 3);
   grid_cols_ = std::max(1, (width_ + config_.cell_px - 1) / config_.cell_px);
   grid_rows_ = std::max(1, (height_ + config_.cell_px - 1) / config_.cell_px);
   per_cell_ =
       std::max(1, (config_.max_features + grid_cols_ * grid_rows_ - 1) / (grid_cols_ * grid_rows_));
-  // FAST with non-maximum suppression finds at most one corner per 3x3 block in practice; the
-  // reserve is generous so cv::FAST never has to grow the vector.
-  corners_.reserve(static_cast<std::size_t>(width_) * static_cast<std::size_t>(height_) / 9 + 16);
-  cell_of_.resize(corners_.capacity());
-  order_.resize(corners_.capacity());
+  cell_of_.resize(static_cast<std::size_t>(fast_.capacity()));
+  order_.resize(static_cast<std::size_t>(fast_.capacity()));
   cell_start_.resize(static_cast<std::size_t>(grid_cols_ * grid_rows_ + 1));
   tmp16_.create(height_, width_, CV_16UC1);
   smoothed_.create(height_, width_, CV_8UC1);
@@ -99,25 +100,24 @@ int FeatureExtractor::extract(const cv::Mat& image, FeatureSet& out) {
   out.size = 0;
   if (image.type() != CV_8UC1 || image.cols != width_ || image.rows != height_) return 0;
 
-  corners_.clear();
-  cv::FAST(image, corners_, config_.fast_threshold, /*nonmaxSuppression=*/true,
-           cv::FastFeatureDetector::TYPE_9_16);
+  // Only corners inside the border are used: the detector scans no further.
+  fast_.detect(image, config_.fast_threshold, config_.border_px);
+  const FastCorner* corners = fast_.corners();
 
   // Bucket the corners by grid cell (counting sort), keep the per_cell_ strongest of each cell.
   const int n_cells = grid_cols_ * grid_rows_;
   std::fill(cell_start_.begin(), cell_start_.end(), 0);
-  const int n = static_cast<int>(std::min(corners_.size(), cell_of_.size()));
-  const float lo = static_cast<float>(config_.border_px);
-  const float hi_x = static_cast<float>(width_ - config_.border_px);
-  const float hi_y = static_cast<float>(height_ - config_.border_px);
+  const int n = fast_.size();
+  const int lo = config_.border_px;
+  const int hi_x = width_ - config_.border_px;
+  const int hi_y = height_ - config_.border_px;
   for (int i = 0; i < n; ++i) {
-    const cv::Point2f& p = corners_[static_cast<std::size_t>(i)].pt;
+    const FastCorner& p = corners[i];
     if (p.x < lo || p.y < lo || p.x >= hi_x || p.y >= hi_y) {
       cell_of_[static_cast<std::size_t>(i)] = -1;
       continue;
     }
-    const int c = static_cast<int>(p.y) / config_.cell_px * grid_cols_ +
-                  static_cast<int>(p.x) / config_.cell_px;
+    const int c = p.y / config_.cell_px * grid_cols_ + p.x / config_.cell_px;
     cell_of_[static_cast<std::size_t>(i)] = c;
     ++cell_start_[static_cast<std::size_t>(c + 1)];
   }
@@ -141,10 +141,8 @@ int FeatureExtractor::extract(const cv::Mat& image, FeatureSet& out) {
   for (int c = 0; c < n_cells && out.size < cap; ++c) {
     int* first = order_.data() + cell_start_[static_cast<std::size_t>(c)];
     int* last = order_.data() + cell_start_[static_cast<std::size_t>(c + 1)];
-    const auto stronger = [this](int a, int b) {
-      const auto& ka = corners_[static_cast<std::size_t>(a)];
-      const auto& kb = corners_[static_cast<std::size_t>(b)];
-      return ka.response > kb.response || (ka.response == kb.response && a < b);
+    const auto stronger = [corners](int a, int b) {
+      return corners[a].score > corners[b].score || (corners[a].score == corners[b].score && a < b);
     };
     if (last - first > per_cell_) {
       std::nth_element(first, first + per_cell_, last, stronger);
@@ -152,8 +150,8 @@ int FeatureExtractor::extract(const cv::Mat& image, FeatureSet& out) {
     }
     std::sort(first, last, stronger);
     for (int* it = first; it != last && out.size < cap; ++it) {
-      const cv::KeyPoint& k = corners_[static_cast<std::size_t>(*it)];
-      const int x = static_cast<int>(k.pt.x), y = static_cast<int>(k.pt.y);
+      const FastCorner& k = corners[*it];
+      const int x = k.x, y = k.y;
       const std::uint8_t* center = smoothed_.ptr<std::uint8_t>(y) + x;
       Descriptor d{};
       for (std::size_t b = 0; b < 256; ++b) {
@@ -163,7 +161,7 @@ int FeatureExtractor::extract(const cv::Mat& image, FeatureSet& out) {
       const auto s = static_cast<std::size_t>(out.size++);
       out.u[s] = static_cast<float>(x);
       out.v[s] = static_cast<float>(y);
-      out.score[s] = k.response;
+      out.score[s] = static_cast<float>(k.score);
       out.desc[s] = d;
     }
   }

@@ -1,5 +1,5 @@
 #pragma once
-// Grid-spread ORB-class features: FAST-9 corners (OpenCV) bucketed over a regular grid so every
+// Grid-spread ORB-class features: FAST-9 corners (fast.hpp) bucketed over a regular grid so every
 // part of the image contributes, each described by a 256-bit binary BRIEF descriptor (32 bytes)
 // computed on a binomially smoothed copy of the image.
 //
@@ -8,13 +8,15 @@
 // robot's camera does not roll, and the un-rotated test pairs are more distinctive. Single scale:
 // stereo VO and teach-and-repeat compare views taken from nearly the same place.
 //
-// Memory: every buffer is sized at construction from the configuration and the image size; the
-// only heap use per call is inside cv::FAST (its row buffers). extract() never grows a container.
+// Memory: every buffer is sized at construction from the configuration and the image size;
+// extract() makes no heap allocation.
 #include <array>
 #include <cstdint>
 #include <vector>
 
 #include <opencv2/core.hpp>
+
+#include "estimator/vision/fast.hpp"
 
 namespace relazy::vision {
 
@@ -69,7 +71,7 @@ class FeatureExtractor {
   FeatureConfig config_;
   int width_, height_;
   int grid_cols_, grid_rows_, per_cell_;
-  std::vector<cv::KeyPoint> corners_;  // reserved; cv::FAST appends into it
+  FastDetector fast_;
   std::vector<int> cell_of_, cell_start_, order_;
   cv::Mat tmp16_, smoothed_;                       // preallocated smoothing buffers
   std::array<std::array<int, 4>, 256> pattern_{};  // (dx1, dy1, dx2, dy2)
