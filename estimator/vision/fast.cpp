@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <opencv2/core/hal/intrin.hpp>
 
 namespace relazy::vision {
 namespace {
@@ -14,12 +15,35 @@ constexpr int kCircle[16][2] = {{0, 3},  {1, 3},   {2, 2},   {3, 1},   {3, 0},  
                                 {-3, 0}, {-3, 1},  {-2, 2},  {-1, 3}};
 
 // The score: the largest threshold at which the pixel is still a corner, by OpenCV's
-// cornerScore<16> (the minimum contrast over the best 9-arc, bright and dark in turn).
+// cornerScore<16>: over the 16 arcs of 9, the best minimum contrast, bright or dark, less one.
+// (Given that the pixel is a corner at `threshold`, that exceeds the threshold, which the scalar
+// form carries as its starting value and the SIMD form, like OpenCV's, does not need.)
 int corner_score(const std::uint8_t* p, const int* circle, int threshold) {
   constexpr int K = kArc - 1, N = 3 * K + 1;
   const int v = p[0];
-  short d[N];
+  alignas(16) short d[N + 7] = {};
   for (int k = 0; k < N; ++k) d[k] = static_cast<short>(v - p[circle[k]]);
+#if CV_SIMD128
+  (void)threshold;
+  cv::v_int16x8 best_dark = cv::v_setall_s16(-1000), best_bright = cv::v_setall_s16(1000);
+  for (int k = 0; k < 16; k += 8) {  // arcs starting at k .. k + 7 and one later, lane-wise
+    cv::v_int16x8 x = cv::v_load(d + k + 1);
+    cv::v_int16x8 lo = x, hi = x;
+    for (int i = 2; i <= K; ++i) {
+      x = cv::v_load(d + k + i);
+      lo = cv::v_min(lo, x);
+      hi = cv::v_max(hi, x);
+    }
+    x = cv::v_load(d + k);
+    best_dark = cv::v_max(best_dark, cv::v_min(lo, x));
+    best_bright = cv::v_min(best_bright, cv::v_max(hi, x));
+    x = cv::v_load(d + k + K + 1);
+    best_dark = cv::v_max(best_dark, cv::v_min(lo, x));
+    best_bright = cv::v_min(best_bright, cv::v_max(hi, x));
+  }
+  best_dark = cv::v_max(best_dark, cv::v_setzero_s16() - best_bright);
+  return cv::v_reduce_max(best_dark) - 1;
+#else
   int a0 = threshold;
   for (int k = 0; k < 16; k += 2) {
     int a = std::min<int>(d[k + 1], d[k + 2]);
@@ -47,6 +71,7 @@ int corner_score(const std::uint8_t* p, const int* circle, int threshold) {
     b0 = std::min(b0, std::max<int>(b, d[k + 9]));
   }
   return -b0 - 1;
+#endif
 }
 
 }  // namespace
@@ -69,17 +94,18 @@ void FastDetector::score_row(const cv::Mat& image, int y, int x0, int x1) {
   const int* c = circle_.data();
   const std::uint8_t* tab = tab_.data() + 255;
   const int t = threshold_;
-  for (int x = x0; x < x1; ++x) {
+  // The exact test of one pixel, as OpenCV's scalar FAST_t does it (the columns SIMD leaves).
+  auto test = [&](int x) {
     const std::uint8_t* p = row + x;
     const int v = p[0];
     const std::uint8_t* tv = tab - v;
     // Opposite pairs first: a 9-arc covers one pixel of each pair (0, 8), (4, 12), ...
     int d = tv[p[c[0]]] | tv[p[c[8]]];
-    if (d == 0) continue;
+    if (d == 0) return;
     d &= tv[p[c[2]]] | tv[p[c[10]]];
     d &= tv[p[c[4]]] | tv[p[c[12]]];
     d &= tv[p[c[6]]] | tv[p[c[14]]];
-    if (d == 0) continue;
+    if (d == 0) return;
     d &= tv[p[c[1]]] | tv[p[c[9]]];
     d &= tv[p[c[3]]] | tv[p[c[11]]];
     d &= tv[p[c[5]]] | tv[p[c[13]]];
@@ -99,10 +125,49 @@ void FastDetector::score_row(const cv::Mat& image, int y, int x0, int x1) {
         corner = run >= kArc;
       }
     }
-    if (!corner) continue;
+    if (!corner) return;
     cols[n++] = x;
     score[x] = static_cast<std::uint8_t>(corner_score(p, c, t));
+  };
+  int x = x0;
+#if CV_SIMD128
+  // 16 pixels at a time. First a necessary condition: a 9-arc of the 16 holds two neighbouring
+  // compass pixels (0, 4, 8, 12), both brighter or both darker. Then the exact one: the longest
+  // run of brighter (darker) pixels along the circle and 9 more (the wrap), counted per lane,
+  // is at least 9. Saturating v +- t is exact (nothing is brighter than 255 or darker than 0).
+  // Corners are taken in column order, scored as the scalar path scores them.
+  const cv::v_uint8x16 vt = cv::v_setall_u8(static_cast<std::uint8_t>(t));
+  const cv::v_uint8x16 arc_minus_1 = cv::v_setall_u8(static_cast<std::uint8_t>(kArc - 1));
+  for (; x + 16 <= x1; x += 16) {
+    const std::uint8_t* p = row + x;
+    const cv::v_uint8x16 v = cv::v_load(p);
+    const cv::v_uint8x16 hi = v + vt, lo = v - vt;  // saturating
+    const cv::v_uint8x16 c0 = cv::v_load(p + c[0]), c4 = cv::v_load(p + c[4]);
+    const cv::v_uint8x16 c8 = cv::v_load(p + c[8]), c12 = cv::v_load(p + c[12]);
+    const cv::v_uint8x16 b0 = c0 > hi, b4 = c4 > hi, b8 = c8 > hi, b12 = c12 > hi;
+    const cv::v_uint8x16 d0 = c0 < lo, d4 = c4 < lo, d8 = c8 < lo, d12 = c12 < lo;
+    const cv::v_uint8x16 m = ((b0 & b4) | (b4 & b8) | (b8 & b12) | (b12 & b0)) |
+                             ((d0 & d4) | (d4 & d8) | (d8 & d12) | (d12 & d0));
+    if (!cv::v_check_any(m)) continue;
+    cv::v_uint8x16 run_b = cv::v_setzero_u8(), run_d = run_b, longest = run_b;
+    for (int k = 0; k < 16 + kArc; ++k) {
+      const cv::v_uint8x16 ck = cv::v_load(p + c[k]);
+      const cv::v_uint8x16 bk = ck > hi, dk = ck < lo;
+      run_b = cv::v_sub_wrap(run_b, bk) & bk;  // +1 where brighter, else 0
+      run_d = cv::v_sub_wrap(run_d, dk) & dk;
+      longest = cv::v_max(longest, cv::v_max(run_b, run_d));
+    }
+    const cv::v_uint8x16 corner = longest > arc_minus_1;
+    if (!cv::v_check_any(corner)) continue;
+    for (unsigned bits = static_cast<unsigned>(cv::v_signmask(corner)); bits != 0;
+         bits &= bits - 1) {
+      const int xc = x + __builtin_ctz(bits);
+      cols[n++] = xc;
+      score[xc] = static_cast<std::uint8_t>(corner_score(row + xc, c, t));
+    }
   }
+#endif
+  for (; x < x1; ++x) test(x);
   row_count_[static_cast<std::size_t>(slot)] = n;
 }
 

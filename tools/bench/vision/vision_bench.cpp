@@ -142,8 +142,7 @@ void stage_breakdown(int passes, bool bundle_adjustment) {
   }
   std::printf(
       "keyframes per pass %.1f; heap allocations per frame after warm-up: %.1f "
-      "(cv::FAST: 14 per frame; with BA on, the rest is the solver structure rebuilt per "
-      "keyframe)\n",
+      "(operator new only; with BA on, the solver structure rebuilt per keyframe)\n",
       static_cast<double>(keyframes) / passes,
       frames ? static_cast<double>(allocs) / static_cast<double>(frames) : 0.0);
 }
