@@ -10,9 +10,9 @@ namespace {
 constexpr int kArc = 9;  // contiguous pixels of 16 (FAST-9)
 
 // The circle as (dx, dy), in OpenCV's order (its scores and ties depend on it).
-constexpr int kCircle[16][2] = {{0, 3},  {1, 3},   {2, 2},   {3, 1},   {3, 0},  {3, -1},
-                                {2, -2}, {1, -3},  {0, -3},  {-1, -3}, {-2, -2}, {-3, -1},
-                                {-3, 0}, {-3, 1},  {-2, 2},  {-1, 3}};
+constexpr int kCircle[16][2] = {{0, 3},  {1, 3},  {2, 2},  {3, 1},   {3, 0},   {3, -1},
+                                {2, -2}, {1, -3}, {0, -3}, {-1, -3}, {-2, -2}, {-3, -1},
+                                {-3, 0}, {-3, 1}, {-2, 2}, {-1, 3}};
 
 // The score: the largest threshold at which the pixel is still a corner, by OpenCV's
 // cornerScore<16>: over the 16 arcs of 9, the best minimum contrast, bright or dark, less one.
@@ -177,8 +177,9 @@ int FastDetector::detect(const cv::Mat& image, int threshold, int margin) {
   if (image.type() != CV_8UC1 || image.cols != width_ || image.rows != height_) return 0;
   threshold_ = std::clamp(threshold, 0, 255);
   for (int i = -255; i <= 255; ++i)
-    tab_[static_cast<std::size_t>(i + 255)] =
-        static_cast<std::uint8_t>(i < -threshold_ ? 1 : i > threshold_ ? 2 : 0);
+    tab_[static_cast<std::size_t>(i + 255)] = static_cast<std::uint8_t>(i < -threshold_  ? 1
+                                                                        : i > threshold_ ? 2
+                                                                                         : 0);
   const int stride = static_cast<int>(image.step[0]);
   for (int k = 0; k < 16 + kArc; ++k)
     circle_[static_cast<std::size_t>(k)] = kCircle[k % 16][0] + kCircle[k % 16][1] * stride;

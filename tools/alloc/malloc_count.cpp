@@ -36,6 +36,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <cxxabi.h>
 #include <atomic>
 #include <cerrno>
 #include <cstdarg>
@@ -44,7 +45,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <cxxabi.h>
 
 namespace {
 
@@ -109,7 +109,8 @@ bool g_resolving = false;
 bool g_resolved = false;
 
 bool in_arena(const void* p) {
-  return p >= static_cast<const void*>(g_arena) && p < static_cast<const void*>(g_arena + sizeof g_arena);
+  return p >= static_cast<const void*>(g_arena) &&
+         p < static_cast<const void*>(g_arena + sizeof g_arena);
 }
 
 void* arena_alloc(std::size_t n) {
@@ -214,7 +215,8 @@ int read_comm(pid_t tid, char* name) {
   char path[64] = "/proc/self/task/";
   char digits[16];
   int n = 0;
-  for (unsigned v = static_cast<unsigned>(tid); v > 0 || n == 0; v /= 10) digits[n++] = static_cast<char>('0' + v % 10);
+  for (unsigned v = static_cast<unsigned>(tid); v > 0 || n == 0; v /= 10)
+    digits[n++] = static_cast<char>('0' + v % 10);
   std::size_t at = std::strlen(path);
   while (n > 0) path[at++] = digits[--n];
   std::memcpy(path + at, "/comm", 6);
@@ -316,7 +318,8 @@ void put(int fd, const char* fmt, ...) {
   va_start(ap, fmt);
   const int n = std::vsnprintf(line, sizeof line, fmt, ap);
   va_end(ap);
-  if (n > 0) (void)!write(fd, line, static_cast<std::size_t>(n) < sizeof line ? n : sizeof line - 1);
+  if (n > 0)
+    (void)!write(fd, line, static_cast<std::size_t>(n) < sizeof line ? n : sizeof line - 1);
 }
 
 void write_frame(int fd, void* pc) {
@@ -358,8 +361,7 @@ void write_report() {
   for (int i = 0; i < slots; ++i) {
     Slot& s = g_slots[i];
     put(fd, "thread %d %s allocations %llu bytes %llu frees %llu before %llu sites %d%s\n",
-        static_cast<int>(s.tid), name_of(s),
-        static_cast<unsigned long long>(s.allocations.load()),
+        static_cast<int>(s.tid), name_of(s), static_cast<unsigned long long>(s.allocations.load()),
         static_cast<unsigned long long>(s.bytes.load()),
         static_cast<unsigned long long>(s.frees.load()),
         static_cast<unsigned long long>(s.before.load()), s.sites_used,
@@ -452,7 +454,8 @@ void* calloc(std::size_t count, std::size_t size) {
 void* realloc(void* p, std::size_t n) {
   if (in_arena(p)) {
     void* q = malloc(n);
-    const std::size_t held = static_cast<std::size_t>(g_arena + sizeof g_arena - static_cast<unsigned char*>(p));
+    const std::size_t held =
+        static_cast<std::size_t>(g_arena + sizeof g_arena - static_cast<unsigned char*>(p));
     if (q) std::memcpy(q, p, n < held ? n : held);  // the block's own length is not kept
     return q;
   }

@@ -40,14 +40,15 @@ void expect_same(const cv::Mat& image, int threshold, int margin, const std::str
   FastDetector fast(image.cols, image.rows, image.cols * image.rows / 9 + 16);
   const int n = fast.detect(image, threshold, margin);
   const std::vector<FastCorner> ref = opencv_fast(image, threshold, margin);
-  ASSERT_EQ(n, static_cast<int>(ref.size())) << what << ", t " << threshold << ", margin " << margin;
+  ASSERT_EQ(n, static_cast<int>(ref.size()))
+      << what << ", t " << threshold << ", margin " << margin;
   EXPECT_EQ(fast.dropped(), 0);
   for (int i = 0; i < n; ++i) {
     const FastCorner& a = fast.corners()[i];
     const FastCorner& b = ref[static_cast<std::size_t>(i)];
     ASSERT_TRUE(a.x == b.x && a.y == b.y && a.score == b.score)
-        << what << ", t " << threshold << ", margin " << margin << ", corner " << i << ": ("
-        << a.x << ", " << a.y << ") score " << a.score << " vs OpenCV (" << b.x << ", " << b.y
+        << what << ", t " << threshold << ", margin " << margin << ", corner " << i << ": (" << a.x
+        << ", " << a.y << ") score " << a.score << " vs OpenCV (" << b.x << ", " << b.y
         << ") score " << b.score;
   }
 }
@@ -91,7 +92,8 @@ TEST(FastDetector, EqualsOpenCvFastOnSyntheticImages) {
     std::uniform_int_distribution<int> pixel(0, 255);
     for (int y = 0; y < img.rows; ++y)
       for (int x = 0; x < img.cols; ++x)
-        img.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(trial % 2 ? pixel(rng) / 32 * 32 : 128);
+        img.at<std::uint8_t>(y, x) =
+            static_cast<std::uint8_t>(trial % 2 ? pixel(rng) / 32 * 32 : 128);
     std::uniform_int_distribution<int> px(0, img.cols - 1), py(0, img.rows - 1);
     for (int k = 0; k < 40; ++k) {
       cv::circle(img, {px(rng), py(rng)}, 1 + k % 4, cv::Scalar(pixel(rng)), -1);
