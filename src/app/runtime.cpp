@@ -725,8 +725,12 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     // The watchdog is fed only while the localization loop is alive.
     if (now - t.heartbeat.load(std::memory_order_relaxed) < 2'000'000'000)
       sd_notify(0, "WATCHDOG=1");
-    sd_notifyf(0, "STATUS=%s, vertex %u, %llu frames", teach ? "teach" : "repeat", t.vertex.load(),
-               static_cast<unsigned long long>(t.frames.load()));
+    // Formatted here, not by sd_notifyf (vasprintf: two allocations every 100 ms).
+    char status[96];
+    std::snprintf(status, sizeof status, "STATUS=%s, vertex %u, %llu frames",
+                  teach ? "teach" : "repeat", t.vertex.load(),
+                  static_cast<unsigned long long>(t.frames.load()));
+    sd_notify(0, status);
     if (take_stats_request()) print_stats();
     if (motor) {  // every change of the latched stop reasons, for the journal
       const std::uint32_t r = motor->stats().stop_reasons.load(std::memory_order_relaxed);
