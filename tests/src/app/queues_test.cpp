@@ -173,12 +173,15 @@ TEST(Mailbox, HigherPriorityReaderOnTheWritersCoreNeverWaits) {
       writes.store(i, std::memory_order_relaxed);
     }
   });
+  // The reads start once the writer has written: a read before its first write finds nothing,
+  // neither consistent nor given up (1 in 2000 in a clean-clone run), which is not what is
+  // tested. Waited for here, at normal priority: a FIFO 20 reader yielding on the writer's core
+  // would never let the FIFO 10 writer run (sched_yield gives way only to its own priority), and
+  // under ThreadSanitizer's slower start it hung so.
+  while (writes.load(std::memory_order_relaxed) == 0) std::this_thread::yield();
   std::uint64_t reads = 0, consistent = 0;
   std::thread reader([&] {
     if (!make_fifo(20)) fifo_refused = true;
-    // Only once the writer has written: a read before its first write finds nothing, neither
-    // consistent nor given up (1 in 2000 in a clean-clone run), which is not what is tested.
-    for (Pair first{}; !box.read(first);) std::this_thread::yield();
     // 2000 reads, each preempting the writer wherever it is.
     Period next(200'000);  // 0.2 ms: a motor loop 100x faster than the robot's
     for (int k = 0; k < 2000; ++k) {
