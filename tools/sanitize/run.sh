@@ -39,7 +39,11 @@ for s in $suites; do
   # The safety HIL judges stops against timing bounds (estimate_timeout_s 1 s); under a sanitizer
   # the localization thread is several times slower, so estimates go stale and the robot stops
   # for that: a timing result, not a finding. The other HIL tests drive relazy end to end.
-  [ "$s" = test_hil ] && filter=(--gtest_filter='-HilSafety.*')
+  # Since FastDetector (our FAST, instrumented; cv::FAST in the system OpenCV was not) the TSan
+  # build's VO takes ~0.5 s a frame, so the teach-then-repeat HIL's estimates go stale the same
+  # way (it drove 0-8 of 18.5 m under TSan, 2026-12-22): left out until the front end is fast
+  # enough instrumented; the joystick and allocation HIL tests stay.
+  [ "$s" = test_hil ] && filter=(--gtest_filter='-HilSafety.*:Hil.TeachThenRepeat*')
   (cd "$build" && "./$s" --gtest_brief=1 "${filter[@]}" >"$s.$kind.log" 2>&1) || rc=$?
   dt=$(($(date +%s) - t0))
   reports=$(grep -c -E "^(WARNING: ThreadSanitizer|==[0-9]+==ERROR: AddressSanitizer|.*runtime error:)" \
