@@ -14,21 +14,11 @@ constexpr int kCircle[16][2] = {{0, 3},  {1, 3},  {2, 2},  {3, 1},   {3, 0},   {
                                 {2, -2}, {1, -3}, {0, -3}, {-1, -3}, {-2, -2}, {-3, -1},
                                 {-3, 0}, {-3, 1}, {-2, 2}, {-1, 3}};
 
-// The pixel loops below read the image and write only this detector's own buffers, on the one
-// thread that owns it. Under ThreadSanitizer they are left uninstrumented, as cv::FAST (in the
-// uninstrumented system OpenCV) was before them: instrumented they made the sanitizer build's
-// localization several times slower, too slow for the HIL repeat it runs (estimates went stale).
-#if defined(__SANITIZE_THREAD__)
-#define RELAZY_PIXEL_LOOP __attribute__((no_sanitize("thread")))
-#else
-#define RELAZY_PIXEL_LOOP
-#endif
-
 // The score: the largest threshold at which the pixel is still a corner, by OpenCV's
 // cornerScore<16>: over the 16 arcs of 9, the best minimum contrast, bright or dark, less one.
 // (Given that the pixel is a corner at `threshold`, that exceeds the threshold, which the scalar
 // form carries as its starting value and the SIMD form, like OpenCV's, does not need.)
-RELAZY_PIXEL_LOOP int corner_score(const std::uint8_t* p, const int* circle, int threshold) {
+int corner_score(const std::uint8_t* p, const int* circle, int threshold) {
   constexpr int K = kArc - 1, N = 3 * K + 1;
   const int v = p[0];
   alignas(16) short d[N + 7] = {};
@@ -94,7 +84,7 @@ FastDetector::FastDetector(int width, int height, int capacity)
       corners_(static_cast<std::size_t>(std::max(capacity, 0))) {}
 
 // The scores of row y over columns [x0, x1), into its rolling slot.
-RELAZY_PIXEL_LOOP void FastDetector::score_row(const cv::Mat& image, int y, int x0, int x1) {
+void FastDetector::score_row(const cv::Mat& image, int y, int x0, int x1) {
   const int slot = y % 3;
   std::uint8_t* score = scores_.data() + static_cast<std::size_t>(slot) * width_;
   int* cols = columns_.data() + static_cast<std::size_t>(slot) * width_;
@@ -181,7 +171,7 @@ RELAZY_PIXEL_LOOP void FastDetector::score_row(const cv::Mat& image, int y, int 
   row_count_[static_cast<std::size_t>(slot)] = n;
 }
 
-RELAZY_PIXEL_LOOP int FastDetector::detect(const cv::Mat& image, int threshold, int margin) {
+int FastDetector::detect(const cv::Mat& image, int threshold, int margin) {
   size_ = 0;
   dropped_ = 0;
   if (image.type() != CV_8UC1 || image.cols != width_ || image.rows != height_) return 0;
