@@ -65,7 +65,22 @@ MotorThread::~MotorThread() {
   stop();
 }
 
+std::size_t drive_acceptance_filters(const control::Cia402MasterConfig& m,
+                                     std::span<hal::can::CanFilter> out) {
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < m.n_drives && n < out.size(); ++i) {
+    out[n].id = m.drives[i].node_id;
+    out[n].mask = 0x7Fu | msg::CanFrame::kEffFlag | msg::CanFrame::kRtrFlag;
+    ++n;
+  }
+  return n;
+}
+
 void MotorThread::begin(msg::MonoNs now) {
+  std::array<hal::can::CanFilter, control::Cia402MasterConfig::kMaxDrives> filters{};
+  const std::size_t n = drive_acceptance_filters(cfg_.master, filters);
+  if (n > 0 && bus_.set_filters(std::span<const hal::can::CanFilter>(filters.data(), n)))
+    stats_.rx_filters.store(static_cast<std::uint32_t>(n), std::memory_order_relaxed);
   master_.start(now);
   flush();
   last_cycle_ = now;
@@ -120,6 +135,7 @@ void MotorThread::cycle(msg::MonoNs now) {
     ++rx;
   }
   stats_.frames_rx.fetch_add(static_cast<std::uint64_t>(rx), std::memory_order_relaxed);
+  stats_.rx_filtered.store(bus_.stats().rx_filtered, std::memory_order_relaxed);
   if (rx >= cfg_.max_rx_frames) {
     stats_.rx_limited_cycles.fetch_add(1, std::memory_order_relaxed);
     if (flood_streak_ < cfg_.flood_cycles) ++flood_streak_;
@@ -316,8 +332,9 @@ void MotorThread::print_stats(std::FILE* out) const {
   control::format_stop_reasons(stats_.stop_reasons.load(), reasons, sizeof reasons);
   std::fprintf(out,
                "motor: cycles=%llu overruns=%llu estimates=%llu estimates_invalid=%llu "
-               "estimates_refused=%llu rx=%llu rx_limited_cycles=%llu tx=%llu tx_failures=%llu "
-               "odometry_dropped=%llu enabled=%d fault=%d stop=[%s]\n",
+               "estimates_refused=%llu rx=%llu rx_limited_cycles=%llu rx_filters=%u "
+               "rx_filtered=%llu tx=%llu tx_failures=%llu odometry_dropped=%llu enabled=%d "
+               "fault=%d stop=[%s]\n",
                static_cast<unsigned long long>(stats_.cycles.load()),
                static_cast<unsigned long long>(stats_.overruns.load()),
                static_cast<unsigned long long>(stats_.estimates.load()),
@@ -325,6 +342,7 @@ void MotorThread::print_stats(std::FILE* out) const {
                static_cast<unsigned long long>(stats_.estimates_refused.load()),
                static_cast<unsigned long long>(stats_.frames_rx.load()),
                static_cast<unsigned long long>(stats_.rx_limited_cycles.load()),
+               stats_.rx_filters.load(), static_cast<unsigned long long>(stats_.rx_filtered.load()),
                static_cast<unsigned long long>(stats_.frames_tx.load()),
                static_cast<unsigned long long>(stats_.tx_failures.load()),
                static_cast<unsigned long long>(stats_.odometry_dropped.load()),

@@ -19,9 +19,11 @@
 // Estimates are aged on this thread's clock, from the cycle the mailbox version changed; the
 // writer's stamp is only checked: one outside [now - estimate_timeout, now] (from the future, or
 // too old to carry forward) is refused and counted, and neither freezes nor feeds the tracker.
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <cstdio>
+#include <span>
 #include <thread>
 
 #include "control/drive/cia402_master.hpp"
@@ -98,6 +100,10 @@ struct MotorThreadStats {
   std::atomic<std::uint64_t> frames_tx{0};
   std::atomic<std::uint64_t> tx_failures{0};
   std::atomic<std::uint64_t> rx_limited_cycles{0};  // cycles that hit max_rx_frames
+  // Frames the acceptance filters dropped in the backend (UDP; the kernel's drop unseen), and
+  // how many filters are installed (0: the bus refused them, every frame reaches the cycle).
+  std::atomic<std::uint64_t> rx_filtered{0};
+  std::atomic<std::uint32_t> rx_filters{0};
   std::atomic<std::uint64_t> odometry_dropped{0};
   std::atomic<std::uint32_t> stop_reasons{0};      // latched safety reasons
   std::atomic<std::uint64_t> manual_overrides{0};  // repeat: joystick took over while held
@@ -110,6 +116,14 @@ struct MotorThreadStats {
   std::atomic<std::uint64_t> resume_decisions{0};
   std::atomic<std::uint32_t> resume_refused{0};
 };
+
+// The acceptance filters of the motor thread's bus: the drives' node IDs, any function code
+// (heartbeat, EMCY, TPDO, SDO answer; standard data frames only; error frames always pass).
+// The robot's bus carries other nodes too (a BMS, an IMU, a babbling one): their frames never
+// enter the motor loop's receive queue, so they cannot take its per-cycle bound
+// (max_rx_frames) from the drives' feedback, nor delay it behind them. Returns the count.
+std::size_t drive_acceptance_filters(const control::Cia402MasterConfig& m,
+                                     std::span<hal::can::CanFilter> out);
 
 class MotorThread {
  public:

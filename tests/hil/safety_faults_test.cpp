@@ -1,6 +1,6 @@
 // Hardware-in-the-loop fault injection (issue 16): relazy drives the simulated robot along a
 // taught route while relazy-sim does to it what robot hardware does — a drive that boots late,
-// a drive fault, lost drive feedback (TPDO), a CAN flood, a frozen camera, a frame stamped in the
+// a drive fault, lost drive feedback (TPDO), a foreign node saturating the CAN bus, a frozen camera, a frame stamped in the
 // future, the GNSS receiver's cable pulled — and relazy's own test hook makes its estimates NaN
 // while they claim to be safe. After each, the robot must come to a ramped stop within the distance
 // its stop condition states (README, "Safety: stop conditions"), stay stopped, and drive on after
@@ -103,7 +103,12 @@ TEST(HilSafety, EveryInjectedFaultEndsInARampedStopAndResumeDrivesOn) {
       // track must not drive on alone), so the drives' own profile deceleration stops it.
       {"drive-fault@16:0", 16.0, 20.0, true},
       {"tpdo-loss@28+1:1", 28.0, 32.0, true},
-      {"can-flood@39+1.5", 39.0, 44.0, false},
+      // A foreign node saturating the bus (relazy-sim arbitrates as CAN does): relazy's
+      // acceptance filters keep its frames out of the motor loop, but it wins every slot from
+      // relazy's RPDOs and heartbeat and from the drives' heartbeats. Nothing relazy sends
+      // arrives, so the stop is the drives' own: their heartbeat consumer's quick stop (0x6007),
+      // while relazy latches the drives' lost heartbeats.
+      {"can-flood@39+1.5", 39.0, 44.0, true},
       {"camera-freeze@51+2", 51.0, 56.0, false},
       // One frame stamped 30 s ahead is refused where it enters (src/app/frame_stamp_gate.hpp)
       // and the robot drives on; a camera whose every stamp is wrong gives no estimate at all,
@@ -206,6 +211,31 @@ TEST(HilSafety, EveryInjectedFaultEndsInARampedStopAndResumeDrivesOn) {
             4);
   EXPECT_GE(disconnects, 1u) << "the pulled cable was not noticed";
   EXPECT_GE(opens, 2u) << "the receiver was not reopened after it came back";
+
+  // The flood met relazy's acceptance filters (all 35 x 200 x 1.5 s of it) and never took the
+  // motor loop's per-cycle bound; on the wire it starved frames both ways.
+  unsigned long long limited = 0, filtered = 0;
+  unsigned filters = 0;
+  const std::size_t m = text.str().find("rx_limited_cycles=");
+  ASSERT_NE(m, std::string::npos) << "no motor statistics in relazy-repeat.log";
+  ASSERT_EQ(std::sscanf(text.str().c_str() + m, "rx_limited_cycles=%llu rx_filters=%u rx_filtered=%llu",
+                        &limited, &filters, &filtered),
+            3);
+  EXPECT_EQ(limited, 0u);
+  EXPECT_EQ(filters, 2u);
+  EXPECT_GE(filtered, 10000u);
+  std::ifstream sim_log(rig.dir + "/sim-repeat.log");
+  std::stringstream sim_text;
+  sim_text << sim_log.rdbuf();
+  unsigned long long starved_relazy = 0, starved_drives = 0;
+  const std::size_t a = sim_text.str().find("lost arbitration to the flood: ");
+  ASSERT_NE(a, std::string::npos) << "no fault statistics in sim-repeat.log";
+  ASSERT_EQ(std::sscanf(sim_text.str().c_str() + a,
+                        "lost arbitration to the flood: %llu of relazy's frames, %llu of the drives'",
+                        &starved_relazy, &starved_drives),
+            2);
+  EXPECT_GT(starved_relazy, 0u);
+  EXPECT_GT(starved_drives, 0u);
 }
 
 }  // namespace

@@ -33,16 +33,22 @@ class LockstepBus final : public hal::can::CanBus {
     return inner_.send(f, std::max(deadline, msg::mono_now_ns() + 3 * kS));
   }
   hal::can::CanStatus receive(msg::CanFrame& out, std::int64_t timeout_ns) override {
-    if (flood > 0) {  // a babbling node's frames, queued ahead of the drives'
+    if (flood > 0) {  // a babbling node's frames that passed the filters, ahead of the drives'
       --flood;
       out = msg::CanFrame{};
       out.can_id = 0x1AB;
       out.len = 8;
       return hal::can::CanStatus::ok;
     }
-    const auto s = inner_.stats();
-    const std::uint64_t arrived = s.rx_frames + s.rx_filtered + s.rx_malformed + s.rx_foreign;
-    return inner_.receive(out, arrived < expected && !lossy ? 3 * kS : timeout_ns);
+    // In 1 ms slices: frames the filters drop arrive without ending a wait.
+    const msg::MonoNs give_up = msg::mono_now_ns() + 3 * kS;
+    for (;;) {
+      const auto s = inner_.stats();
+      const bool pending =
+          s.rx_frames + s.rx_filtered + s.rx_malformed + s.rx_foreign < expected && !lossy;
+      const auto r = inner_.receive(out, pending ? kMs : timeout_ns);
+      if (r == hal::can::CanStatus::ok || !pending || msg::mono_now_ns() > give_up) return r;
+    }
   }
   bool set_filters(std::span<const hal::can::CanFilter> f) override {
     return inner_.set_filters(f);
@@ -149,6 +155,11 @@ struct Rig {
       yaw += w * 1e-3;
       if (localize && t % (100 * kMs) == 0) publish();
     }
+    msg::CanFrame babble;  // another node on the robot's bus, real frames over the wire
+    babble.can_id = 0x1A1;
+    babble.len = 8;
+    for (std::uint64_t k = 0; k < foreign_per_cycle; ++k)
+      device_bus->send(babble, msg::mono_now_ns() + 3 * kS);
     lock->expected = device_bus->stats().tx_frames;
     lock->flood += flood_per_cycle;
     motor->cycle(t);
@@ -191,7 +202,8 @@ struct Rig {
   msg::MonoNs t = 10 * kS;
   double x = 0.05, y = 0.0, yaw = 0.0;
   bool localize = true;
-  std::uint64_t flood_per_cycle = 0;
+  std::uint64_t flood_per_cycle = 0;    // injected past the acceptance filters
+  std::uint64_t foreign_per_cycle = 0;  // sent by a foreign node, met by the filters
   msg::LocalizationSource source = msg::LocalizationSource::vision;
   std::uint64_t odometry_seen = 0;
 };
@@ -445,7 +457,30 @@ TEST(MotorThread, PersistentSendFailuresStopTheRobot) {
   EXPECT_GT(rig.wheel_mps(0), 0.5);
 }
 
-// Issue 16 item 9 / "UDP CAN": frames handled per cycle are bounded; a flood that persists stops.
+// A foreign node babbling on the robot's bus, more frames every cycle than max_rx_frames: the
+// acceptance filters (the drives' node IDs) keep it out of the receive queue, so the drives'
+// feedback neither waits behind it nor loses the per-cycle bound to it, and nothing stops.
+// (Without them every cycle hit the bound: a can-flood stop after 25 cycles, or a feedback-lost
+// one first when the TPDOs waited more than 200 ms behind the flood.)
+TEST(MotorThread, AForeignNodeBabblingOnTheBusNeverReachesTheCycle) {
+  Rig rig(test::Route({{60, 0}}));
+  EXPECT_EQ(rig.motor->stats().rx_filters.load(), 2u);
+  rig.run_for(1 * kS);
+  rig.motor->request_resume();
+  rig.run_for(3 * kS);
+  ASSERT_GT(rig.wheel_mps(0), 0.5);
+  const std::uint64_t rx0 = rig.motor->stats().frames_rx.load();
+  rig.foreign_per_cycle = 100;
+  rig.run_for(2 * kS);
+  EXPECT_EQ(rig.motor->safety().latched(), 0u);
+  EXPECT_EQ(rig.motor->stats().rx_limited_cycles.load(), 0u);
+  EXPECT_EQ(rig.motor->stats().rx_filtered.load(), 100u * 100u) << "every foreign frame, no other";
+  EXPECT_LT(rig.motor->stats().frames_rx.load() - rx0, 100u * 10u) << "the drives' frames only";
+  EXPECT_GT(rig.wheel_mps(0), 0.5);
+}
+
+// Issue 16 item 9 / "UDP CAN": frames handled per cycle are bounded; a flood that persists stops
+// (a babbling node on an accepted COB-ID, or a bus whose filters were refused).
 TEST(MotorThread, ACanFloodIsBoundedPerCycleAndStopsTheRobot) {
   Rig rig(test::Route({{60, 0}}));
   rig.run_for(1 * kS);

@@ -121,9 +121,10 @@ int main(int argc, char** argv) {
   app.add_option("--fault", faults,
                  "inject a fault, KIND@START[+DURATION][:ARG] in run seconds (repeatable): "
                  "drive-boot-late@T:N, drive-fault@T:N, tpdo-loss@T+D:N (N: 0 left, 1 right "
-                 "drive), can-flood@T+D[:FRAMES_PER_STEP, default 35 = a saturated 1 Mbit/s bus], "
+                 "drive), can-flood@T+D[:FRAMES_PER_STEP, default 35 = a saturated 1 Mbit/s bus, "
+                 "which starves every frame the babbler at 0x1A1 outranks], "
                  "gnss-silent@T+D, gnss-unplug@T+D, camera-freeze@T+D, "
-                 "camera-future@T[:SECONDS]");
+                 "camera-future@T[:SECONDS], camera-blind@T+D, host-stall@T+D");
   bool quiet = false;
   app.add_flag("--quiet", quiet, "no progress lines on stderr");
   int rt_priority = 30;

@@ -9,8 +9,10 @@
 //                         in Fault until relazy's fault reset (a resume)
 //   tpdo-loss@T+D:N       drive N stops sending its TPDO (statusword, velocity) for D seconds,
 //                         heartbeat and everything else unchanged
-//   can-flood@T+D[:K]     K frames of a foreign node per plant step for D seconds (default 35:
-//                         a 1 Mbit/s bus saturated by one babbling node)
+//   can-flood@T+D[:K]     K frames of a foreign node (0x1A1) per plant step for D seconds
+//                         (default 35: a 1 Mbit/s bus saturated by one babbling node, which then
+//                         wins every arbitration against the frames it outranks:
+//                         bus_arbitration.hpp)
 //   gnss-silent@T+D       the receiver sends nothing for D seconds (its port stays)
 //   gnss-unplug@T+D       the receiver's USB cable is pulled for D seconds: the pseudo-terminal
 //                         closes (a reader gets a hangup, as from a vanished /dev/ttyUSB0) and
@@ -18,6 +20,7 @@
 //   camera-freeze@T+D     the camera keeps delivering its last image with new time stamps for D
 //                         seconds (a hung capture pipeline; what a frozen USB camera does)
 //   camera-future@T       one frame stamped ARG seconds (default 30) in the future
+//   camera-blind@T+D      the lens covered for D seconds: the sensor's dark noise only
 //   host-stall@T+D        not the robot's hardware but the simulator's host: the stepping thread
 //                         stops for D wall seconds at T (a busy or preempted machine), to test
 //                         that the emulated hardware lets its clock slip instead of catching up

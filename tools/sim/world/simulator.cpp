@@ -84,7 +84,9 @@ Simulator::Simulator(const Scenario& scenario, const SimOptions& options)
     l.time_constant_s = r.time_constant_s = scenario.drives.time_constant_s;
     left_drive_ = std::make_unique<DriveEmulator>(l);
     right_drive_ = std::make_unique<DriveEmulator>(r);
-    network_ = std::make_unique<DriveNetwork>(*bus_);
+    // The drives see the bus through its arbitration (can-flood starves what a babbler beats).
+    drive_bus_ = std::make_unique<ArbitratedBus>(*bus_);
+    network_ = std::make_unique<DriveNetwork>(*drive_bus_);
     network_->add(*left_drive_);
     network_->add(*right_drive_);
   }
@@ -130,8 +132,8 @@ Simulator::Simulator(const Scenario& scenario, const SimOptions& options)
   t0_mono_ = mono_now_ns();
   // Drives boot with the simulator unless a drive-boot-late fault holds one back.
   if (network_) {
-    if (opt_.faults.boot_time(0) <= 0.0) left_drive_->power_on(t0_mono_, *bus_);
-    if (opt_.faults.boot_time(1) <= 0.0) right_drive_->power_on(t0_mono_, *bus_);
+    if (opt_.faults.boot_time(0) <= 0.0) left_drive_->power_on(t0_mono_, *drive_bus_);
+    if (opt_.faults.boot_time(1) <= 0.0) right_drive_->power_on(t0_mono_, *drive_bus_);
   }
   if (renderer_ && opt_.realtime_factor > 0.0)
     render_thread_ = std::thread([this] { render_loop(); });
@@ -204,6 +206,8 @@ void Simulator::step() {
   if (network_) {
     stats_.can_frames_rx += network_->poll(now, 0);
     network_->step(now);
+    stats_.starved_rx = drive_bus_->starved_rx();
+    stats_.starved_tx = drive_bus_->starved_tx();
   }
   double left = 0.0, right = 0.0;
   if (opt_.mode == SimMode::teach && !opt_.teach_from_can) {
@@ -247,10 +251,10 @@ void Simulator::apply_faults(std::int64_t now) {
     DriveEmulator* d = f.arg == 0.0 ? left_drive_.get() : right_drive_.get();
     switch (f.kind) {
       case FaultKind::drive_boot_late:
-        if (d && !d->powered()) d->power_on(now, *bus_);
+        if (d && !d->powered()) d->power_on(now, *drive_bus_);
         break;
       case FaultKind::drive_fault:
-        if (d) d->inject_fault(0x2310, now, *bus_);  // CiA 402: continuous over-current
+        if (d) d->inject_fault(0x2310, now, *drive_bus_);  // CiA 402: continuous over-current
         break;
       default:
         continue;  // windows and camera events are applied where they act
@@ -264,12 +268,18 @@ void Simulator::apply_faults(std::int64_t now) {
   if (left_drive_) left_drive_->set_tpdo_muted(opt_.faults.active(FaultKind::tpdo_loss, t_, 0));
   if (right_drive_) right_drive_->set_tpdo_muted(opt_.faults.active(FaultKind::tpdo_loss, t_, 1));
   if (bus_) {
-    // A foreign node (0x21) chattering TPDO1s: the bus is the robot's, relazy must not be
-    // swamped by it.
+    // A foreign node (0x21) chattering TPDO1s. Every node receives them (relazy's acceptance
+    // filters keep them out of its queue); at the bus's capacity they also win every slot from
+    // the frames they outrank (bus_arbitration.hpp).
     msg::CanFrame junk;
     junk.can_id = 0x1A1;
     junk.len = 8;
-    for (int k = opt_.faults.flood_frames(t_); k > 0; --k) {
+    const int flood = opt_.faults.flood_frames(t_);
+    if (flood * scenario_.plant.rate_hz >= kCanBusFramesPerSecond)
+      drive_bus_->saturate(junk);
+    else
+      drive_bus_->clear();
+    for (int k = flood; k > 0; --k) {
       junk.data[0] = static_cast<std::uint8_t>(k);
       if (bus_->send(junk, 0) == hal::can::CanStatus::ok) ++stats_.flood_frames_sent;
     }
@@ -450,9 +460,13 @@ void Simulator::print_summary(std::FILE* out) const {
       st.frames_rendered ? st.render_ms_total / static_cast<double>(st.frames_rendered) : 0.0,
       st.render_ms_max, st.late_s_max, static_cast<unsigned long long>(st.slips), st.slipped_s);
   if (!opt_.faults.empty()) {
-    std::fprintf(out, "relazy-sim: faults: %zu scheduled, %llu events fired, %llu flood frames\n",
+    std::fprintf(out,
+                 "relazy-sim: faults: %zu scheduled, %llu events fired, %llu flood frames; "
+                 "lost arbitration to the flood: %llu of relazy's frames, %llu of the drives'\n",
                  opt_.faults.faults().size(), static_cast<unsigned long long>(st.faults_applied),
-                 static_cast<unsigned long long>(st.flood_frames_sent));
+                 static_cast<unsigned long long>(st.flood_frames_sent),
+                 static_cast<unsigned long long>(st.starved_rx),
+                 static_cast<unsigned long long>(st.starved_tx));
   }
   if (pty_) {
     std::fprintf(out, "relazy-sim: gnss pty %s -> %s: %llu bytes written, %llu dropped unread\n",

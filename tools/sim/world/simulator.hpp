@@ -30,6 +30,7 @@
 
 #include "tools/sim/world/async_log.hpp"
 #include "tools/sim/world/autopilot.hpp"
+#include "tools/sim/world/bus_arbitration.hpp"
 #include "tools/sim/world/faults.hpp"
 #include "tools/sim/world/gnss_receiver.hpp"
 #include "tools/sim/world/plant.hpp"
@@ -90,6 +91,8 @@ struct SimStats {
   std::uint64_t gnss_outage = 0, gnss_wrong_fix = 0;  // no fix outdoors; wrong fixes reported fixed
   std::uint64_t faults_applied = 0;     // fault events fired (boot, drive fault, future frame)
   std::uint64_t flood_frames_sent = 0;  // can-flood frames put on the bus
+  std::uint64_t starved_rx = 0;  // relazy's frames that lost arbitration to a saturating flood
+  std::uint64_t starved_tx = 0;  // the drives' frames that did
   std::uint64_t frames_rendered = 0;
   std::uint64_t frames_dropped = 0;  // real time: a capture replaced while the renderer was busy
   double render_ms_total = 0.0, render_ms_max = 0.0;
@@ -153,6 +156,7 @@ class Simulator {
   SerialLine gnss_line_;  // the epochs leave with the receiver's latency, at the baud rate
   std::unique_ptr<hal::can::CanBus> bus_;
   std::unique_ptr<DriveEmulator> left_drive_, right_drive_;
+  std::unique_ptr<ArbitratedBus> drive_bus_;  // bus_ as the drives see it (arbitration)
   std::unique_ptr<DriveNetwork> network_;
   std::unique_ptr<PtyLink> pty_;
   std::unique_ptr<StereoRenderer> renderer_;
