@@ -44,6 +44,7 @@
 #include "estimator/solver/solver.hpp"
 #include "estimator/solver/stereo_cost.hpp"
 #include "src/msg/localization_estimate.hpp"
+#include "estimator/solver/budget.hpp"
 
 namespace relazy::localization {
 
@@ -115,6 +116,9 @@ class RepeatLocalizer {
 
   LocalizationResult localize(const LocalizationInput& input);
   const LocalizerConfig& config() const { return config_; }
+
+  // Its solves are its frame's (solver/budget.hpp); not owned.
+  void set_budget(solver::FrameBudget* b) { solver_.set_budget(b); }
 
  private:
   LocalizerConfig config_;

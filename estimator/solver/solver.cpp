@@ -1,5 +1,7 @@
 #include "estimator/solver/solver.hpp"
 
+#include <time.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -25,6 +27,8 @@ const char* to_string(StopReason reason) {
       return "relative cost change below threshold";
     case StopReason::kMaxIterations:
       return "maximum iterations reached";
+    case StopReason::kDeadline:
+      return "the frame's deadline passed";
     case StopReason::kTrustRegionExhausted:
       return "trust region shrunk too many times";
     case StopReason::kLinearSolverFailed:
@@ -63,11 +67,37 @@ double Solver::predicted_reduction(const LinearSolver& linear, Eigen::Ref<const 
   return -(g.dot(h) + 0.5 * h.dot(Hh));
 }
 
+StopReason Solver::iteration_limit(int iterations) const {
+  if (iterations >= max_iterations_) return StopReason::kMaxIterations;
+  if (deadline_ != 0 && iterations >= 1) {
+    timespec ts{};
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    const std::int64_t now = static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+    if (now >= deadline_) return StopReason::kDeadline;
+  }
+  return StopReason::kNotRun;
+}
+
 SolverReport Solver::solve(Problem& problem, LinearSolver& linear) {
   // From here on the linearisation in `linear` is at the problem's current values.
   state_problem_ = &problem;
   state_linear_ = &linear;
   factorized_ = false;
+  max_iterations_ = options_.max_iterations;
+  deadline_ = 0;
+  int solve_index = -1;
+  if (budget_) {
+    int cap = -1;
+    solve_index = budget_->next_solve(&deadline_, &cap);
+    if (cap >= 0) max_iterations_ = std::min(max_iterations_, cap);
+  }
+  SolverReport report = solve_within_limits(problem, linear);
+  if (budget_ && report.stop_reason == StopReason::kDeadline)
+    budget_->note_cut(solve_index, report.iterations);
+  return report;
+}
+
+SolverReport Solver::solve_within_limits(Problem& problem, LinearSolver& linear) {
   SolverReport report;
   problem.prepare(linear);
   ensure_workspace(problem.total_dim());
@@ -105,8 +135,8 @@ SolverReport Solver::solve_gauss_newton(Problem& problem, LinearSolver& linear,
       report.stop_reason = StopReason::kGradientTolerance;
       break;
     }
-    if (report.iterations >= options_.max_iterations) {
-      report.stop_reason = StopReason::kMaxIterations;
+    if (const StopReason limit = iteration_limit(report.iterations); limit != StopReason::kNotRun) {
+      report.stop_reason = limit;
       break;
     }
     ++report.iterations;
@@ -171,8 +201,8 @@ SolverReport Solver::solve_trust_region(Problem& problem, LinearSolver& linear,
       report.stop_reason = StopReason::kGradientTolerance;
       break;
     }
-    if (report.iterations >= options_.max_iterations) {
-      report.stop_reason = StopReason::kMaxIterations;
+    if (const StopReason limit = iteration_limit(report.iterations); limit != StopReason::kNotRun) {
+      report.stop_reason = limit;
       break;
     }
     ++report.iterations;

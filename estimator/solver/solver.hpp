@@ -22,7 +22,11 @@
 //   after a step: cost change <= absolute_cost_change -> kAbsoluteCostChange     (converged)
 //                 cost change <= relative_cost_change * previous cost
 //                                                     -> kRelativeCostChange     (converged)
-//   iterations == max_iterations                      -> kMaxIterations
+//   iterations == max_iterations (or the budget's cap) -> kMaxIterations
+//   iterations >= 1 and CLOCK_MONOTONIC past the frame budget's deadline
+//                                                     -> kDeadline  (budget.hpp; checked where
+//                                                        the cap is, so a cut at k iterations is
+//                                                        a cap of k)
 //   trust region shrunk max_shrink_steps times        -> kTrustRegionExhausted
 //   H not positive definite                           -> kLinearSolverFailed
 //   a term cannot be evaluated at the current values  -> kEvaluationFailed
@@ -35,6 +39,7 @@
 // block is zero. After the first solve of a problem shape nothing here allocates.
 #include <Eigen/Core>
 
+#include "estimator/solver/budget.hpp"
 #include "estimator/solver/linear_solver.hpp"
 #include "estimator/solver/problem.hpp"
 
@@ -48,6 +53,7 @@ enum class StopReason {
   kAbsoluteCostChange,
   kRelativeCostChange,
   kMaxIterations,
+  kDeadline,
   kTrustRegionExhausted,
   kLinearSolverFailed,
   kEvaluationFailed,
@@ -102,6 +108,8 @@ class Solver {
   void set_options(const SolverOptions& options) { options_ = options; }
 
   SolverReport solve(Problem& problem, LinearSolver& linear);
+  // Every solve from now on is one of its frame's (budget.hpp); nullptr: none. Not owned.
+  void set_budget(FrameBudget* budget) { budget_ = budget; }
 
   // Block (a, b) of the covariance (a.dim() x b.dim()). Uses the factorisation the last solve()
   // left when that was taken at its final values, otherwise re-linearises at the current values
@@ -111,6 +119,7 @@ class Solver {
                   Eigen::Ref<Eigen::MatrixXd> out);
 
  private:
+  SolverReport solve_within_limits(Problem& problem, LinearSolver& linear);
   SolverReport solve_gauss_newton(Problem& problem, LinearSolver& linear, SolverReport report);
   SolverReport solve_trust_region(Problem& problem, LinearSolver& linear, SolverReport report);
   void ensure_workspace(int n);
@@ -118,7 +127,13 @@ class Solver {
   double predicted_reduction(const LinearSolver& linear, Eigen::Ref<const Eigen::VectorXd> g,
                              Eigen::Ref<const Eigen::VectorXd> h);
 
+  // The stop for the iteration about to start (after the cap and the deadline), or kNotRun.
+  StopReason iteration_limit(int iterations) const;
+
   SolverOptions options_;
+  FrameBudget* budget_ = nullptr;
+  int max_iterations_ = 0;     // this solve's: options_ or the budget's cap
+  std::int64_t deadline_ = 0;  // this solve's CLOCK_MONOTONIC deadline; 0: none
   Eigen::VectorXd h_gn_, h_sd_, h_, Hx_, rhs_;
   // The problem/backend pair whose H (linearised at the values solve() left) `linear` holds, and
   // whether `linear` also holds its undamped factorisation.

@@ -22,6 +22,7 @@
 #include "estimator/solver/solver.hpp"
 #include "estimator/solver/stereo_cost.hpp"
 #include "estimator/vision/stereo_camera.hpp"
+#include "estimator/solver/budget.hpp"
 
 namespace relazy::vision {
 
@@ -40,6 +41,9 @@ class PoseRefiner {
   // use[i] == 0 leaves correspondence i out of the cost (chi2_out is still filled for it).
   PoseRefinementResult refine(const lie::Mat4& T_init, const Vec3* p_k, const Mat3* cov_k,
                               const Vec3* m_c, const std::uint8_t* use, int n, double* chi2_out);
+
+  // Its solves are its frame's (solver/budget.hpp); not owned.
+  void set_budget(solver::FrameBudget* b) { solver_.set_budget(b); }
 
  private:
   StereoCamera camera_;

@@ -54,6 +54,7 @@
 #include "estimator/vision/window_ba.hpp"
 #include "src/msg/time.hpp"
 #include "src/msg/wheel_odometry.hpp"
+#include "estimator/solver/budget.hpp"
 
 namespace relazy::vision {
 
@@ -156,6 +157,13 @@ class VisualOdometry {
   const StereoCamera& camera() const { return camera_; }
   // The last keyframe (nullptr before the first frame).
   const Keyframe* last_keyframe() const;
+
+  // The pose refinement's and the window bundle adjustment's solves are the frame's
+  // (solver/budget.hpp); not owned.
+  void set_budget(solver::FrameBudget* b) {
+    refiner_.set_budget(b);
+    ba_.set_budget(b);
+  }
 
  private:
   struct Match {

@@ -27,6 +27,7 @@
 #include "estimator/solver/solver.hpp"
 #include "estimator/solver/stereo_cost.hpp"
 #include "estimator/vision/stereo_camera.hpp"
+#include "estimator/solver/budget.hpp"
 
 namespace relazy::vision {
 
@@ -59,6 +60,9 @@ class WindowBundleAdjuster {
   WindowBundleAdjuster& operator=(const WindowBundleAdjuster&) = delete;
 
   WindowBaResult adjust(Keyframe* const* window, int count);
+
+  // Its solves are its frame's (solver/budget.hpp); not owned.
+  void set_budget(solver::FrameBudget* b) { solver_.set_budget(b); }
 
  private:
   struct Obs {

@@ -405,6 +405,7 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
     s.get_range("window_vertices", l.window_vertices, 0,
                 static_cast<int>(RepeatSession::kMaxWindowVertices));
     s.get_range("max_window_landmarks", l.max_window_landmarks, 100, 20000);
+    s.get_range("frame_budget_ms", l.frame_budget_ms, 0.0, 10000.0, false);
   }
   {
     Section s = top.sub("runtime");

@@ -147,6 +147,8 @@ const char* to_string(RecordType t) {
       return "gap";
     case RecordType::end:
       return "end";
+    case RecordType::cuts:
+      return "cuts";
   }
   return "unknown";
 }
@@ -235,6 +237,20 @@ std::size_t encode_frame_prefix(const FrameHeader& f, std::span<std::uint8_t> ou
 std::size_t encode_gap(std::uint64_t dropped, std::span<std::uint8_t> out) {
   Put p{out};
   p.u64(dropped);
+  return p.ok ? p.n : 0;
+}
+
+std::size_t encode_cuts(std::uint32_t sequence, std::span<const solver::SolveCut> cuts,
+                        std::span<std::uint8_t> out) {
+  if (cuts.size() > kMaxCutsPerFrame) return 0;
+  Put p{out};
+  p.u32(sequence);
+  p.u16(static_cast<std::uint16_t>(cuts.size()));
+  p.u16(0);
+  for (const solver::SolveCut& c : cuts) {
+    p.u16(c.solve);
+    p.u16(c.iterations);
+  }
   return p.ok ? p.n : 0;
 }
 
@@ -372,7 +388,7 @@ InputLogReader::InputLogReader(const std::string& path) : path_(path) {
   }
   Get g{{h + 8, 8}};
   version_ = g.u32();
-  if (version_ != kInputLogVersion) {
+  if (version_ < kInputLogOldestVersion || version_ > kInputLogVersion) {
     std::fclose(file_);
     throw InputLogError(path + ": input log version " + std::to_string(version_) +
                         " not supported (this relazy reads version " +
@@ -427,7 +443,8 @@ bool InputLogReader::next(LogRecord& r) {
   if (len > kMaxPayload)
     fail(at, "record length " + std::to_string(len) + " exceeds the format's limit");
   if (type < static_cast<std::uint16_t>(RecordType::header) ||
-      type > static_cast<std::uint16_t>(RecordType::end))
+      type > static_cast<std::uint16_t>(RecordType::cuts) ||
+      (type == static_cast<std::uint16_t>(RecordType::cuts) && version_ < 2))
     fail(at, "unknown record type " + std::to_string(type));
   if (flags != 0) fail(at, "unknown record flags " + std::to_string(flags));
   if (remaining < kRecordOverheadBytes + len) return torn();
@@ -559,6 +576,25 @@ VertexRecord decode_vertex(const InputLogReader& reader, const LogRecord& r) {
   g.mat(v.T_k_km1);
   g.mat(v.cov);
   return v;
+}
+
+std::size_t decode_cuts(const InputLogReader& reader, const LogRecord& r, std::uint32_t* sequence,
+                        std::span<solver::SolveCut, kMaxCutsPerFrame> cuts) {
+  if (r.payload.size() < 8)
+    reader.fail(r.offset, "cuts record of " + std::to_string(r.payload.size()) + " bytes");
+  Get g{r.payload};
+  *sequence = g.u32();
+  const std::size_t n = g.u16();
+  const std::uint16_t zero = g.u16();
+  if (n > kMaxCutsPerFrame || zero != 0 || r.payload.size() != 8 + 4 * n)
+    reader.fail(r.offset, "cuts record of " + std::to_string(r.payload.size()) + " bytes for " +
+                              std::to_string(n) + " cuts");
+  for (std::size_t i = 0; i < n; ++i) {
+    cuts[i].solve = g.u16();
+    cuts[i].iterations = g.u16();
+    if (cuts[i].iterations == 0) reader.fail(r.offset, "a cut after 0 iterations");
+  }
+  return n;
 }
 
 std::uint64_t decode_gap(const InputLogReader& reader, const LogRecord& r) {

@@ -4,11 +4,11 @@
 // (src/app/input_recorder.hpp); `relazy replay --log LOG` feeds it back through the same
 // estimator (src/app/replay.hpp).
 //
-// Wire format, version 1. Every integer little-endian, every double its IEEE-754 bits as a u64
+// Wire format, version 2 (version 1, without the cuts record, is read too). Every integer little-endian, every double its IEEE-754 bits as a u64
 // (so replay sees bit-identical values), CRC-32 = IEEE 802.3 (zlib's crc32, check value
 // crc32("123456789") = 0xCBF43926).
 //
-//   file header, 16 bytes:  "RELAZYIN" (8 bytes) | u32 version = 1 | u32 reserved = 0
+//   file header, 16 bytes:  "RELAZYIN" (8 bytes) | u32 version = 2 | u32 reserved = 0
 //   then records, each 24 + L bytes:
 //     +0   u32 L             payload length (at most kMaxPayload)
 //     +4   u16 type          RecordType
@@ -43,6 +43,9 @@
 //                  f64[36] cov                        (teach: the frame before became this vertex)
 //   gap       (7)  u64 records the recorder dropped (pool full) just before this point
 //   end       (8)  u64 records written | u64 records dropped         (a clean close)
+//   cuts      (9)  u32 frame sequence | u16 n (<= 16) | u16 0 | n x (u16 solve | u16 iterations)
+//                  the solves of that frame its deadline stopped (solver/budget.hpp), written
+//                  just before the frame record; a replay stops them at the same iteration
 //
 // Reading: a record cut short at the end of the file (a crash while writing), or a tail of zero
 // bytes (a power cut after the file grew but before its data landed), is a torn tail: reading
@@ -56,6 +59,7 @@
 #include <string>
 #include <vector>
 
+#include "estimator/solver/budget.hpp"
 #include "src/msg/gnss_fix.hpp"
 #include "src/msg/localization_estimate.hpp"
 #include "src/msg/time.hpp"
@@ -68,7 +72,8 @@ struct InputLogError : std::runtime_error {
 };
 
 inline constexpr char kInputLogMagic[8] = {'R', 'E', 'L', 'A', 'Z', 'Y', 'I', 'N'};
-inline constexpr std::uint32_t kInputLogVersion = 1;
+inline constexpr std::uint32_t kInputLogVersion = 2;
+inline constexpr std::uint32_t kInputLogOldestVersion = 1;
 inline constexpr std::size_t kFileHeaderBytes = 16;
 inline constexpr std::size_t kRecordHeaderBytes = 20;  // including header_crc
 inline constexpr std::size_t kRecordOverheadBytes = kRecordHeaderBytes + 4;
@@ -83,6 +88,7 @@ enum class RecordType : std::uint16_t {
   vertex = 6,
   gap = 7,
   end = 8,
+  cuts = 9,
 };
 const char* to_string(RecordType t);
 
@@ -118,7 +124,10 @@ inline constexpr std::size_t kGnssPayloadBytes = 68;
 inline constexpr std::size_t kWheelPayloadBytes = 33;
 inline constexpr std::size_t kEstimatePayloadBytes = 10 + 8 * (16 + 36);
 inline constexpr std::size_t kVertexPayloadBytes = 13 + 8 * (16 + 36);
+inline constexpr std::size_t kMaxCutsPerFrame = 16;  // solver::FrameBudget::kMaxCuts
+inline constexpr std::size_t kCutsPayloadMaxBytes = 8 + 4 * kMaxCutsPerFrame;
 inline constexpr std::size_t kLargestSmallPayload = kVertexPayloadBytes;
+static_assert(kCutsPayloadMaxBytes <= kLargestSmallPayload);
 
 // Encoders write into `out` (which must be large enough: the k*PayloadBytes above) and return the
 // payload length. They never allocate: the recorder calls them on the localization thread.
@@ -128,6 +137,8 @@ std::size_t encode_estimate(const msg::LocalizationEstimate& e, std::span<std::u
 std::size_t encode_vertex(const VertexRecord& v, std::span<std::uint8_t> out);
 std::size_t encode_frame_prefix(const FrameHeader& f, std::span<std::uint8_t> out);
 std::size_t encode_gap(std::uint64_t dropped, std::span<std::uint8_t> out);
+std::size_t encode_cuts(std::uint32_t sequence, std::span<const solver::SolveCut> cuts,
+                        std::span<std::uint8_t> out);
 std::size_t encode_end(std::uint64_t written, std::uint64_t dropped, std::span<std::uint8_t> out);
 std::vector<std::uint8_t> encode_header(const LogHeader& h);  // start-up only: allocates
 
@@ -205,6 +216,9 @@ msg::WheelOdometry decode_wheel(const InputLogReader& reader, const LogRecord& r
 msg::LocalizationEstimate decode_estimate(const InputLogReader& reader, const LogRecord& r);
 VertexRecord decode_vertex(const InputLogReader& reader, const LogRecord& r);
 std::uint64_t decode_gap(const InputLogReader& reader, const LogRecord& r);
+// The frame's sequence; its cuts (at most kMaxCutsPerFrame) into `cuts`, their count returned.
+std::size_t decode_cuts(const InputLogReader& reader, const LogRecord& r, std::uint32_t* sequence,
+                        std::span<solver::SolveCut, kMaxCutsPerFrame> cuts);
 void decode_end(const InputLogReader& reader, const LogRecord& r, std::uint64_t* written,
                 std::uint64_t* dropped);
 

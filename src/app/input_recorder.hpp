@@ -78,6 +78,8 @@ class InputRecorder {
   bool record_wheel(const msg::WheelOdometry& wheel);
   bool record_estimate(const msg::LocalizationEstimate& estimate);
   bool record_vertex(msg::MonoNs t_mono, const VertexRecord& vertex);
+  // The solves the frame's deadline stopped (before that frame's record_frame).
+  bool record_cuts(const msg::StereoFrame& frame, std::span<const solver::SolveCut> cuts);
 
   const InputRecorderStats& stats() const { return stats_; }
   const std::string& path() const { return config_.path; }

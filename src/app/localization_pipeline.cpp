@@ -1,5 +1,6 @@
 #include "src/app/localization_pipeline.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace relazy::app {
@@ -107,6 +108,16 @@ LocalizationPipeline::LocalizationPipeline(const RelazyConfig& config, RunMode m
   else
     repeat_ = std::make_unique<RepeatSession>(repeat_session_config(config), store, teach_run,
                                               camera, loader);
+  if (teach_) teach_->set_budget(&budget_);
+  if (repeat_) repeat_->set_budget(&budget_);
+}
+
+void LocalizationPipeline::replay_cuts(std::uint32_t sequence,
+                                       std::span<const solver::SolveCut> cuts) {
+  n_replay_cuts_ = std::min(cuts.size(), replay_cuts_.size());
+  std::copy_n(cuts.begin(), n_replay_cuts_, replay_cuts_.begin());
+  replay_sequence_ = sequence;
+  have_replay_cuts_ = true;
 }
 
 void LocalizationPipeline::add_gnss(const msg::GnssFix& fix) {
@@ -120,10 +131,21 @@ void LocalizationPipeline::add_gnss(const msg::GnssFix& fix) {
 
 FrameOutcome LocalizationPipeline::process(const msg::StereoFrame& frame, const cv::Mat& left,
                                            const cv::Mat& right, const msg::WheelOdometry* wheel) {
-  if (recorder_) {
+  if (have_replay_cuts_ && replay_sequence_ == frame.sequence)
+    budget_.begin_replay({replay_cuts_.data(), n_replay_cuts_});
+  else if (budget_ns_ > 0)
+    budget_.begin_live(frame.t_mono + budget_ns_);
+  else
+    budget_.begin_off();
+  have_replay_cuts_ = false;
+  // Recorded once the frame is processed, when its cuts are known; in the order consumed, since
+  // nothing else is consumed meanwhile: wheel prior, cuts, frame, then its vertex or estimate.
+  auto record_inputs = [&] {
+    if (!recorder_) return;
     if (wheel) recorder_->record_wheel(*wheel);
+    if (budget_.live() && !budget_.cuts().empty()) recorder_->record_cuts(frame, budget_.cuts());
     recorder_->record_frame(frame, left, right);
-  }
+  };
   vision::StereoInput in;
   in.left = &left;
   in.right = &right;
@@ -134,6 +156,7 @@ FrameOutcome LocalizationPipeline::process(const msg::StereoFrame& frame, const 
   if (teach_) {
     vision::VoResult r;
     out.keyframe = teach_->process(in, &r);
+    record_inputs();
     out.vertex = teach_->vertices();
     if (out.keyframe && r.keyframe) {
       const vision::Keyframe& kf = *r.keyframe;
@@ -148,6 +171,7 @@ FrameOutcome LocalizationPipeline::process(const msg::StereoFrame& frame, const 
     }
   } else {
     out.estimate = repeat_->process(in, &out.keyframe, &report_);
+    record_inputs();
     if (out.keyframe) {
       out.vision_inliers = report_.localization.vision_inliers;
       out.gnss_status = report_.gnss.status;
@@ -156,6 +180,10 @@ FrameOutcome LocalizationPipeline::process(const msg::StereoFrame& frame, const 
                                          repeat_->travelled_m(), repeat_->vo_tracking(), wheel);
     out.vertex = out.estimate.vertex_index;
     if (recorder_) recorder_->record_estimate(out.estimate);
+  }
+  if (budget_.live()) {
+    out.solves_cut = static_cast<int>(budget_.cuts().size());
+    out.over_budget = msg::mono_now_ns() > budget_.deadline();
   }
   return out;
 }

@@ -14,13 +14,16 @@
 // Recording (set_recorder): each input is handed to the InputRecorder just before the estimator
 // gets it — fix; wheel prior, frame; then the estimate or vertex it gave — so the log holds what
 // was consumed in the order it was consumed. The recorder never blocks or allocates here.
+#include <array>
 #include <cstdint>
 #include <memory>
+#include <span>
 
 #include <opencv2/core.hpp>
 
 #include "estimator/map/map_store.hpp"
 #include "estimator/map/vertex_cache.hpp"
+#include "estimator/solver/budget.hpp"
 #include "estimator/vision/stereo_camera.hpp"
 #include "src/app/config.hpp"
 #include "src/app/frame_health.hpp"
@@ -48,6 +51,10 @@ struct FrameOutcome {
   gnss::PathErrorStatus gnss_status = gnss::PathErrorStatus::too_few_points;  //   its GNSS term
   VertexRecord teach_vertex;            // teach, when keyframe: the vertex just stored
   msg::MonoNs teach_vertex_t_mono = 0;  //   and its keyframe's time
+  // The frame budget (set_frame_budget): solves its deadline stopped, and whether the frame
+  // ended after its deadline all the same.
+  int solves_cut = 0;
+  bool over_budget = false;
 };
 
 class LocalizationPipeline {
@@ -62,6 +69,15 @@ class LocalizationPipeline {
 
   // Records every input and result from now on (nullptr: stop). Not owned.
   void set_recorder(InputRecorder* recorder) { recorder_ = recorder; }
+
+  // A live camera's frames: each frame's solves stop by its capture time + budget_ns
+  // (localization.frame_budget_ms; solver/budget.hpp), each cut is counted in the FrameOutcome
+  // and recorded (a cuts record before the frame's). 0: no deadline (recorded sources and
+  // replay: every solve runs to convergence, so the estimates do not depend on the machine).
+  void set_frame_budget(std::int64_t budget_ns) { budget_ns_ = budget_ns; }
+  // Replay: the recorded frame with this sequence number stops its solves where the cuts say
+  // (the next frame processed, if it is that frame; otherwise they are dropped).
+  void replay_cuts(std::uint32_t sequence, std::span<const solver::SolveCut> cuts);
 
   void add_gnss(const msg::GnssFix& fix);
   // One frame: `frame` gives its times (t_mono is the estimator's clock), `left`/`right` its
@@ -81,6 +97,12 @@ class LocalizationPipeline {
   std::unique_ptr<TeachSession> teach_;
   std::unique_ptr<RepeatSession> repeat_;
   FrameHealth health_;
+  solver::FrameBudget budget_;  // shared by every solve of a frame (the sessions' solvers)
+  std::int64_t budget_ns_ = 0;
+  std::array<solver::SolveCut, solver::FrameBudget::kMaxCuts> replay_cuts_{};
+  std::size_t n_replay_cuts_ = 0;
+  std::uint32_t replay_sequence_ = 0;
+  bool have_replay_cuts_ = false;
   KeyframeReport report_;  // repeat: the last keyframe's details (FrameOutcome's diagnostics)  //
                            // repeat: frozen camera, VO vs wheels (estimate.health)
 };

@@ -91,6 +91,7 @@
 #include "src/msg/gnss_fix.hpp"
 #include "src/msg/latency_histogram.hpp"
 #include "src/msg/localization_estimate.hpp"
+#include "estimator/solver/budget.hpp"
 
 namespace relazy::app {
 
@@ -190,6 +191,12 @@ class RepeatSession {
   // z, roll and pitch of the global filter's T_qm, which its planar state does not estimate: as
   // liberal as the GNSS term's defaults (m, rad).
   static constexpr double kGlobalFilterZSigma = 1.0, kGlobalFilterTiltSigma = 0.1745;
+
+  // Every solve of a frame (VO and localizer) is the frame's (solver/budget.hpp); not owned.
+  void set_budget(solver::FrameBudget* b) {
+    vo_->set_budget(b);
+    localizer_.set_budget(b);
+  }
 
  private:
   bool teach_edge(std::uint32_t k, lie::TransformWithCovariance& out);  // T_{k+1,k}, vehicle

@@ -1,6 +1,7 @@
 #include "src/app/replay.hpp"
 #include "src/app/estimates_csv.hpp"
 
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -169,6 +170,14 @@ void replay_log(const ReplayOptions& o, ReplayReport& rep) {
         }
         break;
       }
+      case RecordType::cuts: {
+        std::array<solver::SolveCut, kMaxCutsPerFrame> cuts{};
+        std::uint32_t sequence = 0;
+        const std::size_t n = decode_cuts(reader, r, &sequence, cuts);
+        pipeline.replay_cuts(sequence, {cuts.data(), n});
+        rep.solves_cut += n;
+        break;
+      }
       case RecordType::gap:
         ++rep.gaps;
         rep.dropped += decode_gap(reader, r);
@@ -230,6 +239,10 @@ void print_replay_report(const ReplayOptions& o, const ReplayReport& rep, std::F
                  "after the first\n",
                  static_cast<unsigned long long>(rep.dropped),
                  static_cast<unsigned long long>(rep.gaps));
+  if (rep.solves_cut)
+    std::fprintf(out,
+                 "  %llu solves stopped where the recorded run's frame deadline stopped them\n",
+                 static_cast<unsigned long long>(rep.solves_cut));
   if (!rep.clean_end)
     std::fprintf(
         out, "  no end record (the run did not stop cleanly); torn tail of %llu bytes ignored\n",

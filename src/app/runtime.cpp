@@ -236,6 +236,9 @@ struct Threads {
   // Frames that had wheel odometry: fresh (used) or stale (odometry_age.hpp; not used).
   std::atomic<std::uint64_t> odometry_fresh{0}, odometry_stale{0};
   std::atomic<std::uint32_t> vertex{0};
+  // The frame budget (localization.frame_budget_ms): frames with a solve its deadline stopped,
+  // those solves, and frames that ended after their deadline all the same.
+  std::atomic<std::uint64_t> budget_frames_cut{0}, budget_solves_cut{0}, budget_overruns{0};
   std::atomic<msg::MonoNs> heartbeat{0};      // localization loop alive
   std::atomic<msg::MonoNs> estimate_sent{0};  // when the last estimate went to the motor thread
 };
@@ -520,6 +523,10 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
 
   FrameQueue frames;
   const bool live_camera = camera->frame_count() < 0;
+  // Only a live camera's frames have a deadline: a recorded source keeps every frame and every
+  // solve runs to convergence, so its estimates do not depend on the machine (as replay's).
+  if (live_camera)
+    pipeline->set_frame_budget(static_cast<std::int64_t>(cfg.localization.frame_budget_ms * 1e6));
   std::thread camera_thread([&] {
     pthread_setname_np(pthread_self(), "relazy-camera");  // what top, ps -L, the HIL test see
     apply_thread_config(cfg.runtime.camera, "camera");
@@ -617,6 +624,12 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
       if (!wheel.empty())
         (odo ? t.odometry_fresh : t.odometry_stale).fetch_add(1, std::memory_order_relaxed);
       const FrameOutcome out = pipeline->process(f, left, right, odo);
+      if (out.solves_cut > 0) {
+        t.budget_frames_cut.fetch_add(1, std::memory_order_relaxed);
+        t.budget_solves_cut.fetch_add(static_cast<std::uint64_t>(out.solves_cut),
+                                      std::memory_order_relaxed);
+      }
+      if (out.over_budget) t.budget_overruns.fetch_add(1, std::memory_order_relaxed);
       if (teach) {
         if (out.keyframe) {
           t.keyframes.fetch_add(1, std::memory_order_relaxed);
@@ -665,6 +678,14 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
         static_cast<unsigned long long>(t.stamps_future.load()),
         static_cast<unsigned long long>(t.stamps_not_increasing.load()),
         static_cast<unsigned long long>(t.keyframes.load()), t.vertex.load());
+    if (live_camera)
+      std::printf(
+          "  frame budget %.0f ms: %llu frames had %llu solves stopped at their deadline, %llu "
+          "ended after it\n",
+          cfg.localization.frame_budget_ms,
+          static_cast<unsigned long long>(t.budget_frames_cut.load()),
+          static_cast<unsigned long long>(t.budget_solves_cut.load()),
+          static_cast<unsigned long long>(t.budget_overruns.load()));
     if (motor)
       std::printf(
           "  wheel odometry: %llu frames with odometry of their time, %llu without (none within "

@@ -33,6 +33,7 @@
 #include "estimator/map/map_store.hpp"
 #include "estimator/vision/visual_odometry.hpp"
 #include "src/msg/gnss_fix.hpp"
+#include "estimator/solver/budget.hpp"
 
 namespace relazy::app {
 
@@ -84,6 +85,9 @@ class TeachSession {
   std::uint64_t store_failures() const { return store_failures_; }
   const std::string& last_error() const { return error_; }
   const vision::VisualOdometry& vo() const { return *vo_; }
+
+  // Every solve of a frame is the frame's (solver/budget.hpp); not owned.
+  void set_budget(solver::FrameBudget* b) { vo_->set_budget(b); }
 
  private:
   bool ensure_utm_zone();

@@ -134,6 +134,20 @@ TEST(Config, LocalizationWindowReachesTheRepeatSessionWithItsRanges) {
   expect_error("localization:\n  window: 1\n", "robot.yaml:2: localization.window: unknown key");
 }
 
+TEST(Config, FrameBudgetIsMillisecondsWithinItsRange) {
+  EXPECT_EQ(parse_config("", "empty.yaml").localization.frame_budget_ms, 100.0);
+  EXPECT_EQ(parse_config("localization:\n  frame_budget_ms: 0\n", "robot.yaml")
+                .localization.frame_budget_ms,
+            0.0);
+  EXPECT_EQ(parse_config("localization:\n  frame_budget_ms: 62.5\n", "robot.yaml")
+                .localization.frame_budget_ms,
+            62.5);
+  expect_error("localization:\n  frame_budget_ms: -1\n",
+               "robot.yaml:2: localization.frame_budget_ms: must be 0..10000");
+  expect_error("localization:\n  frame_budget_ms: 20000\n",
+               "robot.yaml:2: localization.frame_budget_ms: must be 0..10000");
+}
+
 TEST(Config, InputLogLimits) {
   const RelazyConfig c =
       parse_config("runtime:\n  log_max_mb: 500\n  log_dir_max_mb: 2000\n", "robot.yaml");

@@ -6,6 +6,7 @@
 #include "src/app/input_recorder.hpp"
 #include "src/app/runtime.hpp"
 
+#include <array>
 #include <gtest/gtest.h>
 #include <zlib.h>
 
@@ -126,7 +127,7 @@ TEST(InputLog, WheelRecordBytesMatchTheWorkedExample) {
     ASSERT_EQ(encode_wheel(o, buf), kWheelPayloadBytes);
     ASSERT_TRUE(w.append(RecordType::wheel, 1'000'000'000, buf));
   }
-  std::vector<std::uint8_t> want = {'R', 'E', 'L', 'A', 'Z', 'Y', 'I', 'N', 1, 0, 0, 0, 0, 0, 0, 0};
+  std::vector<std::uint8_t> want = {'R', 'E', 'L', 'A', 'Z', 'Y', 'I', 'N', 2, 0, 0, 0, 0, 0, 0, 0};
   const std::size_t rec = want.size();
   put_le(want, 33, 4);  // payload length
   put_le(want, 4, 2);   // type wheel
@@ -175,6 +176,8 @@ std::vector<std::uint64_t> write_every_type(const std::string& path,
   v.T_k_km1(0, 3) = 0.987654321;
   v.cov(5, 5) = 1e-9;
   add(RecordType::vertex, 4'000'000'000, {buf, encode_vertex(v, buf)});
+  const solver::SolveCut cuts[] = {{0, 3}, {2, 1}};
+  add(RecordType::cuts, 4'050'000'000, {buf, encode_cuts(42, cuts, buf)});
   add(RecordType::gap, 4'100'000'000, {buf, encode_gap(5, buf)});
   add(RecordType::end, 4'200'000'000, {buf, encode_end(8, 5, buf)});
   offsets.push_back(w.bytes());  // end of file
@@ -258,6 +261,18 @@ TEST(InputLog, EveryRecordTypeRoundTripsBitForBit) {
       case RecordType::gap:
         EXPECT_EQ(decode_gap(r, rec), 5u);
         break;
+      case RecordType::cuts: {
+        std::array<solver::SolveCut, kMaxCutsPerFrame> c{};
+        std::uint32_t seq = 0;
+        ASSERT_EQ(decode_cuts(r, rec, &seq, c), 2u);
+        EXPECT_EQ(seq, 42u);
+        EXPECT_EQ(c[0].solve, 0);
+        EXPECT_EQ(c[0].iterations, 3);
+        EXPECT_EQ(c[1].solve, 2);
+        EXPECT_EQ(c[1].iterations, 1);
+        EXPECT_EQ(rec.payload.size(), 16u) << "u32 sequence, u16 n, u16 0, 2 x (u16, u16)";
+        break;
+      }
       case RecordType::end: {
         std::uint64_t w = 0, d = 0;
         decode_end(r, rec, &w, &d);
@@ -267,7 +282,7 @@ TEST(InputLog, EveryRecordTypeRoundTripsBitForBit) {
       }
     }
   }
-  EXPECT_EQ(types.size(), 8u);
+  EXPECT_EQ(types.size(), 9u);
   EXPECT_EQ(r.torn_bytes(), 0u);
   // A decoder given the wrong record type or size names the offset.
   InputLogReader r2(path);
@@ -280,6 +295,31 @@ TEST(InputLog, EveryRecordTypeRoundTripsBitForBit) {
     EXPECT_NE(std::string(e.what()).find("offset " + std::to_string(offsets[1])), std::string::npos)
         << e.what();
   }
+}
+
+// Version 1 logs (before the cuts record) are still read; a cuts record in one is not theirs.
+TEST(InputLog, AVersion1LogIsReadAndACutsRecordInItIsRefused) {
+  const std::string path = temp_path("v1.rlog");
+  std::vector<std::uint8_t> l, r;
+  const auto offsets = write_every_type(path, &l, &r);
+  auto bytes = read_bytes(path);
+  bytes[8] = 1;
+  write_bytes(path, bytes);
+  InputLogReader rd(path);
+  EXPECT_EQ(rd.version(), 1u);
+  LogRecord rec;
+  std::size_t n = 0;
+  try {
+    while (rd.next(rec)) ++n;
+    ADD_FAILURE() << "read a cuts record in a version 1 log";
+  } catch (const InputLogError& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown record type 9"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(n, 6u) << "header, gnss, wheel, frame, estimate, vertex";
+  bytes[8] = 3;
+  write_bytes(path, bytes);
+  EXPECT_THROW(InputLogReader{path}, InputLogError) << "a version from the future";
+  (void)offsets;
 }
 
 TEST(InputLog, TornTailIsIgnoredAndMeasured) {
@@ -298,7 +338,7 @@ TEST(InputLog, TornTailIsIgnoredAndMeasured) {
     LogRecord rec;
     std::size_t n = 0;
     while (rd.next(rec)) ++n;
-    const std::size_t whole = cut > last ? 7u : 3u;
+    const std::size_t whole = cut > last ? 8u : 3u;
     EXPECT_EQ(n, whole) << "cut at " << cut;
     EXPECT_EQ(rd.torn_offset(), cut > last ? last : frame_at);
     EXPECT_EQ(rd.torn_bytes(), cut - rd.torn_offset());
@@ -311,7 +351,7 @@ TEST(InputLog, TornTailIsIgnoredAndMeasured) {
   LogRecord rec;
   std::size_t n = 0;
   while (rd.next(rec)) ++n;
-  EXPECT_EQ(n, 7u);
+  EXPECT_EQ(n, 8u);
   EXPECT_EQ(rd.torn_offset(), last);
   EXPECT_EQ(rd.torn_bytes(), 4096u);
 }
@@ -350,12 +390,12 @@ TEST(InputLog, FlippedByteIsRefusedNamingTheRecordOffset) {
 
 TEST(InputLog, RefusesOtherFilesAndExistingLogs) {
   const std::string path = temp_path("bad.rlog");
-  write_bytes(path, {'R', 'E', 'L', 'A', 'Z', 'Y', 'I', 'N', 2, 0, 0, 0, 0, 0, 0, 0});
+  write_bytes(path, {'R', 'E', 'L', 'A', 'Z', 'Y', 'I', 'N', 3, 0, 0, 0, 0, 0, 0, 0});
   EXPECT_THROW({ InputLogReader r(path); }, InputLogError);
   try {
     InputLogReader r(path);
   } catch (const InputLogError& e) {
-    EXPECT_NE(std::string(e.what()).find("version 2 not supported"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("version 3 not supported"), std::string::npos) << e.what();
   }
   write_bytes(path, {'P', 'K', 3, 4, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0});
   EXPECT_THROW({ InputLogReader r(path); }, InputLogError);

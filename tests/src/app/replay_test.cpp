@@ -247,12 +247,19 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
     ASSERT_GT(teach.teach()->vertices(), 3u);
   }
 
-  const std::string log = d + "/repeat.rlog";
-  std::vector<msg::LocalizationEstimate> live;
+  // Records a repeat; with budget_ns > 0 every frame has a deadline, as a live camera's. The
+  // frames' stamps here are long past on CLOCK_MONOTONIC, so every solve is stopped after its
+  // first iteration: the worst case of a machine too slow for its camera, made deterministic.
   int gnss_used = 0;
-  {
+  int frames_cut = 0;
+  std::uint64_t solves_cut = 0;
+  auto record = [&](const std::string& log, std::int64_t budget_ns) {
+    std::vector<msg::LocalizationEstimate> live;
+    gnss_used = frames_cut = 0;
+    solves_cut = 0;
     map::MapStore store(map, map::MapStore::Mode::read_write);
     LocalizationPipeline repeat(cfg, RunMode::repeat, store, 0, cam);
+    repeat.set_frame_budget(budget_ns);
     LogHeader h;
     h.mode = 1;
     h.fx = cam.fx, h.fy = cam.fy, h.cx = cam.cx, h.cy = cam.cy, h.baseline_m = cam.baseline_m;
@@ -284,10 +291,17 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
       live.push_back(out.estimate);
       gnss_used += out.estimate.source == msg::LocalizationSource::gnss ||
                    out.estimate.source == msg::LocalizationSource::vision_gnss;
+      frames_cut += out.solves_cut > 0;
+      solves_cut += static_cast<std::uint64_t>(out.solves_cut);
+      EXPECT_EQ(out.over_budget, budget_ns > 0);
     }
     rec.stop();
     EXPECT_EQ(rec.stats().dropped.load(), 0u);
-  }
+    return live;
+  };
+  const std::string log = d + "/repeat.rlog";
+  const std::vector<msg::LocalizationEstimate> live = record(log, 0);
+  EXPECT_EQ(frames_cut, 0);
   std::printf("repeat: %zu estimates, %d with a GNSS term\n", live.size(), gnss_used);
   // The fixes must have reached the localizer, or this test would not cover them.
   EXPECT_GT(gnss_used, 10);
@@ -344,6 +358,54 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
   EXPECT_EQ(rep.compared, 24u);
   EXPECT_TRUE(rep.differ == 0 || rep.first_difference_offset > gap_offset)
       << "a difference before the gap at " << gap_offset << ": " << rep.first_difference_offset;
+
+  // Every frame over its deadline: its solves stopped early (the estimates are not those of the
+  // unhurried run), and the replay, with no clock involved, stops them where they stopped.
+  const std::string cut_log = d + "/repeat-deadline.rlog";
+  const std::vector<msg::LocalizationEstimate> hurried = record(cut_log, 100'000'000);
+  std::printf("repeat with every frame late: %d frames, %llu solves stopped at the deadline\n",
+              frames_cut, static_cast<unsigned long long>(solves_cut));
+  EXPECT_EQ(frames_cut, 25) << "every frame has a solve (the VO's pose refinement at least)";
+  int changed = 0;
+  for (std::size_t i = 0; i < live.size(); ++i) changed += !bitwise_equal(live[i], hurried[i]);
+  EXPECT_GT(changed, 0) << "the deadline changed nothing: this part would prove nothing";
+  {
+    ReplayOptions oc;
+    oc.log_path = cut_log;
+    ReplayReport rc;
+    replay_log(oc, rc);
+    print_replay_report(oc, rc, stdout);
+    EXPECT_EQ(rc.compared, 25u);
+    EXPECT_EQ(rc.differ, 0u);
+    EXPECT_EQ(rc.solves_cut, solves_cut);
+  }
+  // Without its cuts records the same log does not replay: they are what makes it reproducible.
+  const std::string uncut = d + "/repeat-deadline-uncut.rlog";
+  {
+    InputLogReader in(cut_log);
+    InputLogWriter out(uncut);
+    LogRecord r;
+    std::uint64_t removed = 0;
+    std::uint8_t buf[16];
+    while (in.next(r)) {
+      if (r.type == RecordType::cuts) {
+        ++removed;
+      } else if (r.type == RecordType::end) {
+        std::uint64_t written = 0, dropped = 0;
+        decode_end(in, r, &written, &dropped);
+        ASSERT_TRUE(out.append(RecordType::end, r.t_mono,
+                               {buf, encode_end(written - removed, dropped, buf)}));
+      } else {
+        ASSERT_TRUE(out.append(r.type, r.t_mono, r.payload));
+      }
+    }
+    EXPECT_EQ(removed, 25u);
+  }
+  ReplayOptions ou;
+  ou.log_path = uncut;
+  ReplayReport ru;
+  replay_log(ou, ru);
+  EXPECT_GT(ru.differ, 0u);
 }
 
 }  // namespace
