@@ -89,11 +89,11 @@ localization:
   # time grows with it.
   window_vertices: 1
   max_window_landmarks: 4000
-  # A live camera's frame: once this long has passed since its capture, its solves (VO pose
-  # refinement, window bundle adjustment, the localizer) stop after their current iteration,
-  # keeping their best iterate; cuts are counted (`frame budget` in the statistics) and
-  # recorded, so a replay reproduces them. About one camera period: a frame done after it makes
-  # the next wait. 0: no deadline.
+  # A live camera's frame: once this long has passed since its processing began, its solves
+  # (VO pose refinement, window bundle adjustment, the localizer) stop after their current
+  # iteration, keeping their best iterate; cuts are counted (`frame budget` in the statistics)
+  # and recorded, so a replay reproduces them. About one camera period: a frame that takes
+  # longer makes the next one wait. 0: no deadline.
   frame_budget_ms: 100
 runtime:
   mlockall: false

@@ -201,7 +201,7 @@ struct LocalizationConfig {
   int window_vertices = 1;          // 0..3 (0: vertex m alone)
   int max_window_landmarks = 4000;  // 100..20000
   // A live camera's frame: its solves stop (with their best iterate, after at least one
-  // iteration) once this long has passed since its capture; 0: no deadline. [0, 10000]
+  // iteration) once this long has passed since its processing began; 0: no deadline. [0, 10000]
   double frame_budget_ms = 100.0;
 };
 

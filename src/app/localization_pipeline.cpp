@@ -134,7 +134,7 @@ FrameOutcome LocalizationPipeline::process(const msg::StereoFrame& frame, const 
   if (have_replay_cuts_ && replay_sequence_ == frame.sequence)
     budget_.begin_replay({replay_cuts_.data(), n_replay_cuts_});
   else if (budget_ns_ > 0)
-    budget_.begin_live(frame.t_mono + budget_ns_);
+    budget_.begin_live(msg::mono_now_ns() + budget_ns_);
   else
     budget_.begin_off();
   have_replay_cuts_ = false;

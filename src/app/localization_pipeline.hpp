@@ -70,10 +70,13 @@ class LocalizationPipeline {
   // Records every input and result from now on (nullptr: stop). Not owned.
   void set_recorder(InputRecorder* recorder) { recorder_ = recorder; }
 
-  // A live camera's frames: each frame's solves stop by its capture time + budget_ns
+  // A live camera's frames: each frame's solves stop budget_ns after its processing began
   // (localization.frame_budget_ms; solver/budget.hpp), each cut is counted in the FrameOutcome
-  // and recorded (a cuts record before the frame's). 0: no deadline (recorded sources and
-  // replay: every solve runs to convergence, so the estimates do not depend on the machine).
+  // and recorded (a cuts record before the frame's). From the start of processing, not from the
+  // capture: the camera's own delivery time is not the localization's to save (relazy-sim's
+  // renderer takes ~80 ms), and a live camera's queue is kept to the newest frame anyway.
+  // 0: no deadline (recorded sources and replay: every solve runs to convergence, so the
+  // estimates do not depend on the machine).
   void set_frame_budget(std::int64_t budget_ns) { budget_ns_ = budget_ns; }
   // Replay: the recorded frame with this sequence number stops its solves where the cuts say
   // (the next frame processed, if it is that frame; otherwise they are dropped).

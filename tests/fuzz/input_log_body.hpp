@@ -51,7 +51,7 @@ inline int input_log_fuzz_one(const std::uint8_t* data, std::size_t size) {
   std::vector<std::uint8_t> file;
   if (data[0] & 2) {
     file.assign(app::kInputLogMagic, app::kInputLogMagic + 8);
-    file.insert(file.end(), {1, 0, 0, 0, 0, 0, 0, 0});
+    file.insert(file.end(), {static_cast<std::uint8_t>(app::kInputLogVersion), 0, 0, 0, 0, 0, 0, 0});
   }
   file.insert(file.end(), data + 1, data + size);
   if (data[0] & 1) fix_crcs(file);
@@ -101,6 +101,12 @@ inline int input_log_fuzz_one(const std::uint8_t* data, std::size_t size) {
           case app::RecordType::gap:
             (void)app::decode_gap(reader, r);
             break;
+          case app::RecordType::cuts: {
+            std::array<solver::SolveCut, app::kMaxCutsPerFrame> cuts{};
+            std::uint32_t sequence = 0;
+            if (app::decode_cuts(reader, r, &sequence, cuts) > cuts.size()) std::abort();
+            break;
+          }
           case app::RecordType::end: {
             std::uint64_t written = 0, dropped = 0;
             app::decode_end(reader, r, &written, &dropped);
@@ -154,8 +160,10 @@ inline Seeds input_log_seeds(const SeedContext&) {
     app::VertexRecord v;
     v.run = 0, v.index = 4, v.landmarks = 120, v.has_edge = true;
     w.append(app::RecordType::vertex, 6, std::span(buf.data(), app::encode_vertex(v, buf)));
+    const solver::SolveCut cuts[] = {{0, 2}, {3, 1}};
+    w.append(app::RecordType::cuts, 7, std::span(buf.data(), app::encode_cuts(9, cuts, buf)));
     w.append(app::RecordType::gap, 7, std::span(buf.data(), app::encode_gap(3, buf)));
-    w.append(app::RecordType::end, 8, std::span(buf.data(), app::encode_end(8, 3, buf)));
+    w.append(app::RecordType::end, 8, std::span(buf.data(), app::encode_end(9, 3, buf)));
   }
   const std::vector<std::uint8_t> log = read_file_bytes(path);
   Seeds out;

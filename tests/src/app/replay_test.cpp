@@ -247,9 +247,9 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
     ASSERT_GT(teach.teach()->vertices(), 3u);
   }
 
-  // Records a repeat; with budget_ns > 0 every frame has a deadline, as a live camera's. The
-  // frames' stamps here are long past on CLOCK_MONOTONIC, so every solve is stopped after its
-  // first iteration: the worst case of a machine too slow for its camera, made deterministic.
+  // Records a repeat; with budget_ns > 0 every frame has a deadline, as a live camera's. A 1 ns
+  // budget has passed before any solve's first iteration ends, so every solve stops after it:
+  // the worst case of a machine too slow for its camera, made deterministic.
   int gnss_used = 0;
   int frames_cut = 0;
   std::uint64_t solves_cut = 0;
@@ -362,7 +362,7 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
   // Every frame over its deadline: its solves stopped early (the estimates are not those of the
   // unhurried run), and the replay, with no clock involved, stops them where they stopped.
   const std::string cut_log = d + "/repeat-deadline.rlog";
-  const std::vector<msg::LocalizationEstimate> hurried = record(cut_log, 100'000'000);
+  const std::vector<msg::LocalizationEstimate> hurried = record(cut_log, 1);
   std::printf("repeat with every frame late: %d frames, %llu solves stopped at the deadline\n",
               frames_cut, static_cast<unsigned long long>(solves_cut));
   EXPECT_EQ(frames_cut, 25) << "every frame has a solve (the VO's pose refinement at least)";
