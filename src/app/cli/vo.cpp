@@ -1,7 +1,8 @@
 // `relazy vo --camera SRC --poses OUT.txt`: runs the stereo visual odometry over a camera source
 // and writes one line per input frame: the left camera's pose in the first frame's left camera
 // frame, KITTI format (12 numbers, 3x4 row-major, camera-to-world). Prints the per-stage timing
-// summary (p50/p99/max per stage) at the end.
+// summary (p50/p99/max per stage) at the end. SIGINT/SIGTERM stop after the current frame, with
+// the poses so far written and the summary printed (a live camera has no end of stream).
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -10,6 +11,7 @@
 #include "src/app/camera_setup.hpp"
 #include "src/app/cli/common.hpp"
 #include "src/app/cli/registry.hpp"
+#include "src/app/signals.hpp"
 
 namespace {
 
@@ -23,6 +25,7 @@ struct VoOptions {
 };
 
 int run_vo(const VoOptions& opt) {
+  app::install_signal_handlers();
   const std::string& uri = opt.tool.camera;
   app::VoCamera cam;
   std::string error;
@@ -72,6 +75,10 @@ int run_vo(const VoOptions& opt) {
                    r.new_keyframe ? " keyframe" : "");
     }
     ++frames;
+    if (app::stop_requested()) {
+      std::fprintf(stderr, "relazy vo: stop requested after %ld frames\n", frames);
+      break;
+    }
   }
   if (std::fclose(out) != 0) {
     std::fprintf(stderr, "relazy vo: writing %s failed: %s\n", opt.poses.c_str(),

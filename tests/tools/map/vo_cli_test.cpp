@@ -3,6 +3,10 @@
 // against KITTI's ground truth, and clear refusals.
 #include <gtest/gtest.h>
 
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <Eigen/Dense>
 #include <cstdio>
 #include <fstream>
@@ -25,6 +29,55 @@ Proc run(const std::string& cmd) {
 }
 
 using relazy::test::read_kitti_poses;
+
+// `relazy vo` on a live camera only ends when told: SIGINT after the third frame's line stops it
+// after the current frame, with every pose so far written and the summary printed.
+TEST(RelazyVo, SigintStopsAfterTheCurrentFrameWithThePosesWritten) {
+  RELAZY_REQUIRE_DATA("kitti/seq06_0-50");
+  const std::string dir = relazy::test::shared_data_path("kitti/seq06_0-50");
+  const std::string out = relazy::test::temp_path("relazy_vo_cli_sigint.txt");
+  int err_pipe[2];
+  ASSERT_EQ(pipe(err_pipe), 0);
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    dup2(err_pipe[1], 1);
+    dup2(err_pipe[1], 2);
+    close(err_pipe[0]);
+    close(err_pipe[1]);
+    execl(kRelazy.c_str(), kRelazy.c_str(), "vo", "--camera", ("kitti:" + dir).c_str(), "--poses",
+          out.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  close(err_pipe[1]);
+  std::FILE* err = fdopen(err_pipe[0], "r");
+  std::string text;
+  char line[512];
+  bool signalled = false;
+  while (std::fgets(line, sizeof line, err)) {
+    text += line;
+    if (!signalled && std::string(line).rfind("frame 2 ", 0) == 0) {
+      kill(pid, SIGINT);  // the handler is installed before the first frame
+      signalled = true;
+    }
+  }
+  std::fclose(err);
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(signalled) << text;
+  ASSERT_TRUE(WIFEXITED(status)) << "killed by the signal instead of stopping:\n" << text;
+  EXPECT_EQ(WEXITSTATUS(status), 0) << text;
+  long stopped_after = -1;
+  const std::size_t at = text.find("relazy vo: stop requested after ");
+  ASSERT_NE(at, std::string::npos) << text;
+  ASSERT_EQ(std::sscanf(text.c_str() + at, "relazy vo: stop requested after %ld", &stopped_after),
+            1);
+  EXPECT_GE(stopped_after, 3);
+  EXPECT_LT(stopped_after, 51) << "it ran to the end of the sequence";
+  EXPECT_EQ(read_kitti_poses(out).size(), static_cast<std::size_t>(stopped_after));
+  EXPECT_NE(text.find("per-stage timing (per frame):"), std::string::npos) << text;
+  std::remove(out.c_str());
+}
 
 TEST(RelazyVo, WritesOneKittiPosePerFrameNearGroundTruth) {
   RELAZY_REQUIRE_DATA("kitti/seq06_0-50");
