@@ -142,7 +142,7 @@ bool SchurComplementSolver::set_structure(std::span<const int> block_sizes,
   column_.assign(rows(), 0.0);
   if (reduced_is_dense()) {
     s_dense_.setZero(ncd, ncd);
-    dense_llt_ = Eigen::LLT<Eigen::MatrixXd>(ncd);
+    dense_llt_.emplace(ncd);
   } else {
     s_dense_.resize(0, 0);
     if (sparse_llt_.set_pattern(ncd, s_.col_ptr(), s_.row_idx()) != SparseStatus::kOk) return false;
@@ -252,8 +252,8 @@ bool SchurComplementSolver::factorize(double lambda, double min_diagonal) {
             B.transpose();
       }
     }
-    dense_llt_.compute(s_dense_);
-    if (dense_llt_.info() != Eigen::Success) return false;
+    dense_llt_->compute(s_dense_);
+    if (dense_llt_->info() != Eigen::Success) return false;
   } else if (sparse_llt_.factorize(s_.assemble()) != SparseStatus::kOk) {
     return false;
   }
@@ -286,7 +286,7 @@ bool SchurComplementSolver::solve(std::span<const double> rhs, std::span<double>
     if (reduced_is_dense()) {
       std::ranges::copy(rc_, xc_.begin());
       Map<Eigen::VectorXd> xc(xc_.data(), ncd);
-      dense_llt_.solveInPlace(xc);
+      dense_llt_->solveInPlace(xc);
     } else if (sparse_llt_.solve(rc_, xc_) != SparseStatus::kOk) {
       return false;
     }

@@ -20,6 +20,7 @@
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -104,7 +105,9 @@ class SchurComplementSolver {
   std::vector<int> pair_slot_;
 
   Eigen::MatrixXd s_dense_;
-  Eigen::LLT<Eigen::MatrixXd> dense_llt_;
+  // Sized by set_structure with emplace: Eigen's LLT(size) leaves its info and norm unset, so
+  // moving one into place (operator=) reads an indeterminate enum (UBSan, make asan).
+  std::optional<Eigen::LLT<Eigen::MatrixXd>> dense_llt_;
   CholmodLlt sparse_llt_;
   std::vector<double> rc_, xc_, unit_, column_;
   mutable std::vector<double> mx_, my_;  // multiply() scratch
