@@ -44,10 +44,14 @@ for s in $suites; do
   # way (it drove 0-8 of 18.5 m under TSan, 2026-12-22): left out until the front end is fast
   # enough instrumented; the joystick and allocation HIL tests stay.
   [ "$s" = test_hil ] && filter=(--gtest_filter='-HilSafety.*:Hil.TeachThenRepeat*')
+  touch "$build/.$s.start"
   (cd "$build" && "./$s" --gtest_brief=1 "${filter[@]}" >"$s.$kind.log" 2>&1) || rc=$?
   dt=$(($(date +%s) - t0))
-  reports=$(grep -c -E "^(WARNING: ThreadSanitizer|==[0-9]+==ERROR: AddressSanitizer|.*runtime error:)" \
-    "$build/$s.$kind.log" || true)
+  # Counted in the suite's log and in the logs its HIL children wrote during this run.
+  mapfile -t logs < <(echo "$build/$s.$kind.log"
+    find "$build" -mindepth 2 -maxdepth 2 -path "$build/hil-*" -name '*.log' -newer "$build/.$s.start")
+  reports=$(cat "${logs[@]}" | grep -c -E \
+    "^(WARNING: ThreadSanitizer|==[0-9]+==ERROR: (AddressSanitizer|LeakSanitizer)|.*runtime error:)" || true)
   if [ "$rc" -ne 0 ]; then failed+=("$s"); fi
   summary+=("$(printf '%-26s %s  %4d s  %s sanitizer reports  (log: %s)' "$s" \
     "$([ "$rc" -eq 0 ] && echo passed || echo "FAILED rc=$rc")" "$dt" "$reports" "$build/$s.$kind.log")")
