@@ -1,10 +1,10 @@
 #include "estimator/solver/solver.hpp"
 
-#include <time.h>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
+
+#include "src/msg/time.hpp"
 
 namespace relazy::solver {
 namespace {
@@ -69,12 +69,8 @@ double Solver::predicted_reduction(const LinearSolver& linear, Eigen::Ref<const 
 
 StopReason Solver::iteration_limit(int iterations) const {
   if (iterations >= max_iterations_) return StopReason::kMaxIterations;
-  if (deadline_ != 0 && iterations >= 1) {
-    timespec ts{};
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    const std::int64_t now = static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-    if (now >= deadline_) return StopReason::kDeadline;
-  }
+  if (deadline_ != 0 && iterations >= 1 && msg::mono_now_ns() >= deadline_)
+    return StopReason::kDeadline;
   return StopReason::kNotRun;
 }
 

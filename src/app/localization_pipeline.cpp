@@ -1,6 +1,5 @@
 #include "src/app/localization_pipeline.hpp"
 
-#include <algorithm>
 #include <cmath>
 
 namespace relazy::app {
@@ -114,8 +113,7 @@ LocalizationPipeline::LocalizationPipeline(const RelazyConfig& config, RunMode m
 
 void LocalizationPipeline::replay_cuts(std::uint32_t sequence,
                                        std::span<const solver::SolveCut> cuts) {
-  n_replay_cuts_ = std::min(cuts.size(), replay_cuts_.size());
-  std::copy_n(cuts.begin(), n_replay_cuts_, replay_cuts_.begin());
+  budget_.begin_replay(cuts);
   replay_sequence_ = sequence;
   have_replay_cuts_ = true;
 }
@@ -131,13 +129,15 @@ void LocalizationPipeline::add_gnss(const msg::GnssFix& fix) {
 
 FrameOutcome LocalizationPipeline::process(const msg::StereoFrame& frame, const cv::Mat& left,
                                            const cv::Mat& right, const msg::WheelOdometry* wheel) {
-  if (have_replay_cuts_ && replay_sequence_ == frame.sequence)
-    budget_.begin_replay({replay_cuts_.data(), n_replay_cuts_});
-  else if (budget_ns_ > 0)
-    budget_.begin_live(msg::mono_now_ns() + budget_ns_);
-  else
-    budget_.begin_off();
+  // budget_ already holds the recorded cuts when replay_cuts() named this frame.
+  const bool replayed = have_replay_cuts_ && replay_sequence_ == frame.sequence;
   have_replay_cuts_ = false;
+  if (!replayed) {
+    if (budget_ns_ > 0)
+      budget_.begin_live(msg::mono_now_ns() + budget_ns_);
+    else
+      budget_.begin_off();
+  }
   // Recorded once the frame is processed, when its cuts are known; in the order consumed, since
   // nothing else is consumed meanwhile: wheel prior, cuts, frame, then its vertex or estimate.
   auto record_inputs = [&] {

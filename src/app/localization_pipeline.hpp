@@ -14,7 +14,6 @@
 // Recording (set_recorder): each input is handed to the InputRecorder just before the estimator
 // gets it — fix; wheel prior, frame; then the estimate or vertex it gave — so the log holds what
 // was consumed in the order it was consumed. The recorder never blocks or allocates here.
-#include <array>
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -102,9 +101,7 @@ class LocalizationPipeline {
   FrameHealth health_;
   solver::FrameBudget budget_;  // shared by every solve of a frame (the sessions' solvers)
   std::int64_t budget_ns_ = 0;
-  std::array<solver::SolveCut, solver::FrameBudget::kMaxCuts> replay_cuts_{};
-  std::size_t n_replay_cuts_ = 0;
-  std::uint32_t replay_sequence_ = 0;
+  std::uint32_t replay_sequence_ = 0;  // the frame budget_ holds replayed cuts for
   bool have_replay_cuts_ = false;
   KeyframeReport report_;  // repeat: the last keyframe's details (FrameOutcome's diagnostics)  //
                            // repeat: frozen camera, VO vs wheels (estimate.health)

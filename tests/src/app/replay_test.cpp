@@ -31,6 +31,14 @@ std::string fresh_dir(const std::string& name) {
   return d;
 }
 
+// relazy replay of `log` with its defaults (the recorded map), its report printed.
+void replay(const std::string& log, ReplayReport& rep) {
+  ReplayOptions o;
+  o.log_path = log;
+  replay_log(o, rep);
+  print_replay_report(o, rep, stdout);
+}
+
 std::string slurp(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   std::stringstream ss;
@@ -307,11 +315,8 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
   EXPECT_GT(gnss_used, 10);
 
   for (int pass = 0; pass < 2; ++pass) {
-    ReplayOptions o;
-    o.log_path = log;
     ReplayReport rep;
-    replay_log(o, rep);
-    print_replay_report(o, rep, stdout);
+    replay(log, rep);
     EXPECT_EQ(rep.frames, 25u);
     EXPECT_EQ(rep.fixes, 50u);
     EXPECT_EQ(rep.wheel, 25u);
@@ -346,11 +351,8 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
       }
     }
   }
-  ReplayOptions o;
-  o.log_path = gappy;
   ReplayReport rep;
-  replay_log(o, rep);
-  print_replay_report(o, rep, stdout);
+  replay(gappy, rep);
   EXPECT_EQ(rep.frames, 24u);
   EXPECT_EQ(rep.gaps, 1u);
   EXPECT_EQ(rep.dropped, 1u);
@@ -369,16 +371,11 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
   int changed = 0;
   for (std::size_t i = 0; i < live.size(); ++i) changed += !bitwise_equal(live[i], hurried[i]);
   EXPECT_GT(changed, 0) << "the deadline changed nothing: this part would prove nothing";
-  {
-    ReplayOptions oc;
-    oc.log_path = cut_log;
-    ReplayReport rc;
-    replay_log(oc, rc);
-    print_replay_report(oc, rc, stdout);
-    EXPECT_EQ(rc.compared, 25u);
-    EXPECT_EQ(rc.differ, 0u);
-    EXPECT_EQ(rc.solves_cut, solves_cut);
-  }
+  ReplayReport rc;
+  replay(cut_log, rc);
+  EXPECT_EQ(rc.compared, 25u);
+  EXPECT_EQ(rc.differ, 0u);
+  EXPECT_EQ(rc.solves_cut, solves_cut);
   // Without its cuts records the same log does not replay: they are what makes it reproducible.
   const std::string uncut = d + "/repeat-deadline-uncut.rlog";
   {
@@ -401,10 +398,8 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
     }
     EXPECT_EQ(removed, 25u);
   }
-  ReplayOptions ou;
-  ou.log_path = uncut;
   ReplayReport ru;
-  replay_log(ou, ru);
+  replay(uncut, ru);
   EXPECT_GT(ru.differ, 0u);
 }
 
