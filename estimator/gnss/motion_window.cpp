@@ -1,6 +1,7 @@
 #include "estimator/gnss/motion_window.hpp"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -22,6 +23,9 @@ struct Samples {
   int n = 0;
   double x0 = 0.0, y0 = 0.0;
   std::array<double, kCap> t{}, w{}, thr2{};
+  // The odometry's variance at the point (per axis, ½ tr G Σ Gᵀ; 0 without errors): with the
+  // fix's σ², what its residual may be (the inlier gate, DCS and χ², not the weights w).
+  std::array<double, kCap> odo{};
   std::array<Eigen::Vector2d, kCap> f{}, a{};
   std::array<int, kCap> index{};
   std::array<std::uint8_t, kCap> in{};
@@ -79,6 +83,11 @@ bool procrustes(const Samples& s, const std::array<double, kCap>& wk, Rigid& out
   return true;
 }
 
+// A residual whitened by what it may be: the fix's σ² and the odometry's variance there.
+double whitened2(const Samples& s, int k, const Eigen::Vector2d& r) {
+  return r.squaredNorm() * s.w[k] / (1.0 + s.odo[k] * s.w[k]);
+}
+
 WindowFit fail(WindowFit f, PathErrorStatus why) {
   f.status = why;
   return f;
@@ -95,7 +104,8 @@ Eigen::Matrix2d rot2(double th) {
 
 int predict_antenna_track(const GnssWindow& window, std::span<const PoseSample> poses,
                           const Eigen::Matrix4d& T_vehicle_antenna, double max_gap_s,
-                          double max_extrapolation_s, std::span<Eigen::Vector2d> antenna_in_key) {
+                          double max_extrapolation_s, std::span<Eigen::Vector2d> antenna_in_key,
+                          std::span<AntennaOdometryError> errors) {
   const Eigen::Vector4d lever(T_vehicle_antenna(0, 3), T_vehicle_antenna(1, 3),
                               T_vehicle_antenna(2, 3), 1.0);
   const double nan = std::numeric_limits<double>::quiet_NaN();
@@ -107,12 +117,17 @@ int predict_antenna_track(const GnssWindow& window, std::span<const PoseSample> 
     const double t = window[i].t;
     if (n == 0 || !std::isfinite(t)) continue;
     Eigen::Matrix4d T;
+    const Eigen::Matrix<double, 6, 6>* cov_lo = nullptr;
+    const Eigen::Matrix<double, 6, 6>* cov_hi = nullptr;
+    double alpha = 0.0;
     if (t <= poses[0].t) {
       if (poses[0].t - t > max_extrapolation_s) continue;
       T = poses[0].T_key_vehicle;
+      cov_lo = cov_hi = &poses[0].cov;
     } else if (t >= poses[n - 1].t) {
       if (t - poses[n - 1].t > max_extrapolation_s) continue;
       T = poses[n - 1].T_key_vehicle;
+      cov_lo = cov_hi = &poses[n - 1].cov;
     } else {
       // The samples [lo, lo+1] around t (binary search).
       std::size_t lo = 0, hi = n - 1;
@@ -122,14 +137,23 @@ int predict_antenna_track(const GnssWindow& window, std::span<const PoseSample> 
       }
       const double dt = poses[hi].t - poses[lo].t;
       if (dt > max_gap_s) continue;
-      const double alpha = dt > 0.0 ? (t - poses[lo].t) / dt : 0.0;
+      alpha = dt > 0.0 ? (t - poses[lo].t) / dt : 0.0;
       const Eigen::Matrix4d& A = poses[lo].T_key_vehicle;
       const lie::Vec6 xi = lie::se3_log(lie::se3_inverse(A) * poses[hi].T_key_vehicle);
       T = A * lie::se3_exp(alpha * xi);
+      cov_lo = &poses[lo].cov;
+      cov_hi = &poses[hi].cov;
     }
     const Eigen::Vector4d a = T * lever;
     out = a.head<2>();
     ++usable;
+    if (!errors.empty()) {
+      // δa = δρ + δφ × a: the x, y rows of [I | −[a]×].
+      AntennaOdometryError& e = errors[static_cast<std::size_t>(i)];
+      e.G << 1.0, 0.0, 0.0, 0.0, a.z(), -a.y(),  //
+          0.0, 1.0, 0.0, -a.z(), 0.0, a.x();
+      e.cov = (1.0 - alpha) * *cov_lo + alpha * *cov_hi;
+    }
   }
   return usable;
 }
@@ -141,7 +165,8 @@ namespace {
 // longer than max_time_gap_s, t_key within reach. ok, or why not.
 PathErrorStatus gather_samples(const GnssWindow& window,
                                std::span<const Eigen::Vector2d> antenna_in_key, double t_key,
-                               const PathErrorConfig& cfg, Samples& s) {
+                               const PathErrorConfig& cfg,
+                               std::span<const AntennaOdometryError> errors, Samples& s) {
   const int min_points = std::max(cfg.min_points, 2);
   const int min_rank = fix_quality_rank(cfg.min_fix);
   int finite = 0;
@@ -161,8 +186,12 @@ PathErrorStatus gather_samples(const GnssWindow& window,
     s.f[s.n] = Eigen::Vector2d(p.x - s.x0, p.y - s.y0);
     s.a[s.n] = a;
     s.w[s.n] = 1.0 / (sigma * sigma);
-    const double thr = cfg.inlier_sigma_multiple * sigma;
-    s.thr2[s.n] = thr * thr;
+    if (!errors.empty()) {
+      const AntennaOdometryError& e = errors[static_cast<std::size_t>(i)];
+      s.odo[s.n] = std::max(0.0, 0.5 * (e.G * e.cov * e.G.transpose()).trace());
+    }
+    s.thr2[s.n] = cfg.inlier_sigma_multiple * cfg.inlier_sigma_multiple *
+                  (sigma * sigma + s.odo[s.n]);
     s.index[s.n] = i;
     ++s.n;
   }
@@ -180,16 +209,51 @@ PathErrorStatus gather_samples(const GnssWindow& window,
   return PathErrorStatus::ok;
 }
 
+// The odometry's error through the fit (motion_window.hpp, top): Σ_k S_k (Σ_k − Σ_nearer) S_kᵀ
+// over each side of t_key, S_k the sum of A over the points at least as far from the key as k
+// (s is in time order: before the key, farther is earlier; after it, later). A[k] is zero for a
+// point the fit did not use. Symmetric and positive semi-definite (eigenvalues clamped: the
+// interpolated Σ need not grow strictly along the track).
+template <int R>
+Eigen::Matrix<double, R, R> odometry_covariance(
+    const Samples& s, const std::array<Eigen::Matrix<double, R, 6>, kCap>& A,
+    std::span<const AntennaOdometryError> errors, double t_key) {
+  using MatR = Eigen::Matrix<double, R, R>;
+  using Mat6 = Eigen::Matrix<double, 6, 6>;
+  MatR cov = MatR::Zero();
+  auto sigma = [&](int k) -> const Mat6& {
+    return errors[static_cast<std::size_t>(s.index[k])].cov;
+  };
+  int split = 0;  // first point after the key
+  while (split < s.n && s.t[split] <= t_key) ++split;
+  Eigen::Matrix<double, R, 6> S = Eigen::Matrix<double, R, 6>::Zero();
+  for (int k = 0; k < split; ++k) {  // before the key: from the farthest towards it
+    S += A[k];
+    const Mat6 d = k + 1 < split ? Mat6(sigma(k) - sigma(k + 1)) : sigma(k);
+    cov += S * d * S.transpose();
+  }
+  S.setZero();
+  for (int k = s.n - 1; k >= split; --k) {  // after it: from the farthest back towards it
+    S += A[k];
+    const Mat6 d = k > split ? Mat6(sigma(k) - sigma(k - 1)) : sigma(k);
+    cov += S * d * S.transpose();
+  }
+  const Eigen::SelfAdjointEigenSolver<MatR> eig(0.5 * (cov + cov.transpose()));
+  return eig.eigenvectors() * eig.eigenvalues().cwiseMax(0.0).asDiagonal() *
+         eig.eigenvectors().transpose();
+}
+
 }  // namespace
 
 WindowFit fit_window_odometry(const GnssWindow& window,
                               std::span<const Eigen::Vector2d> antenna_in_key, double t_key,
-                              const PathErrorConfig& cfg) {
+                              const PathErrorConfig& cfg,
+                              std::span<const AntennaOdometryError> errors) {
   WindowFit f;
   f.t_key = t_key;
   const int min_points = std::max(cfg.min_points, 2);
   Samples s;
-  const PathErrorStatus gathered = gather_samples(window, antenna_in_key, t_key, cfg, s);
+  const PathErrorStatus gathered = gather_samples(window, antenna_in_key, t_key, cfg, errors, s);
   f.points = s.n;
   if (gathered != PathErrorStatus::ok) return fail(f, gathered);
   // Heading needs the antenna to have moved: the track's extent (largest distance from its first
@@ -263,7 +327,7 @@ WindowFit fit_window_odometry(const GnssWindow& window,
   const solver::RobustLoss dcs = solver::RobustLoss::dcs(cfg.fit_dcs_k);
   for (int round = 0; round < 5; ++round) {
     for (int k = 0; k < s.n; ++k)
-      wk[k] = s.in[k] ? s.w[k] * dcs.weight(s.w[k] * fit.residual(s, k).squaredNorm()) : 0.0;
+      wk[k] = s.in[k] ? s.w[k] * dcs.weight(whitened2(s, k, fit.residual(s, k))) : 0.0;
     Rigid next;
     if (!procrustes(s, wk, next)) break;
     const bool converged =
@@ -280,8 +344,9 @@ WindowFit fit_window_odometry(const GnssWindow& window,
   for (int k = 0; k < s.n; ++k) {
     if (!s.in[k]) continue;
     ++m;
-    wk[k] = s.w[k] * dcs.weight(s.w[k] * fit.residual(s, k).squaredNorm());
-    chi2 += wk[k] * fit.residual(s, k).squaredNorm();
+    const Eigen::Vector2d r = fit.residual(s, k);
+    wk[k] = s.w[k] * dcs.weight(whitened2(s, k, r));
+    chi2 += wk[k] * r.squaredNorm() / (1.0 + s.odo[k] * s.w[k]);
     Eigen::Matrix<double, 2, 3> J;
     J.block<2, 2>(0, 0).setIdentity();
     J.col(2) = R * Jrot * s.a[k];
@@ -294,7 +359,23 @@ WindowFit fit_window_odometry(const GnssWindow& window,
     return fail(f, PathErrorStatus::too_little_motion);
   const int dof = 2 * m - 3;
   const double scale = dof > 0 ? std::max(1.0, chi2 / dof) : 1.0;
-  f.cov_pose = scale * ldlt.solve(Eigen::Matrix3d::Identity());
+  const Eigen::Matrix3d H_inv = ldlt.solve(Eigen::Matrix3d::Identity());
+  f.cov_pose = scale * H_inv;
+  if (!errors.empty()) {
+    // δx̂ = −H⁻¹ Σ w_k J_kᵀ R δa_k, δa_k = G_k δ_k.
+    std::array<Eigen::Matrix<double, 3, 6>, kCap> A{};
+    for (int k = 0; k < s.n; ++k) {
+      A[k].setZero();
+      if (!s.in[k]) continue;
+      Eigen::Matrix<double, 2, 3> J;
+      J.block<2, 2>(0, 0).setIdentity();
+      J.col(2) = R * Jrot * s.a[k];
+      A[k] = wk[k] * H_inv * J.transpose() * R *
+             errors[static_cast<std::size_t>(s.index[k])].G;
+    }
+    f.cov_odometry = odometry_covariance<3>(s, A, errors, t_key);
+    f.cov_pose += f.cov_odometry;
+  }
   f.x = fit.p.x() + s.x0;
   f.y = fit.p.y() + s.y0;
   f.theta = wrap_angle(fit.theta);
@@ -305,13 +386,14 @@ WindowFit fit_window_odometry(const GnssWindow& window,
 
 WindowFit fit_window_position(const GnssWindow& window,
                               std::span<const Eigen::Vector2d> antenna_in_key, double t_key,
-                              double theta_hint, const PathErrorConfig& cfg) {
+                              double theta_hint, const PathErrorConfig& cfg,
+                              std::span<const AntennaOdometryError> errors) {
   WindowFit f;
   f.t_key = t_key;
   f.heading_observed = false;
   const int min_points = std::max(cfg.min_points, 2);
   Samples s;
-  const PathErrorStatus gathered = gather_samples(window, antenna_in_key, t_key, cfg, s);
+  const PathErrorStatus gathered = gather_samples(window, antenna_in_key, t_key, cfg, errors, s);
   f.points = s.n;
   if (gathered != PathErrorStatus::ok) return fail(f, gathered);
   if (!std::isfinite(theta_hint)) return fail(f, PathErrorStatus::too_little_motion);
@@ -360,7 +442,7 @@ WindowFit fit_window_position(const GnssWindow& window,
     sw += s.w[k];
     fb += s.w[k] * s.f[k];
     ab += s.w[k] * s.a[k];
-    chi2 += s.w[k] * (p[k] - centre).squaredNorm();
+    chi2 += whitened2(s, k, p[k] - centre);
   }
   fb /= sw;
   ab /= sw;
@@ -370,6 +452,16 @@ WindowFit fit_window_position(const GnssWindow& window,
   const double scale = dof > 0 ? std::max(1.0, chi2 / dof) : 1.0;
   f.cov_pose.setZero();
   f.cov_pose.topLeftCorner<2, 2>() = (scale / sw) * Eigen::Matrix2d::Identity();
+  if (!errors.empty()) {
+    // ā = Σ w_k a_k / Σ w: its error R δā enters as the fixes' mean's would.
+    std::array<Eigen::Matrix<double, 2, 6>, kCap> A{};
+    for (int k = 0; k < s.n; ++k) {
+      A[k].setZero();
+      if (s.in[k]) A[k] = (s.w[k] / sw) * R * errors[static_cast<std::size_t>(s.index[k])].G;
+    }
+    f.cov_odometry.topLeftCorner<2, 2>() = odometry_covariance<2>(s, A, errors, t_key);
+    f.cov_pose += f.cov_odometry;
+  }
   f.x = fb.x() + s.x0;
   f.y = fb.y() + s.y0;
   f.antenna_key = ab;

@@ -97,6 +97,9 @@ struct WindowFit {
   // The vehicle frame at t_key (lever arm removed): UTM position and heading (eq. 5).
   double t_key = 0.0, x = 0.0, y = 0.0, theta = 0.0;
   Eigen::Matrix3d cov_pose = Eigen::Matrix3d::Zero();  // (x, y, theta)
+  // The part of cov_pose that the odometry's error across the window gives (motion_window.hpp;
+  // zero for the constant-velocity model and for odometry taken as exact).
+  Eigen::Matrix3d cov_odometry = Eigen::Matrix3d::Zero();
   // false: a window without heading (fit_window_position, motion_window.hpp): x, y are the mean
   // ANTENNA position (UTM) and antenna_key its mean predicted position in the key frame; theta is
   // the hint it was given, and cov_pose has only its x, y block.

@@ -98,6 +98,7 @@ RepeatSession::RepeatSession(const RepeatSessionConfig& config, map::MapStore& s
       vertex_s_(2 * config.teach_window_vertices + 1),
       teach_poses_(2 * config.teach_window_vertices + 1),
       live_poses_(kOdoHistory),
+      teach_edge_cov_(2 * config.teach_window_vertices + 1, lie::Mat6::Zero()),
       live_filter_(config.global_filter) {
   if (teach_vertices_ == 0)
     throw std::runtime_error(store.path() + ": run " + std::to_string(teach_run) +
@@ -358,9 +359,12 @@ void RepeatSession::build_teach_window(std::uint32_t m, double* t_m) {
     const map::CachedVertex* v = cache_.find({run_, k});
     if (!v) break;
     if (k > first && v->T_k_km1) s += v->T_k_km1->T.topRightCorner<3, 1>().norm();
+    teach_edge_cov_[static_cast<std::size_t>(nv)].setZero();
     if (k > first) {
       if (v->T_k_km1) {
-        T_first_k = T_first_k * lie::se3_inverse(T_vc_ * v->T_k_km1->T * T_cv_);
+        const lie::TransformWithCovariance e = to_vehicle(*v->T_k_km1, T_vc_, T_cv_, Ad_vc_);
+        T_first_k = T_first_k * lie::se3_inverse(e.T);
+        if (e.cov.allFinite()) teach_edge_cov_[static_cast<std::size_t>(nv)] = e.cov;
       } else if (m_index < 0) {
         pose_from = nv;  // chain broken before m: start again here
         T_first_k.setIdentity();
@@ -394,9 +398,27 @@ void RepeatSession::build_teach_window(std::uint32_t m, double* t_m) {
     const lie::Mat4 T_m_first =
         lie::se3_inverse(teach_poses_[static_cast<std::size_t>(m_index)].T_key_vehicle);
     for (int i = pose_from; i < nv; ++i) {
-      gnss::PoseSample& p = teach_poses_[static_cast<std::size_t>(n_teach_poses_++)];
+      gnss::PoseSample& p = teach_poses_[static_cast<std::size_t>(n_teach_poses_)];
       p = teach_poses_[static_cast<std::size_t>(i)];
       p.T_key_vehicle = T_m_first * p.T_key_vehicle;
+      teach_edge_cov_[static_cast<std::size_t>(n_teach_poses_++)] =
+          teach_edge_cov_[static_cast<std::size_t>(i)];
+    }
+    // Their covariances, a random walk out from m along the edges (left perturbation in m's
+    // frame): Σ_k = Σ_{k∓1} + Ad(T_{m,j}) Σ(T_{j,j−1}) Ad(T_{m,j})ᵀ, j the later of the two.
+    const int km = m_index - pose_from;
+    teach_poses_[static_cast<std::size_t>(km)].cov.setZero();
+    for (int k = km + 1; k < n_teach_poses_; ++k) {
+      gnss::PoseSample& p = teach_poses_[static_cast<std::size_t>(k)];
+      const lie::Mat6 A = lie::se3_adjoint(p.T_key_vehicle);
+      p.cov = teach_poses_[static_cast<std::size_t>(k - 1)].cov +
+              A * teach_edge_cov_[static_cast<std::size_t>(k)] * A.transpose();
+    }
+    for (int k = km - 1; k >= 0; --k) {
+      const gnss::PoseSample& later = teach_poses_[static_cast<std::size_t>(k + 1)];
+      const lie::Mat6 A = lie::se3_adjoint(later.T_key_vehicle);
+      teach_poses_[static_cast<std::size_t>(k)].cov =
+          later.cov + A * teach_edge_cov_[static_cast<std::size_t>(k + 1)] * A.transpose();
     }
   }
 }
@@ -409,34 +431,41 @@ gnss::PathError RepeatSession::odometry_path_error(double t_m, double t_q) {
   const double max_gap = cfg.max_time_gap_s;
   const double max_vertex_gap = 10.0;
   const double max_extrapolation = 0.2;  // s beyond the first / last pose sample
+  const std::size_t nt = static_cast<std::size_t>(teach_window_.size());
   gnss::predict_antenna_track(teach_window_, {teach_poses_.data(), std::size_t(n_teach_poses_)},
                               cfg.T_vehicle_antenna, max_vertex_gap, max_extrapolation,
-                              teach_antenna_);
+                              teach_antenna_, teach_antenna_err_);
   const gnss::WindowFit teach = gnss::fit_window_odometry(
-      teach_window_, {teach_antenna_.data(), std::size_t(teach_window_.size())}, t_m, cfg);
+      teach_window_, {teach_antenna_.data(), nt}, t_m, cfg, {teach_antenna_err_.data(), nt});
   if (teach.status != gnss::PathErrorStatus::ok) return gnss::combine_window_fits(teach, {});
   // Live: the frames' VO poses, oldest first, relative to keyframe q (the newest sample):
   // T_{q,v(t)} = T_{world,q}⁻¹ T_{world,v(t)}.
+  // Their covariances relative to q: Ad(T_q,world) (W_q − W_i) Ad(T_q,world)ᵀ.
   const int n = odo_count_;
-  const lie::Mat4 T_q_world =
-      lie::se3_inverse(odo_[static_cast<std::size_t>(odo_head_)].T_world_vehicle);
+  const OdoSample& q = odo_[static_cast<std::size_t>(odo_head_)];
+  const lie::Mat4 T_q_world = lie::se3_inverse(q.T_world_vehicle);
+  const lie::Mat6 Ad_q_world = lie::se3_adjoint(T_q_world);
   for (int i = 0; i < n; ++i) {
     const OdoSample& o =
         odo_[static_cast<std::size_t>((odo_head_ - (n - 1 - i) + kOdoHistory) % kOdoHistory)];
-    live_poses_[static_cast<std::size_t>(i)] = {o.t, T_q_world * o.T_world_vehicle};
+    live_poses_[static_cast<std::size_t>(i)] = {
+        o.t, T_q_world * o.T_world_vehicle, Ad_q_world * (q.W - o.W) * Ad_q_world.transpose()};
   }
+  const std::size_t nl = static_cast<std::size_t>(live_window_.size());
   gnss::predict_antenna_track(live_window_, {live_poses_.data(), std::size_t(n)},
-                              cfg.T_vehicle_antenna, max_gap, max_extrapolation, live_antenna_);
-  const std::span<const Eigen::Vector2d> live_track(live_antenna_.data(),
-                                                    std::size_t(live_window_.size()));
-  const gnss::WindowFit live = gnss::fit_window_odometry(live_window_, live_track, t_q, cfg);
+                              cfg.T_vehicle_antenna, max_gap, max_extrapolation, live_antenna_,
+                              live_antenna_err_);
+  const std::span<const Eigen::Vector2d> live_track(live_antenna_.data(), nl);
+  const std::span<const gnss::AntennaOdometryError> live_err(live_antenna_err_.data(), nl);
+  const gnss::WindowFit live =
+      gnss::fit_window_odometry(live_window_, live_track, t_q, cfg, live_err);
   if (live.status == gnss::PathErrorStatus::too_little_motion) {
     // Standing (or creeping): the antenna's position still counts; the heading is the prior's,
     // θ_q = θ_m − yaw(T_qm).
     const lie::Mat4& T = chain_.T_qm();
     const double theta_q = teach.theta - std::atan2(T(1, 0), T(0, 0));
     const gnss::WindowFit pos =
-        gnss::fit_window_position(live_window_, live_track, t_q, theta_q, cfg);
+        gnss::fit_window_position(live_window_, live_track, t_q, theta_q, cfg, live_err);
     if (pos.status == gnss::PathErrorStatus::ok) return gnss::combine_position_only(teach, pos);
   }
   return gnss::combine_window_fits(teach, live);
@@ -564,9 +593,20 @@ msg::LocalizationEstimate RepeatSession::process(const vision::StereoInput& in, 
     s_now_ = std::max(s_now_, s_keyframe_);
   }
   if (r.T_c_world.allFinite()) {  // the GNSS windows' odometry: only poses that exist
+    const lie::Mat4 T_world_v = lie::se3_inverse(T_vc_ * r.T_c_world * T_cv_);
+    // W of this frame: its reference keyframe's plus the frame-to-keyframe step's (VO's, or
+    // the dead-reckoned one while lost), T_world,k = T_world,v T_v,k; a new keyframe is the
+    // reference of the frames after it.
+    lie::Mat6 W = W_reference_;
+    const lie::TransformWithCovariance T_vk = to_vehicle(r.T_ck, T_vc_, T_cv_, Ad_vc_);
+    if (T_vk.T.allFinite() && T_vk.cov.allFinite()) {
+      const lie::TransformWithCovariance T_kv = lie::inverse(T_vk);
+      const lie::Mat6 A = lie::se3_adjoint(T_world_v * T_vk.T);
+      W += A * T_kv.cov * A.transpose();
+    }
+    if (r.new_keyframe) W_reference_ = W;
     odo_head_ = (odo_head_ + 1) % kOdoHistory;
-    odo_[static_cast<std::size_t>(odo_head_)] = {in.t_s, s_now_,
-                                                 lie::se3_inverse(T_vc_ * r.T_c_world * T_cv_)};
+    odo_[static_cast<std::size_t>(odo_head_)] = {in.t_s, s_now_, T_world_v, W};
     odo_count_ = std::min(odo_count_ + 1, kOdoHistory);
   }
 

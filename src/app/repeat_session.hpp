@@ -238,18 +238,27 @@ class RepeatSession {
   gnss::GnssWindow teach_window_, live_window_;
   // Odometry model: pose samples in the key frame and each window point's predicted antenna.
   std::vector<gnss::PoseSample> teach_poses_, live_poses_;
+  std::vector<lie::Mat6> teach_edge_cov_;  // per teach window vertex: its edge's, vehicle frame
   int n_teach_poses_ = 0;
   std::array<Eigen::Vector2d, gnss::GnssWindow::kCapacity> teach_antenna_{}, live_antenna_{};
+  // The windows' odometry errors (motion_window.hpp): the fits' covariance holds them.
+  std::array<gnss::AntennaOdometryError, gnss::GnssWindow::kCapacity> teach_antenna_err_{},
+      live_antenna_err_{};
 
   // Repeat odometry, sampled per frame: distance travelled (for the live GNSS window) and the
   // vehicle pose in VO's world frame (for the motion-compensated live window).
+  // W: the covariance VO's (or the wheels') steps add up to, left perturbation of
+  // T_world_vehicle in the world frame, so that the pose of sample i relative to keyframe q has
+  // Ad(T_q,world) (W_q − W_i) Ad(T_q,world)ᵀ (motion_window.hpp's random walk from the key).
   struct OdoSample {
     double t = 0.0, s = 0.0;
     lie::Mat4 T_world_vehicle = lie::Mat4::Identity();
+    lie::Mat6 W = lie::Mat6::Zero();
   };
   static constexpr int kOdoHistory = 256;
   std::array<OdoSample, kOdoHistory> odo_{};
   int odo_head_ = -1, odo_count_ = 0;
+  lie::Mat6 W_reference_ = lie::Mat6::Zero();  // W of VO's reference keyframe
   double s_keyframe_ = 0.0;  // distance travelled at the last live keyframe
   double s_now_ = 0.0;
   double speed_sign_ = 1.0;  // +1 forward, -1 reverse (vehicle x)

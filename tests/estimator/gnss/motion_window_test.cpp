@@ -10,6 +10,7 @@
 #include <random>
 #include <vector>
 
+#include "estimator/lie/se3.hpp"
 #include "tests/estimator/gnss/synthetic_drive.hpp"
 #include "tests/support/alloc_counter.hpp"
 
@@ -241,6 +242,136 @@ TEST(MotionWindow, FixesOutsideTheOdometryAreUnusable) {
   for (int i = 0; i < w.size(); ++i)
     EXPECT_EQ(a[static_cast<std::size_t>(i)].allFinite(), w[i].t >= 9.65) << w[i].t;
   EXPECT_EQ(fit_window_odometry(w, a, 10.0, cfg).status, PathErrorStatus::too_little_motion);
+}
+
+// Odometry with a random walk away from the key, as repeat VO, wheels or the teach edges give it:
+// samples every 1/rate_hz s over [t0, t1], one at t_key; each step from a sample to the next one
+// farther from the key gets a left perturbation ε ~ N(0, q ds) (q per metre driven: x, y, z,
+// roll, pitch, yaw), and each sample carries the covariance the steps add up to,
+// Σ_far = Σ_near + Ad(T̃_key,near) q ds Ad(T̃_key,near)ᵀ.
+std::vector<PoseSample> noisy_odometry(const Drive& d, double t_key, double t0, double t1,
+                                       const lie::Vec6& q_per_m, std::mt19937_64& rng,
+                                       double rate_hz = 15.0) {
+  std::normal_distribution<double> n01(0.0, 1.0);
+  const Eigen::Matrix4d T_w_key_inv = planar(d.pose(t_key)).inverse();
+  auto truth = [&](double t) -> Eigen::Matrix4d { return T_w_key_inv * planar(d.pose(t)); };
+  std::vector<PoseSample> before, after;
+  for (int side : {-1, 1}) {
+    std::vector<PoseSample>& out = side < 0 ? before : after;
+    PoseSample near{t_key, Eigen::Matrix4d::Identity(), lie::Mat6::Zero()};
+    for (double t = t_key + side / rate_hz; side < 0 ? t >= t0 - 1e-9 : t <= t1 + 1e-9;
+         t += side / rate_hz) {
+      const Eigen::Matrix4d T_near_far = truth(near.t).inverse() * truth(t);
+      const double ds = T_near_far.topRightCorner<3, 1>().norm();
+      lie::Vec6 eps;
+      for (int k = 0; k < 6; ++k) eps(k) = std::sqrt(q_per_m(k) * ds) * n01(rng);
+      const lie::Mat6 A = lie::se3_adjoint(near.T_key_vehicle);
+      PoseSample far{t, near.T_key_vehicle * lie::se3_exp(eps) * T_near_far,
+                     near.cov + A * lie::Mat6(ds * q_per_m.asDiagonal()) * A.transpose()};
+      out.push_back(far);
+      near = far;
+    }
+  }
+  std::vector<PoseSample> all(before.rbegin(), before.rend());
+  all.push_back({t_key, Eigen::Matrix4d::Identity(), lie::Mat6::Zero()});
+  all.insert(all.end(), after.begin(), after.end());
+  return all;
+}
+
+// The odometry's own error across a window, through the fit (WindowFit::cov_odometry): with poor
+// odometry (wheels in the dark: 3 cm along, 1 cm across and 1° per √m) and good fixes (5 mm),
+// a trailing live window and a centred teach window on a curve have a NEES of (x, y, θ) near 3
+// (χ²(3)); the same fits with the odometry taken as exact are overconfident, their heading most.
+TEST(MotionWindow, TheOdometrysErrorAcrossTheWindowIsInItsCovariance) {
+  Drive d;
+  d.heading0 = 0.4;
+  d.speed = 0.8;
+  d.curvature = 1.0 / 8.0;
+  d.t0 = 40.0;
+  FixModel m;
+  m.noise = m.sigma = 0.005;
+  m.lever = Eigen::Vector3d(0.35, -0.15, 0.9);
+  PathErrorConfig cfg;
+  cfg.T_vehicle_antenna.block<3, 1>(0, 3) = m.lever;
+  lie::Vec6 q;
+  const double yaw = 1.0 * kDeg;
+  q << 0.03 * 0.03, 0.01 * 0.01, 0.01 * 0.01, 0.2 * kDeg * 0.2 * kDeg, 0.2 * kDeg * 0.2 * kDeg,
+      yaw * yaw;
+  const test::Pose2 truth = d.pose(40.0);
+  for (bool centred : {false, true}) {
+    SCOPED_TRACE(centred ? "centred (teach) window" : "trailing (live) window");
+    std::mt19937_64 rng(centred ? 21 : 12);
+    double nees = 0.0, nees_exact = 0.0, nees_yaw_exact = 0.0, inliers = 0.0,
+           inliers_exact = 0.0;
+    int n = 0;
+    for (int trial = 0; trial < 600; ++trial) {
+      const GnssWindow w =
+          centred ? test::teach_window(test::teach_fixes(d, 40.0, 0.5, m, &rng), 0.5)
+                  : test::live_window(test::live_fixes(d, 40.0, 1.0, m, &rng), d.speed * 40.0,
+                                      1.0);
+      const std::vector<PoseSample> poses =
+          noisy_odometry(d, 40.0, w[0].t - 0.2, std::max(w[w.size() - 1].t, 40.0) + 0.2, q, rng);
+      std::vector<Eigen::Vector2d> a(static_cast<std::size_t>(w.size()));
+      std::vector<AntennaOdometryError> err(static_cast<std::size_t>(w.size()));
+      ASSERT_EQ(predict_antenna_track(w, poses, cfg.T_vehicle_antenna, 0.5, 0.5, a, err),
+                w.size());
+      const WindowFit f = fit_window_odometry(w, a, 40.0, cfg, err);
+      const WindowFit exact = fit_window_odometry(w, a, 40.0, cfg);
+      ASSERT_EQ(f.status, PathErrorStatus::ok);
+      ASSERT_EQ(exact.status, PathErrorStatus::ok);
+      // There are no outliers: the gates, widened by the odometry's variance, keep the fixes
+      // that gates of the fixes' σ alone would throw out as the track bends away from them.
+      inliers += static_cast<double>(f.inliers) / f.points;
+      inliers_exact += static_cast<double>(exact.inliers) / exact.points;
+      EXPECT_TRUE(f.cov_odometry.isApprox(f.cov_odometry.transpose()));
+      const Eigen::Vector3d e(f.x - truth.p.x(), f.y - truth.p.y(),
+                              wrap_angle(f.theta - truth.theta));
+      nees += e.dot(f.cov_pose.ldlt().solve(e));
+      nees_exact += e.dot(exact.cov_pose.ldlt().solve(e));
+      nees_yaw_exact += e.z() * e.z() / exact.cov_pose(2, 2);
+      ++n;
+    }
+    nees /= n;
+    nees_exact /= n;
+    nees_yaw_exact /= n;
+    inliers /= n;
+    inliers_exact /= n;
+    std::printf("%s window, odometry 3 cm and 1 deg per sqrt(m): NEES %.2f with its error, %.2f "
+                "without (yaw alone %.2f of 1); inliers %.1f %% and %.1f %%\n",
+                centred ? "centred" : "trailing", nees, nees_exact, nees_yaw_exact,
+                100 * inliers, 100 * inliers_exact);
+    EXPECT_GT(inliers, 0.97);
+    // χ²(3) averages 3; 600 windows give a standard error of √(6/600) = 0.1 on the mean.
+    EXPECT_NEAR(nees, 3.0, 0.45);
+    EXPECT_GT(nees_exact, 2.0 * nees);
+  }
+}
+
+// No odometry error given and odometry errors of zero give the same fit, bit for bit.
+TEST(MotionWindow, ZeroOdometryErrorChangesNothing) {
+  Drive d;
+  d.curvature = 1.0 / 10.0;
+  d.t0 = 20.0;
+  FixModel m;
+  m.noise = 0.02;
+  m.outlier_probability = 0.2;
+  PathErrorConfig cfg;
+  std::mt19937_64 rng(3);
+  for (int trial = 0; trial < 50; ++trial) {
+    const GnssWindow w =
+        test::live_window(test::live_fixes(d, 20.0, 1.0, m, &rng), d.speed * 20.0, 1.0);
+    const std::vector<PoseSample> poses = odometry(d, 20.0, w[0].t - 0.2, 20.2);
+    std::vector<Eigen::Vector2d> a(static_cast<std::size_t>(w.size()));
+    std::vector<AntennaOdometryError> err(static_cast<std::size_t>(w.size()));
+    predict_antenna_track(w, poses, cfg.T_vehicle_antenna, 0.5, 0.5, a, err);
+    const WindowFit f = fit_window_odometry(w, a, 20.0, cfg, err);
+    const WindowFit g = fit_window_odometry(w, a, 20.0, cfg);
+    ASSERT_EQ(f.status, g.status);
+    EXPECT_EQ(f.x, g.x);
+    EXPECT_EQ(f.theta, g.theta);
+    EXPECT_TRUE(f.cov_odometry.isZero(0.0));
+    EXPECT_EQ(f.cov_pose, g.cov_pose);
+  }
 }
 
 TEST(MotionWindow, IsAllocationFree) {

@@ -12,9 +12,9 @@
 //   - dead reckoning between keyframes: the frames' true motion with noise drawn from the
 //     covariance the edges carry, config/sim.yaml's slip model (dead_reckoning: 3 cm along and
 //     1 cm across per sqrt(m), 0.002 rad per sqrt(m) and 0.03 rad per sqrt(rad turned) in yaw).
-//     The window fits leave the odometry's own error across a window out of their covariance
-//     (motion_window.hpp): at these numbers it is small; at 3 cm and 1.1 deg per sqrt(m) in every
-//     direction it is not, and the NEES is 4.3.
+//     The live window fits get that odometry's covariance (motion_window.hpp, cov_odometry): at
+//     these numbers it is small; at 3 cm and 1.1 deg per sqrt(m) in every direction it is not
+//     (PoorOdometry below).
 #include <gtest/gtest.h>
 
 #include <Eigen/Cholesky>
@@ -185,6 +185,8 @@ struct DriveSetup {
   bool repeat_in_float = false;
   int repeat_float_every = 0;  // a receiver flickering: every n-th fix labelled float
   double bias_correlation_s = 60.0;  // relazy's model of float fixes (0: white noise)
+  bool poor_odometry = false;  // 3 cm and 1.1 deg per sqrt(m) in every direction
+  bool odometry_in_fits = true;  // the live fits get the odometry's covariance
 };
 
 // One teach and one GNSS-only repeat.
@@ -257,12 +259,14 @@ NeesRun drive(std::uint64_t seed, const DriveSetup& setup) {
   struct Frame {
     double t, s;
     Mat4 T_odo_v;
+    Mat6 W;  // the steps' covariance summed up, left perturbation of T_odo_v (odometry frame)
   };
   std::vector<Frame> frames;
-  frames.push_back({t_live0, 0.0, Mat4::Identity()});
+  frames.push_back({t_live0, 0.0, Mat4::Identity(), Mat6::Zero()});
   lie::TransformWithCovariance kf_edge{Mat4::Identity(), Mat6::Zero()};
   gnss::GnssWindow live_window, teach_window;
   std::array<Eigen::Vector2d, gnss::GnssWindow::kCapacity> teach_antenna{}, live_antenna{};
+  std::array<gnss::AntennaOdometryError, gnss::GnssWindow::kCapacity> live_error{};
   std::vector<gnss::PoseSample> poses;
   std::vector<gnss::GnssPoint> recalled;
   double next_fix = t_live0 + 0.063;
@@ -289,13 +293,20 @@ NeesRun drive(std::uint64_t seed, const DriveSetup& setup) {
     const double dpsi = std::abs(lie::so3_log(T_true_step.topLeftCorner<3, 3>())(2));
     q << 0.03 * 0.03 * ds, 0.01 * 0.01 * ds, 0.005 * 0.005 * ds, 0.001 * 0.001 * ds,
         0.001 * 0.001 * ds, 0.002 * 0.002 * ds + 0.03 * 0.03 * dpsi;
+    if (setup.poor_odometry) {
+      const double r = 1.1 * M_PI / 180.0;
+      q << 0.03 * 0.03 * ds, 0.03 * 0.03 * ds, 0.03 * 0.03 * ds, r * r * ds, r * r * ds,
+          r * r * ds;
+    }
     Vec6 delta;
     for (int i = 0; i < 6; ++i) delta(i) = std::sqrt(q(i)) * n01(rng);
     const lie::TransformWithCovariance step{lie::se3_exp(delta) * T_true_step,
                                             Mat6(q.asDiagonal())};
     kf_edge = lie::compose(step, kf_edge);
-    frames.push_back({t, frames.back().s + step.T.topRightCorner<3, 1>().norm(),
-                      frames.back().T_odo_v * lie::se3_inverse(step.T)});
+    const lie::TransformWithCovariance T_odo_v =
+        lie::compose({frames.back().T_odo_v, frames.back().W}, lie::inverse(step));
+    frames.push_back({t, frames.back().s + step.T.topRightCorner<3, 1>().norm(), T_odo_v.T,
+                      T_odo_v.cov});
     if (j % kFramesPerKeyframe != 0) continue;
 
     // Keyframe q: prior, nearest vertex, windows, fits, fusion.
@@ -324,11 +335,18 @@ NeesRun drive(std::uint64_t seed, const DriveSetup& setup) {
     live_window.trim_live(s_q, pcfg.width_m);
     poses.clear();
     const Mat4 T_q_odo = lie::se3_inverse(frames.back().T_odo_v);
-    for (std::size_t i = frames.size() > 40 ? frames.size() - 40 : 0; i < frames.size(); ++i)
-      poses.push_back({frames[i].t, T_q_odo * frames[i].T_odo_v});
-    gnss::predict_antenna_track(live_window, poses, pcfg.T_vehicle_antenna, 1.0, 0.2, live_antenna);
-    const gnss::WindowFit lf = gnss::fit_window_odometry(
-        live_window, {live_antenna.data(), std::size_t(live_window.size())}, t, pcfg);
+    const Mat6 Ad_q_odo = lie::se3_adjoint(T_q_odo);
+    for (std::size_t i = frames.size() > 40 ? frames.size() - 40 : 0; i < frames.size(); ++i) {
+      const Mat6 W = frames.back().W - frames[i].W;
+      poses.push_back({frames[i].t, T_q_odo * frames[i].T_odo_v,
+                       setup.odometry_in_fits ? Mat6(Ad_q_odo * W * Ad_q_odo.transpose())
+                                              : Mat6::Zero()});
+    }
+    gnss::predict_antenna_track(live_window, poses, pcfg.T_vehicle_antenna, 1.0, 0.2, live_antenna,
+                                live_error);
+    const gnss::WindowFit lf =
+        gnss::fit_window_odometry(live_window, {live_antenna.data(), std::size_t(live_window.size())},
+                                  t, pcfg, {live_error.data(), std::size_t(live_window.size())});
     const gnss::PathError pe = gnss::combine_window_fits(tf, lf);
 
     LocalizationInput in;
@@ -396,13 +414,28 @@ TEST(GnssInformation, OverlappingWindowsCountedOnceGiveNeesOfThree) {
   EXPECT_LT(s.half_ci, 0.6);
 }
 
+// Odometry ten to thirty times worse than sim.yaml's (wheels on a slippery surface): a 1 m live
+// window's track then errs by centimetres, as much as its fixes. With that error in the fits'
+// covariance the estimate stays consistent; taken as exact (as before issue #10's last step) the
+// NEES was 4.3.
+TEST(GnssInformation, PoorOdometryInTheWindowFitsKeepsTheNeesNearThree) {
+  const NeesSummary s = run_drives({.poor_odometry = true}, kDrives);
+  const NeesSummary x = run_drives({.poor_odometry = true, .odometry_in_fits = false}, kDrives);
+  std::printf("poor odometry: NEES(x, y, yaw) mean %.2f, 95%% CI +-%.2f with its error in the "
+              "fits; %.2f +-%.2f taken as exact; GNSS used at %.0f %% of keyframes\n",
+              s.mean, s.half_ci, x.mean, x.half_ci, 100.0 * s.gnss_used_fraction);
+  EXPECT_NEAR(s.mean, 3.0, 0.6);
+  EXPECT_GT(x.mean, s.mean);
+}
+
 TEST(GnssInformation, EveryTermFusedWholeIsOverconfident) {
   const NeesSummary s = run_drives({.count_once = false}, kDrives);
   std::printf(
       "every term whole: NEES(x, y, yaw) mean %.2f, 95%% CI +-%.2f over %d drives; GNSS "
       "used at %.0f %% of keyframes\n",
       s.mean, s.half_ci, kDrives, 100.0 * s.gnss_used_fraction);
-  EXPECT_GT(s.mean - s.half_ci, 10.0);
+  // Far above χ²(3)'s 3 (11.6 when the fits took the odometry as exact; 11.1 with its error).
+  EXPECT_GT(s.mean - s.half_ci, 6.0);
 }
 
 // The repeat in RTK float throughout (a 0.10 m bias wandering over 30 s, reported honestly): with
