@@ -20,6 +20,7 @@ MotorThreadConfig with_period(MotorThreadConfig c) {
 void publish_estimate(EstimateMailbox& box, const msg::LocalizationEstimate& e) {
   EstimateMail m;
   m.t_mono = e.t_mono;
+  m.t_published = msg::mono_now_ns();
   m.run_id = e.run_id;
   m.vertex_index = e.vertex_index;
   std::memcpy(m.T_qm, e.T_qm.data(), sizeof m.T_qm);
@@ -30,9 +31,11 @@ void publish_estimate(EstimateMailbox& box, const msg::LocalizationEstimate& e) 
   box.write(m);
 }
 
-bool read_estimate(const EstimateMailbox& box, msg::LocalizationEstimate& out) {
+bool read_estimate(const EstimateMailbox& box, msg::LocalizationEstimate& out,
+                   msg::MonoNs* t_published) {
   EstimateMail m;
   if (!box.read(m)) return false;
+  if (t_published) *t_published = m.t_published;
   out.t_mono = m.t_mono;
   out.run_id = m.run_id;
   out.vertex_index = m.vertex_index;
@@ -152,7 +155,9 @@ void MotorThread::cycle(msg::MonoNs now) {
   bool new_est = false;
   const std::uint64_t version = estimates_.version();
   msg::LocalizationEstimate mail;
-  if (version != est_version_ && read_estimate(estimates_, mail)) {
+  msg::MonoNs t_published = 0, t_taken = 0;
+  if (version != est_version_ && read_estimate(estimates_, mail, &t_published)) {
+    if (measure_latency_) t_taken = msg::mono_now_ns();
     est_version_ = version;
     const auto timeout = static_cast<msg::MonoNs>(cfg_.safety.estimate_timeout_s * 1e9);
     if (!msg::is_finite(mail)) {
@@ -268,7 +273,10 @@ void MotorThread::cycle(msg::MonoNs now) {
   master_.update(now);
   flush();
   if (new_est && measure_latency_ && master_.rpdo_sent() != rpdo_before) {
-    est_to_can_.record_ns(msg::mono_now_ns() - est_.t_mono);
+    const msg::MonoNs t_can = msg::mono_now_ns();
+    est_to_can_.record_ns(t_can - est_.t_mono);
+    mailbox_.record_ns(t_taken - t_published);
+    take_to_can_.record_ns(t_can - t_taken);
   }
   stats_.drives_enabled.store(master_.all_enabled(), std::memory_order_relaxed);
   stats_.drive_fault.store(master_.any_fault(), std::memory_order_relaxed);
@@ -288,6 +296,7 @@ void MotorThread::run() {
     while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
     }
     const msg::MonoNs start = msg::mono_now_ns();
+    wakeup_.record_ns(start - next);
     if (prev) jitter_.record_ns(std::abs((start - prev) - period));
     prev = start;
     if (start - next > period) {  // a whole period late: do not try to catch up in a burst
@@ -326,7 +335,13 @@ void MotorThread::print_stats(std::FILE* out) const {
   std::fprintf(out, "%s\n", line);
   cycle_time_.format("motor cycle time", line, sizeof line);
   std::fprintf(out, "%s\n", line);
-  est_to_can_.format("estimate -> CAN", line, sizeof line);
+  wakeup_.format("motor wake-up latency", line, sizeof line);
+  std::fprintf(out, "%s\n", line);
+  mailbox_.format("estimate mailbox -> motor", line, sizeof line);
+  std::fprintf(out, "%s\n", line);
+  take_to_can_.format("estimate taken -> CAN", line, sizeof line);
+  std::fprintf(out, "%s\n", line);
+  est_to_can_.format("capture -> CAN", line, sizeof line);
   std::fprintf(out, "%s\n", line);
   char reasons[128];
   control::format_stop_reasons(stats_.stop_reasons.load(), reasons, sizeof reasons);

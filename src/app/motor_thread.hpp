@@ -47,9 +47,12 @@ using OdometryQueue = SpscQueue<msg::WheelOdometry, kOdometryQueueCapacity>;
 // The estimate hand-off. Mailbox<T> needs a trivially copyable T and Eigen matrices are not
 // (formally), so the mailbox carries this plain image of a LocalizationEstimate; the
 // localization thread writes with publish_estimate(), the motor thread reads with
-// read_estimate().
+// read_estimate(). t_mono is the capture time of the frame the estimate is for (the camera
+// driver's stamp, carried through localization); t_published is when it went into the mailbox.
+// Together they let the motor thread histogram the whole chain (capture -> CAN) and the mailbox.
 struct EstimateMail {
   msg::MonoNs t_mono;
+  msg::MonoNs t_published;
   std::uint32_t run_id;
   std::uint32_t vertex_index;
   double T_qm[16];  // column-major, as Eigen stores it
@@ -60,7 +63,8 @@ struct EstimateMail {
 };
 using EstimateMailbox = Mailbox<EstimateMail>;
 void publish_estimate(EstimateMailbox& box, const msg::LocalizationEstimate& e);
-bool read_estimate(const EstimateMailbox& box, msg::LocalizationEstimate& out);
+bool read_estimate(const EstimateMailbox& box, msg::LocalizationEstimate& out,
+                   msg::MonoNs* t_published = nullptr);
 
 enum class MotorMode : std::uint8_t { repeat = 0, manual };
 
@@ -161,10 +165,17 @@ class MotorThread {
   void set_mode(MotorMode m) { mode_.store(m, std::memory_order_release); }
 
   const MotorThreadStats& stats() const { return stats_; }
-  const msg::LatencyHistogram& period_jitter() const { return jitter_; }   // |period - nominal|
+  // Latency histograms, recorded by the thread itself (start(); not in lockstep cycle() calls).
+  const msg::LatencyHistogram& period_jitter() const { return jitter_; }  // |period - nominal|
+  // Wake-up latency: the cycle's start - its absolute deadline (what cyclictest measures).
+  const msg::LatencyHistogram& wakeup_latency() const { return wakeup_; }
   const msg::LatencyHistogram& cycle_time() const { return cycle_time_; }  // work per cycle
-  // New estimate written (its t_mono) -> the RPDO reflecting it handed to the bus.
-  const msg::LatencyHistogram& estimate_to_can() const { return est_to_can_; }
+  // The estimate chain's last stages: estimate written into the mailbox -> taken by this thread;
+  // taken -> the RPDO reflecting it handed to the bus; and end to end, the frame's capture (the
+  // estimate's t_mono) -> that RPDO. Only estimates that changed the RPDOs of their cycle.
+  const msg::LatencyHistogram& mailbox_latency() const { return mailbox_; }
+  const msg::LatencyHistogram& take_to_can() const { return take_to_can_; }
+  const msg::LatencyHistogram& capture_to_can() const { return est_to_can_; }
   void print_stats(std::FILE* out) const;
 
   // Only while stopped or from the motor thread itself.
@@ -207,7 +218,7 @@ class MotorThread {
   bool resume_pending_ = false;
   msg::MonoNs resume_until_ = 0;
   MotorThreadStats stats_;
-  msg::LatencyHistogram jitter_, cycle_time_, est_to_can_;
+  msg::LatencyHistogram jitter_, wakeup_, cycle_time_, est_to_can_, mailbox_, take_to_can_;
   std::atomic<bool> resume_{false}, stop_{false}, shutdown_{false};
   bool shutting_down_ = false;     // the shutdown reason is latched, the command ramps down
   bool master_shut_down_ = false;  // ... and then the master's phases were started

@@ -33,6 +33,7 @@
 #include "src/app/gnss_thread.hpp"
 #include "src/app/input_recorder.hpp"
 #include "src/app/joystick_thread.hpp"
+#include "src/app/latency_profile.hpp"
 #include "src/app/localization_pipeline.hpp"
 #include "src/app/map_io_thread.hpp"
 #include "src/app/motor_thread.hpp"
@@ -241,7 +242,101 @@ struct Threads {
   std::atomic<std::uint64_t> budget_frames_cut{0}, budget_solves_cut{0}, budget_overruns{0};
   std::atomic<msg::MonoNs> heartbeat{0};      // localization loop alive
   std::atomic<msg::MonoNs> estimate_sent{0};  // when the last estimate went to the motor thread
+  // The localization thread's stages (it alone records them): a frame's capture -> taken from
+  // the queue, the whole frame's processing, and capture -> its estimate in the mailbox (repeat)
+  // or -> its vertex stored (teach keyframes).
+  msg::LatencyHistogram queue_wait, frame_time, capture_to_mailbox, capture_to_vertex;
 };
+
+// `relazy run --profile`: every histogram and counter of the run, the estimate chain first
+// (src/app/latency_profile.hpp gives the format).
+LatencyProfile build_profile(const Threads& t, const LocalizationPipeline& pipeline,
+                             const MotorThread* motor, const GnssThread* gnss,
+                             const InputRecorder* recorder, const hal::camera::StereoSource& camera,
+                             std::int64_t period_ns) {
+  LatencyProfile p;
+  const bool teach = pipeline.mode() == RunMode::teach;
+  if (motor && !teach)
+    p.add("e2e.capture_to_can",
+          "a frame's capture -> the RPDO carrying the command from its estimate handed to the "
+          "CAN bus",
+          motor->capture_to_can());
+  if (teach)
+    p.add("e2e.capture_to_vertex", "a keyframe's capture -> its map vertex stored",
+          t.capture_to_vertex);
+  else
+    p.add("e2e.capture_to_mailbox", "a frame's capture -> its estimate written into the mailbox",
+          t.capture_to_mailbox);
+  p.add("localization.queue_wait", "a frame's capture -> taken by the localization thread",
+        t.queue_wait);
+  const vision::VisualOdometry& vo = teach ? pipeline.teach()->vo() : pipeline.repeat()->vo();
+  vo.timings().for_each([&](const char* name, const msg::LatencyHistogram& h) {
+    p.add(std::string("vo.") + name, std::string("visual odometry, ") + name, h);
+  });
+  if (!teach)
+    p.add("localization.keyframe", "a live keyframe's localization against the map (after VO)",
+          pipeline.repeat()->keyframe_latency());
+  p.add("localization.frame", "a frame's whole processing on the localization thread",
+        t.frame_time);
+  if (motor) {
+    if (!teach) {
+      p.add("motor.mailbox_to_take", "an estimate written into the mailbox -> taken by motor",
+            motor->mailbox_latency());
+      p.add("motor.take_to_can", "an estimate taken -> the RPDO reflecting it handed to the bus",
+            motor->take_to_can());
+    }
+    p.add("motor.wakeup_latency",
+          "a motor cycle's start - its absolute deadline (cyclictest's measure)",
+          motor->wakeup_latency());
+    p.add("motor.period_jitter", "|a motor cycle's period - the nominal period|",
+          motor->period_jitter());
+    p.add("motor.cycle_time", "a motor cycle's work", motor->cycle_time());
+  }
+  if (gnss)
+    p.add("gnss.epoch_to_fix", "the last byte of a GNSS epoch received -> its fix queued",
+          gnss->latency());
+  if (recorder)
+    p.add("recorder.frame_write", "one frame record's write to the input log",
+          recorder->stats().frame_write);
+
+  auto atomic = [](const std::atomic<std::uint64_t>& a) {
+    return [&a] { return a.load(std::memory_order_relaxed); };
+  };
+  p.add_counter("run.frames", atomic(t.frames));
+  p.add_counter("run.keyframes", atomic(t.keyframes));
+  p.add_counter("run.skipped", atomic(t.skipped));
+  p.add_counter("run.pool_waits", atomic(t.pool_waits));
+  p.add_counter("run.stamps_refused", [&t] {
+    return t.stamps_future.load(std::memory_order_relaxed) +
+           t.stamps_not_increasing.load(std::memory_order_relaxed);
+  });
+  p.add_counter("run.budget_frames_cut", atomic(t.budget_frames_cut));
+  p.add_counter("run.budget_overruns", atomic(t.budget_overruns));
+  p.add_counter("camera.dropped", [&camera] { return camera.frames_dropped(); });
+  if (motor) {
+    const MotorThreadStats& m = motor->stats();
+    p.add_counter("motor.period_ns", [period_ns] { return static_cast<std::uint64_t>(period_ns); });
+    p.add_counter("motor.cycles", atomic(m.cycles));
+    p.add_counter("motor.overruns", atomic(m.overruns));
+    p.add_counter("motor.estimates", atomic(m.estimates));
+    p.add_counter("motor.estimates_refused", atomic(m.estimates_refused));
+    p.add_counter("motor.estimates_invalid", atomic(m.estimates_invalid));
+    p.add_counter("motor.frames_tx", atomic(m.frames_tx));
+    p.add_counter("motor.tx_failures", atomic(m.tx_failures));
+  }
+  if (gnss) {
+    p.add_counter("gnss.fixes", atomic(gnss->stats().fixes));
+    p.add_counter("gnss.fixes_dropped", [gnss, &t] {
+      return gnss->stats().fixes_dropped.load(std::memory_order_relaxed) +
+             t.fixes_dropped.load(std::memory_order_relaxed);
+    });
+  }
+  if (recorder) {
+    p.add_counter("recorder.records", atomic(recorder->stats().records));
+    p.add_counter("recorder.dropped", atomic(recorder->stats().dropped));
+  }
+  return p;
+}
 
 hal::JoystickMapping joystick_mapping(const JoystickConfig& j) {
   hal::JoystickMapping m;
@@ -521,6 +616,21 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
     }
   }
 
+  // --profile: written once now (so a path that cannot be written is a start-up error), on
+  // SIGUSR1, and at exit, by this thread; the real-time threads only record.
+  const LatencyProfile profile =
+      build_profile(t, *pipeline, motor.get(), gnss.get(), recorder.get(), *camera,
+                    static_cast<std::int64_t>(cfg.can.period_ms * 1e6));
+  auto write_profile = [&](const char* why, double elapsed_s) {
+    if (opt.profile_path.empty()) return true;
+    std::string err;
+    if (profile.write(opt.profile_path, {teach ? "teach" : "repeat", why, elapsed_s}, err))
+      return true;
+    std::fprintf(stderr, "relazy: --profile: %s\n", err.c_str());
+    return false;
+  };
+  if (!write_profile("start", 0.0)) return 2;
+
   FrameQueue frames;
   const bool live_camera = camera->frame_count() < 0;
   // Only a live camera's frames have a deadline: a recorded source keeps every frame and every
@@ -615,6 +725,8 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
           f = newer;
         }
       }
+      const msg::MonoNs t_taken = msg::mono_now_ns();
+      t.queue_wait.record_ns(t_taken - f.t_mono);
       hand_over_fixes(f.t_mono);  // the fixes received before this frame first
       const cv::Mat& left = camera->pool().left(f.pool_slot);
       const cv::Mat& right = camera->pool().right(f.pool_slot);
@@ -624,6 +736,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
       if (!wheel.empty())
         (odo ? t.odometry_fresh : t.odometry_stale).fetch_add(1, std::memory_order_relaxed);
       const FrameOutcome out = pipeline->process(f, left, right, odo);
+      t.frame_time.record_ns(msg::mono_now_ns() - t_taken);
       if (out.solves_cut > 0) {
         t.budget_frames_cut.fetch_add(1, std::memory_order_relaxed);
         t.budget_solves_cut.fetch_add(static_cast<std::uint64_t>(out.solves_cut),
@@ -632,6 +745,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
       if (out.over_budget) t.budget_overruns.fetch_add(1, std::memory_order_relaxed);
       if (teach) {
         if (out.keyframe) {
+          t.capture_to_vertex.record_ns(msg::mono_now_ns() - f.t_mono);
           t.keyframes.fetch_add(1, std::memory_order_relaxed);
           t.vertex.store(out.vertex, std::memory_order_relaxed);
         }
@@ -645,7 +759,9 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
         } else {
           publish_estimate(estimates, out.estimate);
         }
-        t.estimate_sent.store(msg::mono_now_ns(), std::memory_order_relaxed);
+        const msg::MonoNs t_sent = msg::mono_now_ns();
+        t.capture_to_mailbox.record_ns(t_sent - f.t_mono);
+        t.estimate_sent.store(t_sent, std::memory_order_relaxed);
         t.keyframes.fetch_add(out.keyframe ? 1 : 0, std::memory_order_relaxed);
         t.vertex.store(out.vertex, std::memory_order_relaxed);
       }
@@ -752,7 +868,10 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
                   teach ? "teach" : "repeat", t.vertex.load(),
                   static_cast<unsigned long long>(t.frames.load()));
     sd_notify(0, status);
-    if (take_stats_request()) print_stats();
+    if (take_stats_request()) {
+      print_stats();
+      write_profile("signal", msg::ns_to_s(now - t_start));
+    }
     if (motor) {  // every change of the latched stop reasons, for the journal
       const std::uint32_t r = motor->stats().stop_reasons.load(std::memory_order_relaxed);
       if (r != reported_reasons) {
@@ -811,6 +930,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   if (recorder) recorder->stop();  // after the localization thread, its only producer
   if (gnss) gnss->stop();
   print_stats();
+  if (!write_profile("exit", msg::ns_to_s(msg::mono_now_ns() - t_start))) exit_code = 1;
   if (motor) {
     const auto& m = motor->master();
     for (std::size_t i = 0; i < m.drive_count(); ++i) {

@@ -22,10 +22,10 @@
 // orderly stop, motors first: a latched stop ramps the robot to zero and the motor thread runs
 // the drives' shutdown while camera and localization still run (nothing it reads goes stale),
 // then the other threads stop and the map is closed. SIGUSR1: every latency histogram and
-// counter to stdout. SIGUSR2 (or `relazy ctl resume`): resume driving after a safety stop (the
-// explicit command the safety logic waits for). umask 027: maps, logs and sockets are not
-// readable by others. Optional mlockall and SCHED_FIFO priorities / CPU affinity per thread from
-// the configuration.
+// counter to stdout (and, with --profile FILE, to FILE). SIGUSR2 (or `relazy ctl resume`): resume
+// driving after a safety stop (the explicit command the safety logic waits for). umask 027: maps,
+// logs and sockets are not readable by others. Optional mlockall and SCHED_FIFO priorities / CPU
+// affinity per thread from the configuration.
 //
 // Recording (--record LOG, or a new file in runtime.log_dir): the localization thread records
 // exactly what it feeds the estimator, in that order — each GNSS fix as it is merged, the wheel
@@ -52,6 +52,8 @@ struct RuntimeOptions {
   double duration_s = 0.0;      // stop after this long (0: until a signal or end of stream)
   std::string record_path;      // input log to create; empty: a new file in config.runtime.log_dir
                                 // when that is set, else no recording
+  std::string profile_path;     // --profile: every latency histogram and counter written here
+                                // (at start, on SIGUSR1, at exit; src/app/latency_profile.hpp)
   std::string config_text;      // the configuration as loaded (recorded); empty: re-read the file
   std::string version;          // relazy's version (recorded)
   // Test hook (hardware-in-the-loop tests only; the service never sets it): every estimate the

@@ -1,7 +1,10 @@
 #pragma once
 // LatencyHistogram: a fixed-size log-scale histogram of durations, one per stage (the PX4 perf
-// counter idea). record() is wait-free for a single writer and never allocates; percentiles are
-// read by anyone. Bins are 2^(1/8) wide from 100 ns to ~100 s (about 1 % resolution of p50/p99).
+// counter idea). record() is wait-free for a single writer (a fixed number of atomic operations,
+// no retry loop) and never allocates; percentiles and bins are read by anyone. Bins are 2^(1/8)
+// wide from 100 ns to ~100 s (a quantile is exact to one bin, i.e. within +9 %): bin 0 holds
+// [0, 100 ns], bin b > 0 holds (upper_edge_ns(b - 1), upper_edge_ns(b)], the last also everything
+// longer. `relazy run --profile` writes them (src/app/latency_profile.hpp).
 // It lives in src/msg because every layer (estimator stages, drivers, threads) keeps one and
 // src/msg is the only folder they all may include.
 #include <algorithm>
@@ -23,9 +26,8 @@ class LatencyHistogram {
     const int b = bin_of(static_cast<double>(ns));
     bins_[static_cast<std::size_t>(b)].fetch_add(1, std::memory_order_relaxed);
     count_.fetch_add(1, std::memory_order_relaxed);
-    std::int64_t m = max_ns_.load(std::memory_order_relaxed);
-    while (ns > m && !max_ns_.compare_exchange_weak(m, ns, std::memory_order_relaxed)) {
-    }
+    // One writer: nobody else raises the maximum, so a plain store cannot lose a larger value.
+    if (ns > max_ns_.load(std::memory_order_relaxed)) max_ns_.store(ns, std::memory_order_relaxed);
     sum_ns_.fetch_add(ns, std::memory_order_relaxed);
   }
 
@@ -33,7 +35,8 @@ class LatencyHistogram {
   std::int64_t max_ns() const { return max_ns_.load(std::memory_order_relaxed); }
   double mean_ns() const {
     const auto n = count();
-    return n ? static_cast<double>(sum_ns_.load(std::memory_order_relaxed)) / static_cast<double>(n) : 0.0;
+    return n ? static_cast<double>(sum_ns_.load(std::memory_order_relaxed)) / static_cast<double>(n)
+             : 0.0;
   }
 
   // Upper edge of the bin holding quantile q (0..1); exact to the bin width. 0 when empty.
@@ -50,6 +53,15 @@ class LatencyHistogram {
     }
     return static_cast<double>(max_ns());
   }
+
+  // Samples in bin b (0..kBins-1), and the bins' edges in nanoseconds.
+  std::uint64_t bin_count(int b) const {
+    return bins_[static_cast<std::size_t>(b)].load(std::memory_order_relaxed);
+  }
+  static double upper_edge_ns(int b) {
+    return kMinNs * std::exp2(static_cast<double>(b) / kBinsPerOctave);
+  }
+  static double lower_edge_ns(int b) { return b == 0 ? 0.0 : upper_edge_ns(b - 1); }
 
   void reset() {
     for (auto& b : bins_) b.store(0, std::memory_order_relaxed);
@@ -71,7 +83,6 @@ class LatencyHistogram {
     const int b = static_cast<int>(std::ceil(std::log2(ns / kMinNs) * kBinsPerOctave));
     return std::clamp(b, 0, kBins - 1);
   }
-  static double upper_edge_ns(int b) { return kMinNs * std::exp2(static_cast<double>(b) / kBinsPerOctave); }
 
   std::array<std::atomic<std::uint64_t>, kBins> bins_{};
   std::atomic<std::uint64_t> count_{0};

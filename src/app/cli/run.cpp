@@ -2,7 +2,7 @@
 // camera, GNSS, localization and motor threads; see src/app/runtime.hpp.
 //
 //   relazy run --config /etc/relazy/robot.yaml --mode repeat [--map MAP.db] [--run N]
-//              [--record LOG]
+//              [--record LOG] [--profile FILE]
 //   relazy run --config /etc/relazy/robot.yaml --mode teach [--map MAP.db] [--append]
 //
 // --mode is required (there is no default).
@@ -10,6 +10,9 @@
 //
 // --record LOG writes the run's inputs to LOG for `relazy replay` (src/app/input_log.hpp); without
 // it, runtime.log_dir of the configuration (when set) gets a new log per run.
+//
+// --profile FILE writes every latency histogram (the estimate chain capture -> CAN stage by stage,
+// each thread's own) and counter as JSON (src/app/latency_profile.hpp) at exit and on SIGUSR1.
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -51,6 +54,9 @@ void add_run(CLI::App& app) {
   cmd->add_option("--test-nan-estimate", nan_hook,
                   "TEST HOOK (hardware-in-the-loop tests): START+DURATION seconds after start-up "
                   "every published estimate gets a NaN while claiming to be safe (default: off)");
+  cmd->add_option("--profile", opt.profile_path,
+                  "write every latency histogram and counter to this JSON file at exit and on "
+                  "SIGUSR1 (tools/latency/report.py draws it; default: none)");
   cmd->add_option(
       "--record", opt.record_path,
       "record the inputs to this new input log for `relazy replay` (default: a new file "

@@ -155,7 +155,7 @@ void BM_MotorLoop50Hz(benchmark::State& st) {
     localization.join();
     st.SetIterationTime(run_seconds());
     report(st, "jitter", motor.period_jitter());
-    report(st, "est_to_can", motor.estimate_to_can());
+    report(st, "est_to_can", motor.capture_to_can());
     report(st, "cycle", motor.cycle_time());
     st.counters["shutdown_complete"] = motor.master().shutdown_complete() ? 1 : 0;
     st.counters["drive_fault"] = motor.master().any_fault() ? 1 : 0;
