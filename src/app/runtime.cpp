@@ -242,6 +242,9 @@ struct Threads {
   std::atomic<std::uint64_t> budget_frames_cut{0}, budget_solves_cut{0}, budget_overruns{0};
   std::atomic<msg::MonoNs> heartbeat{0};      // localization loop alive
   std::atomic<msg::MonoNs> estimate_sent{0};  // when the last estimate went to the motor thread
+  // The camera thread's: a frame's capture (the driver's stamp) -> read by it (the camera's own
+  // delivery: exposure, transfer; relazy-sim's rendering).
+  msg::LatencyHistogram capture_to_read;
   // The localization thread's stages (it alone records them): a frame's capture -> taken from
   // the queue, the whole frame's processing, and capture -> its estimate in the mailbox (repeat)
   // or -> its vertex stored (teach keyframes).
@@ -267,6 +270,8 @@ LatencyProfile build_profile(const Threads& t, const LocalizationPipeline& pipel
   else
     p.add("e2e.capture_to_mailbox", "a frame's capture -> its estimate written into the mailbox",
           t.capture_to_mailbox);
+  p.add("camera.capture_to_read", "a frame's capture -> read by the camera thread",
+        t.capture_to_read);
   p.add("localization.queue_wait", "a frame's capture -> taken by the localization thread",
         t.queue_wait);
   const vision::VisualOdometry& vo = teach ? pipeline.teach()->vo() : pipeline.repeat()->vo();
@@ -649,8 +654,10 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
       if (st == hal::camera::ReadStatus::ok) {
         // The stamp is checked before anything is computed from it; a refused frame, and one a
         // full queue refuses (counted by the queue), gives its pool slot back.
-        const auto verdict = stamp_gate.check(f.t_mono, live_camera ? msg::mono_now_ns() : 0);
+        const msg::MonoNs t_read = msg::mono_now_ns();
+        const auto verdict = stamp_gate.check(f.t_mono, live_camera ? t_read : 0);
         if (verdict == FrameStampGate::Verdict::ok) {
+          t.capture_to_read.record_ns(t_read - f.t_mono);
           if (!frames.push(f)) camera->pool().release(f.pool_slot);
         } else {
           camera->pool().release(f.pool_slot);
