@@ -45,7 +45,12 @@ namespace relazy::app {
 namespace {
 
 constexpr unsigned kFrameQueueCapacity = 32;  // > any pool size: the pool is the back-pressure
-using FrameQueue = SpscQueue<msg::StereoFrame, kFrameQueueCapacity>;
+// A frame and when the camera thread read it (the profile's camera and queue stages).
+struct QueuedFrame {
+  msg::StereoFrame frame;
+  msg::MonoNs t_read = 0;
+};
+using FrameQueue = SpscQueue<QueuedFrame, kFrameQueueCapacity>;
 
 void apply_thread_config(const ThreadConfig& t, const char* name) {
   if (t.cpu >= 0) {
@@ -245,10 +250,11 @@ struct Threads {
   // The camera thread's: a frame's capture (the driver's stamp) -> read by it (the camera's own
   // delivery: exposure, transfer; relazy-sim's rendering).
   msg::LatencyHistogram capture_to_read;
-  // The localization thread's stages (it alone records them): a frame's capture -> taken from
-  // the queue, the whole frame's processing, and capture -> its estimate in the mailbox (repeat)
-  // or -> its vertex stored (teach keyframes).
-  msg::LatencyHistogram queue_wait, frame_time, capture_to_mailbox, capture_to_vertex;
+  // The localization thread's stages (it alone records them): a frame read -> taken from the
+  // queue, the whole frame's processing, and capture (and read) -> its estimate in the mailbox
+  // (repeat), capture -> its vertex stored (teach keyframes).
+  msg::LatencyHistogram queue_wait, frame_time, capture_to_mailbox, read_to_mailbox,
+      capture_to_vertex;
 };
 
 // `relazy run --profile`: every histogram and counter of the run, the estimate chain first
@@ -267,12 +273,17 @@ LatencyProfile build_profile(const Threads& t, const LocalizationPipeline& pipel
   if (teach)
     p.add("e2e.capture_to_vertex", "a keyframe's capture -> its map vertex stored",
           t.capture_to_vertex);
-  else
+  else {
     p.add("e2e.capture_to_mailbox", "a frame's capture -> its estimate written into the mailbox",
           t.capture_to_mailbox);
+    p.add("e2e.read_to_mailbox",
+          "a frame read by the camera thread -> its estimate written into the mailbox (relazy's "
+          "share of the chain before the motor thread)",
+          t.read_to_mailbox);
+  }
   p.add("camera.capture_to_read", "a frame's capture -> read by the camera thread",
         t.capture_to_read);
-  p.add("localization.queue_wait", "a frame's capture -> taken by the localization thread",
+  p.add("localization.queue_wait", "a frame read by the camera thread -> taken by localization",
         t.queue_wait);
   const vision::VisualOdometry& vo = teach ? pipeline.teach()->vo() : pipeline.repeat()->vo();
   vo.timings().for_each([&](const char* name, const msg::LatencyHistogram& h) {
@@ -658,7 +669,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
         const auto verdict = stamp_gate.check(f.t_mono, live_camera ? t_read : 0);
         if (verdict == FrameStampGate::Verdict::ok) {
           t.capture_to_read.record_ns(t_read - f.t_mono);
-          if (!frames.push(f)) camera->pool().release(f.pool_slot);
+          if (!frames.push({f, t_read})) camera->pool().release(f.pool_slot);
         } else {
           camera->pool().release(f.pool_slot);
           (verdict == FrameStampGate::Verdict::future ? t.stamps_future : t.stamps_not_increasing)
@@ -682,7 +693,8 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   std::thread localization_thread([&] {
     pthread_setname_np(pthread_self(), "relazy-localize");
     apply_thread_config(cfg.runtime.localization, "localization");
-    msg::StereoFrame f;
+    QueuedFrame q;
+    msg::StereoFrame& f = q.frame;
     // Fixes wait here (not in the thread queue) until a frame at least as new has been taken:
     // when localization runs behind the camera, the GNSS queue must not overflow meanwhile.
     constexpr int kPendingFixes = 512;
@@ -716,7 +728,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
       msg::WheelOdometry o;
       while (odometry.pop(o)) wheel.push(o);
       take_fixes();
-      if (!frames.pop(f)) {
+      if (!frames.pop(q)) {
         if (t.end_of_stream && frames.empty()) break;
         std::this_thread::sleep_for(std::chrono::milliseconds(1));
         continue;
@@ -725,15 +737,15 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
       // older ones, so estimates stay fresh (bounded latency). Recorded sources keep every frame
       // (replay is deterministic).
       if (live_camera) {
-        msg::StereoFrame newer;
+        QueuedFrame newer;
         while (frames.pop(newer)) {
           camera->pool().release(f.pool_slot);
           t.skipped.fetch_add(1, std::memory_order_relaxed);
-          f = newer;
+          q = newer;
         }
       }
       const msg::MonoNs t_taken = msg::mono_now_ns();
-      t.queue_wait.record_ns(t_taken - f.t_mono);
+      t.queue_wait.record_ns(t_taken - q.t_read);
       hand_over_fixes(f.t_mono);  // the fixes received before this frame first
       const cv::Mat& left = camera->pool().left(f.pool_slot);
       const cv::Mat& right = camera->pool().right(f.pool_slot);
@@ -768,6 +780,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
         }
         const msg::MonoNs t_sent = msg::mono_now_ns();
         t.capture_to_mailbox.record_ns(t_sent - f.t_mono);
+        t.read_to_mailbox.record_ns(t_sent - q.t_read);
         t.estimate_sent.store(t_sent, std::memory_order_relaxed);
         t.keyframes.fetch_add(out.keyframe ? 1 : 0, std::memory_order_relaxed);
         t.vertex.store(out.vertex, std::memory_order_relaxed);

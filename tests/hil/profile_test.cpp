@@ -172,6 +172,7 @@ TEST(Hil, ProfileCountsEveryStageOfTheRun) {
   EXPECT_EQ(p.count.at("localization.queue_wait"), frames);
   EXPECT_EQ(p.count.at("localization.frame"), frames);
   EXPECT_EQ(p.count.at("e2e.capture_to_mailbox"), frames);
+  EXPECT_EQ(p.count.at("e2e.read_to_mailbox"), frames);
   EXPECT_EQ(p.count.at("localization.keyframe"), keyframes);
   EXPECT_GT(keyframes, 0u);
   // The motor thread: one wake-up and one cycle time per cycle, a period between two cycles,
