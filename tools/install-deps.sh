@@ -21,6 +21,7 @@ PACKAGES=(
   libbenchmark-dev       # Google Benchmark (tools/bench)
   libceres-dev           # Ceres: only the solver benchmark's baseline
   python3-numpy python3-matplotlib  # plotting scripts (Debian's python3)
+  rt-tests stress-ng     # tools/latency/measure.sh: cyclictest beside relazy, CPU load
   # make vcan-test (tools/vm): the SocketCAN tests on Debian's kernel in a qemu VM. The kernel
   # package itself is downloaded and extracted by tools/vm/fetch-kernel.sh, never installed.
   qemu-system-x86        # qemu-system-x86_64, software emulation (no /dev/kvm needed)
