@@ -9,6 +9,7 @@
 #    configuration (runtime.threads.motor.priority of config/sim.yaml), and in the same run
 #    `cyclictest -m -p PRIO -i 1000 -D S -q -h 10000` at that priority (OUT/cyclictest-COND.txt);
 #    condition stress adds `stress-ng --cpu 2` for the whole run;
+#    relazy with runtime.mlockall (as cyclictest -m);
 # 3. `uptime` before and after each run (OUT/uptime-COND.txt): on a shared machine the load
 #    average says what else ran;
 # 4. tools/latency/report.py over all of it: OUT/latency.png and the table OUT/summary.txt.
@@ -50,6 +51,7 @@ config=$out/sim.yaml
 sed -e "s|source: shm:relazy-sim|source: shm:relazy-$tag|" \
     -e "s|device: /tmp/relazy-sim-gnss|device: $out/gnss-pty|" \
     -e "s|bus: udp:20000:127.0.0.1:20001|bus: udp:$port:127.0.0.1:$((port + 1))|" \
+    -e "s|mlockall: false|mlockall: true|" \
     "$src/config/sim.yaml" > "$config"
 prio=$(sed -n 's/^ *motor: *{ *priority: *\([0-9][0-9]*\).*/\1/p' "$config" | head -1)
 prio=${prio:-50}
@@ -114,6 +116,11 @@ done
 /usr/bin/python3 "$here/report.py" "${files[@]}" "${labels[@]}" -o "$out/latency.png" \
   | tee "$out/summary.txt"
 for cond in $conditions; do
+  [ -s "$out/truth-$cond.csv" ] && /usr/bin/python3 -c '
+import csv, math, sys
+r = [(float(a[1]), float(a[2])) for a in list(csv.reader(open(sys.argv[1])))[1:]]
+print("%s: relazy drove %.1f m" % (sys.argv[2], sum(math.dist(p, q) for p, q in zip(r, r[1:]))))
+' "$out/truth-$cond.csv" "$cond"
   echo "$cond: $(head -1 "$out/uptime-$cond.txt")"
   echo "$cond: $(tail -1 "$out/uptime-$cond.txt")"
 done | tee -a "$out/summary.txt"
