@@ -11,6 +11,7 @@
 #include <random>
 #include <string>
 
+#include "src/app/latency_profile.hpp"
 #include "tests/support/process.hpp"
 
 namespace {
@@ -29,6 +30,7 @@ TEST(PythonTools, AnswerBadInputsWithUsageNotATraceback) {
   const std::string report = kSrc + "/tools/experiment/report.py";
   const std::string pte = kSrc + "/tools/path_tracking_error.py";
   const std::string tracking = kSrc + "/tools/experiment/tracking.py";
+  const std::string latency = kSrc + "/tools/latency/report.py";
   const Case cases[] = {
       {report, "--help", 0, "usage:"},
       {report, "/nonexistent/experiment", 2, "no teach-truth.csv"},
@@ -38,6 +40,10 @@ TEST(PythonTools, AnswerBadInputsWithUsageNotATraceback) {
       {pte, "/nonexistent/teach.csv /nonexistent/repeat.csv", 2, "cannot read the truth CSVs"},
       {tracking, "--help", 0, "usage:"},
       {tracking, "/nonexistent/experiment", 2, "no teach-truth.csv"},
+      {latency, "--help", 0, "usage:"},
+      {latency, "", 2, "usage:"},
+      {latency, "/nonexistent/profile.json", 2, "no such file"},
+      {latency, "/etc/hostname", 2, "no cyclictest histogram"},
   };
   for (const Case& c : cases) {
     const auto r = relazy::test::run_command(kPython + " " + c.script + " " + c.args);
@@ -46,6 +52,46 @@ TEST(PythonTools, AnswerBadInputsWithUsageNotATraceback) {
     EXPECT_NE(r.out.find(c.expected), std::string::npos) << r.out;
     EXPECT_EQ(r.out.find("Traceback"), std::string::npos) << r.out;
   }
+}
+
+// tools/latency/report.py on a profile written by LatencyProfile and a cyclictest histogram of
+// known samples: its table gives each one's count and quantiles (the profile's as the C++
+// histogram computes them, cyclictest's counted here, overflows included), and it draws both.
+TEST(PythonTools, LatencyReportReadsProfilesAndCyclictest) {
+  if (!std::filesystem::exists(kPython)) GTEST_SKIP() << kPython << " is not installed";
+  const std::string d = std::string(RELAZY_BINARY_DIR) + "/python_tools_test/latency";
+  std::filesystem::remove_all(d);
+  std::filesystem::create_directories(d);
+  relazy::msg::LatencyHistogram h;
+  for (int us = 1; us <= 1000; ++us) h.record_ns(us * 1000);
+  relazy::app::LatencyProfile profile;
+  profile.add("motor.wakeup_latency", "1..1000 us", h);
+  std::string err;
+  ASSERT_TRUE(profile.write(d + "/run.json", {"repeat", "exit", 1.0}, err)) << err;
+  // cyclictest -h 100: 900 loops at 10 us, 90 at 50 us, 10 past the histogram (max 200 us).
+  {
+    std::ofstream f(d + "/ct.txt");
+    f << "# Histogram\n";
+    for (int us = 0; us < 100; ++us) f << us << " " << (us == 10 ? 900 : us == 50 ? 90 : 0) << "\n";
+    f << "# Total: 000000990\n# Min Latencies: 00010\n# Avg Latencies: 00014\n"
+         "# Max Latencies: 00200\n# Histogram Overflows: 00010\n";
+  }
+  const auto r = relazy::test::run_command(kPython + " " + kSrc + "/tools/latency/report.py " + d +
+                                           "/run.json " + d + "/ct.txt -o " + d + "/out.png");
+  ASSERT_EQ(WEXITSTATUS(r.status), 0) << r.out;
+  char line[200];
+  std::snprintf(line, sizeof line, "%-34s %-24s %8d %9.3f %9.3f %9.3f %9.3f",
+                "motor.wakeup_latency", "run", 1000, h.quantile_ns(0.5) * 1e-6,
+                h.quantile_ns(0.9) * 1e-6, h.quantile_ns(0.99) * 1e-6, 1.0);
+  EXPECT_NE(r.out.find(line), std::string::npos) << line << "\n" << r.out;
+  // Row i holds latencies of i us, i.e. up to i + 1: p50 and p90 at 11 us, p99 (the 990th
+  // loop) at 51 us, the overflows at the maximum.
+  EXPECT_NE(r.out.find("cyclictest                         ct (cyclictest)              1000     "
+                       "0.011     0.011     0.051     0.200"),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("(1 panels)"), std::string::npos) << r.out;  // cyclictest joins wake-up
+  EXPECT_GT(std::filesystem::file_size(d + "/out.png"), 5'000u);
 }
 
 // report.py on a synthetic experiment directory: relazy's repeat completes the 50 m route, a
