@@ -172,7 +172,7 @@ class MotorThread {
   const msg::LatencyHistogram& cycle_time() const { return cycle_time_; }  // work per cycle
   // The estimate chain's last stages: estimate written into the mailbox -> taken by this thread;
   // taken -> the RPDO reflecting it handed to the bus; and end to end, the frame's capture (the
-  // estimate's t_mono) -> that RPDO. Only estimates that changed the RPDOs of their cycle.
+  // estimate's t_mono) -> that RPDO. Only estimates taken in a cycle that sent RPDOs.
   const msg::LatencyHistogram& mailbox_latency() const { return mailbox_; }
   const msg::LatencyHistogram& take_to_can() const { return take_to_can_; }
   const msg::LatencyHistogram& capture_to_can() const { return est_to_can_; }
