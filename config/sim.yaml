@@ -77,6 +77,11 @@ dead_reckoning:
   sigma_tilt_rad_per_sqrt_m: 0.001
   no_wheels_sigma_translation_m_per_sqrt_s: 0.5   # no wheel odometry: per sqrt(second)
   no_wheels_sigma_rotation_rad_per_sqrt_s: 0.1
+  # Refined online from every 2 m where VO tracked while the wheels drove (the sigmas above
+  # count as 10 such stretches); relazy run prints the variance scales it found.
+  refine_online: true
+  refine_stretch_m: 2.0
+  refine_prior_stretches: 10
 localization:
   # lazy: relazy, vision and lazy GNSS. The paper's baselines, for comparison on the same route
   # (tools/experiment/run.sh): vo_only (no localization), gnss_only (no vision against the map),

@@ -61,7 +61,8 @@ VisualOdometry::VisualOdometry(const VoConfig& config, const StereoCamera& camer
       refiner_(camera, config.features.max_features, config.pixel_sigma, config.dcs_k, 10),
       ba_(WindowBaConfig{config.ba_max_iterations, config.ba_max_points, config.pixel_sigma,
                          config.dcs_k},
-          camera, std::clamp(config.window_keyframes, 2, 16), config.features.max_features) {
+          camera, std::clamp(config.window_keyframes, 2, 16), config.features.max_features),
+      slip_(config.dead_reckoning, config.slip_calibration) {
   config_.keyframes = config_.keyframes.validated();
   config_.window_keyframes = std::clamp(config_.window_keyframes, 2, 16);
   const int cap = config_.features.max_features;
@@ -86,7 +87,8 @@ VisualOdometry::VisualOdometry(const VoConfig& config, const StereoCamera& camer
   inlier_.resize(n);
   chi2_.resize(n);
   cur_track_id_.resize(n);
-  Ad_cv_ = lie::se3_adjoint(lie::se3_inverse(config_.T_vehicle_camera));
+  T_cv_ = lie::se3_inverse(config_.T_vehicle_camera);
+  Ad_cv_ = lie::se3_adjoint(T_cv_);
 }
 
 VisualOdometry::~VisualOdometry() = default;
@@ -347,6 +349,17 @@ VoResult VisualOdometry::process(const StereoInput& in) {
   }
   res.tracked = ok ? tracked : 0;
 
+  // The slip model learns from the frames where both VO and the wheels measured the step:
+  // T_{v,prev} = T_vc T_ck T_{prev,k}⁻¹ T_cv, VO's and the wheels' (the prior T_ck_pred).
+  if (ok && used_wheel && dt > 0.0) {
+    const lie::Mat4& T_vc = config_.T_vehicle_camera;
+    const lie::Mat4 T_k_prev = lie::se3_inverse(T_prev_k_);
+    slip_.add_step(std::abs(in.wheel->v_mps) * dt, in.wheel->omega_rps * dt,
+                   T_vc * T_ck_pred * T_k_prev * T_cv_, T_vc * T_ck.T * T_k_prev * T_cv_, true);
+  } else {
+    slip_.break_stretch();
+  }
+
   if (ok) {
     for (int m = 0; m < n_matches_; ++m) {
       if (!inlier_[static_cast<std::size_t>(m)]) continue;
@@ -360,7 +373,7 @@ VoResult VisualOdometry::process(const StereoInput& in) {
     // step (Σ = Σ_step + Ad(T_{c,prev}) Σ_{prev,k} Ad(T_{c,prev})ᵀ).
     const lie::Mat4 T_c_prev = T_ck_pred * lie::se3_inverse(T_prev_k_);
     const double step_dt = std::max(dt, 0.0);
-    const lie::Mat6 step_v = used_wheel ? wheel_step_covariance(config_.dead_reckoning,
+    const lie::Mat6 step_v = used_wheel ? wheel_step_covariance(slip_.model(),
                                                                 std::abs(in.wheel->v_mps) * step_dt,
                                                                 in.wheel->omega_rps * step_dt)
                                         : time_step_covariance(config_.dead_reckoning, step_dt);

@@ -44,6 +44,7 @@
 
 #include "estimator/lie/se3.hpp"
 #include "estimator/vision/dead_reckoning.hpp"
+#include "estimator/vision/slip_calibration.hpp"
 #include "estimator/vision/features.hpp"
 #include "estimator/vision/keyframe_rules.hpp"
 #include "estimator/vision/pose_refinement.hpp"
@@ -83,6 +84,9 @@ struct VoConfig {
   // Covariance of the dead-reckoned motion while tracking is lost (dead_reckoning.hpp): per metre
   // and radian of wheel odometry, per second without it.
   SlipModel dead_reckoning;
+  // That model refined online from the stretches where VO tracked while the wheels drove
+  // (slip_calibration.hpp); the refined model is the one dead reckoning uses.
+  SlipCalibrationConfig slip_calibration;
   std::uint64_t ransac_seed = 0x1e1a2ULL;
   // Stage timings: CLOCK_MONOTONIC latency (default), or this thread's CPU time (benchmarks on a
   // shared machine, where wall time includes waiting for the CPU).
@@ -155,6 +159,8 @@ class VisualOdometry {
   VoTimings& timings() { return timings_; }
   const VoConfig& config() const { return config_; }
   const StereoCamera& camera() const { return camera_; }
+  // The slip model dead reckoning uses, refined from the stretches VO measured.
+  const SlipCalibrator& slip_calibration() const { return slip_; }
   // The last keyframe (nullptr before the first frame).
   const Keyframe* last_keyframe() const;
 
@@ -217,6 +223,8 @@ class VisualOdometry {
   lie::Mat4 T_prev_k_ = lie::Mat4::Identity();  // previous frame relative to the keyframe
   lie::Mat6 cov_prev_k_ = lie::Mat6::Zero();    // its covariance (left perturbation, in prev)
   lie::Mat6 Ad_cv_ = lie::Mat6::Identity();     // Ad(T_vehicle_camera⁻¹): vehicle to camera
+  lie::Mat4 T_cv_ = lie::Mat4::Identity();      // T_vehicle_camera⁻¹
+  SlipCalibrator slip_;
   lie::Vec6 velocity_ = lie::Vec6::Zero();      // log(T_{c,c-1}) / dt, in the camera frame
 
   VoTimings timings_;

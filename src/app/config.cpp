@@ -396,6 +396,9 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
                 d.no_wheels_sigma_translation_m_per_sqrt_s, 0.0, 10.0);
     s.get_range("no_wheels_sigma_rotation_rad_per_sqrt_s",
                 d.no_wheels_sigma_rotation_rad_per_sqrt_s, 0.0, 5.0);
+    s.get("refine_online", d.refine_online);
+    s.get_range("refine_stretch_m", d.refine_stretch_m, 0.5, 50.0);
+    s.get_range("refine_prior_stretches", d.refine_prior_stretches, 0.0, 10000.0, false);
   }
   {
     Section s = top.sub("localization");

@@ -169,6 +169,12 @@ struct DeadReckoningConfig {
   double sigma_tilt_rad_per_sqrt_m = 0.001;       // roll and pitch, [0, 0.5]
   double no_wheels_sigma_translation_m_per_sqrt_s = 0.5;  // (0, 10]
   double no_wheels_sigma_rotation_rad_per_sqrt_s = 0.1;   // (0, 5]
+  // The slip model refined online (estimator/vision/slip_calibration.hpp): from stretches of
+  // refine_stretch_m where VO tracked while the wheels drove; the configured σ count as
+  // refine_prior_stretches such stretches. Variances stay within 1/16..16 of the configured.
+  bool refine_online = true;
+  double refine_stretch_m = 2.0;         // (0.5, 50]
+  double refine_prior_stretches = 10.0;  // [0, 10000]
 };
 
 // The keyframe rules of teach and repeat VO (estimator/vision/keyframe_rules.hpp), within the

@@ -30,6 +30,14 @@ vision::SlipModel slip_model(const DeadReckoningConfig& d) {
   return m;
 }
 
+vision::SlipCalibrationConfig slip_calibration(const DeadReckoningConfig& d) {
+  vision::SlipCalibrationConfig c;
+  c.enabled = d.refine_online;
+  c.stretch_m = d.refine_stretch_m;
+  c.prior_stretches = d.refine_prior_stretches;
+  return c;
+}
+
 // gnss.min_fix (one of the names the configuration accepts).
 msg::FixType fix_type(const std::string& name) {
   using msg::FixType;
@@ -48,6 +56,7 @@ TeachSessionConfig teach_session_config(const RelazyConfig& cfg) {
   tc.vo.features.max_features = cfg.camera.max_features;
   tc.vo.keyframes = keyframe_rules(cfg.map);
   tc.vo.dead_reckoning = slip_model(cfg.dead_reckoning);
+  tc.vo.slip_calibration = slip_calibration(cfg.dead_reckoning);
   return tc;
 }
 
@@ -62,6 +71,7 @@ RepeatSessionConfig repeat_session_config(const RelazyConfig& cfg) {
   rc.vo.features.max_features = cfg.camera.max_features;
   rc.vo.keyframes = keyframe_rules(cfg.map);
   rc.vo.dead_reckoning = slip_model(cfg.dead_reckoning);
+  rc.vo.slip_calibration = slip_calibration(cfg.dead_reckoning);
   rc.path_error.min_fix = fix_type(cfg.gnss.min_fix);
   rc.path_error.width_m = cfg.gnss.window_width_m;
   rc.path_error.window_model = cfg.gnss.window_model == "constant_velocity"

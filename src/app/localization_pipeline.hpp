@@ -92,6 +92,10 @@ class LocalizationPipeline {
   RepeatSession* repeat() { return repeat_.get(); }
   const TeachSession* teach() const { return teach_.get(); }
   const RepeatSession* repeat() const { return repeat_.get(); }
+  // The session's VO's slip model, as refined so far (localization thread only).
+  const vision::SlipCalibrator& slip_calibration() const {
+    return teach_ ? teach_->vo().slip_calibration() : repeat_->vo().slip_calibration();
+  }
 
  private:
   RunMode mode_;

@@ -245,6 +245,10 @@ struct Threads {
   // The frame budget (localization.frame_budget_ms): frames with a solve its deadline stopped,
   // those solves, and frames that ended after their deadline all the same.
   std::atomic<std::uint64_t> budget_frames_cut{0}, budget_solves_cut{0}, budget_overruns{0};
+  // The slip model refined online (dead_reckoning.refine_online): stretches used and the
+  // variance scales of the configured longitudinal, lateral and yaw slip.
+  std::atomic<std::uint32_t> slip_stretches{0};
+  std::atomic<double> slip_longitudinal{1.0}, slip_lateral{1.0}, slip_yaw{1.0};
   std::atomic<msg::MonoNs> heartbeat{0};      // localization loop alive
   std::atomic<msg::MonoNs> estimate_sent{0};  // when the last estimate went to the motor thread
   // The camera thread's: a frame's capture (the driver's stamp) -> read by it (the camera's own
@@ -762,6 +766,13 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
                                       std::memory_order_relaxed);
       }
       if (out.over_budget) t.budget_overruns.fetch_add(1, std::memory_order_relaxed);
+      if (const auto& slip = pipeline->slip_calibration();
+          slip.stretches() != t.slip_stretches.load(std::memory_order_relaxed)) {
+        t.slip_longitudinal.store(slip.scales().longitudinal, std::memory_order_relaxed);
+        t.slip_lateral.store(slip.scales().lateral, std::memory_order_relaxed);
+        t.slip_yaw.store(slip.scales().yaw, std::memory_order_relaxed);
+        t.slip_stretches.store(slip.stretches(), std::memory_order_relaxed);
+      }
       if (teach) {
         if (out.keyframe) {
           t.capture_to_vertex.record_ns(msg::mono_now_ns() - f.t_mono);
@@ -822,6 +833,12 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
           static_cast<unsigned long long>(t.budget_frames_cut.load()),
           static_cast<unsigned long long>(t.budget_solves_cut.load()),
           static_cast<unsigned long long>(t.budget_overruns.load()));
+    if (motor && cfg.dead_reckoning.refine_online)
+      std::printf(
+          "  slip model: refined from %u stretches of %.1f m that VO measured, variances x %.2f "
+          "longitudinal, x %.2f lateral, x %.2f yaw of the configured\n",
+          t.slip_stretches.load(), cfg.dead_reckoning.refine_stretch_m, t.slip_longitudinal.load(),
+          t.slip_lateral.load(), t.slip_yaw.load());
     if (motor)
       std::printf(
           "  wheel odometry: %llu frames with odometry of their time, %llu without (none within "
