@@ -76,6 +76,10 @@ map:
   # or it stopped for sigma) makes a keyframe this often so the GNSS fixes or the view it has can
   # localize it; the motion rules alone would never give one. 0: off.
   keyframe_standing_s: 1.0
+  # Repeat: a frame waits at most this long, in all, for teach vertices the map I/O thread has not
+  # read yet; a vertex still missing is a miss (counted, recorded) and the keyframe localizes
+  # against the cached ones. 0..50.
+  read_deadline_ms: 5
 dead_reckoning:
   # VO lost: wheel odometry with a slip model, sigma per sqrt(metre) and sqrt(radian turned),
   # zero growth at a standstill. Calibrate on the site's ground: drive 20-30 m lost (lens cap)

@@ -65,6 +65,10 @@ map:
   # or it stopped for sigma) makes a keyframe this often so the GNSS fixes or the view it has can
   # localize it; the motion rules alone would never give one. 0: off.
   keyframe_standing_s: 1.0
+  # Repeat: a frame waits at most this long, in all, for teach vertices the map I/O thread has not
+  # read yet; a vertex still missing is a miss (counted, recorded) and the keyframe localizes
+  # against the cached ones. 0..50.
+  read_deadline_ms: 5
 dead_reckoning:
   # VO lost (dark, blank wall): the motion is wheel odometry, its sigma grows per sqrt(metre)
   # driven and sqrt(radian) turned (independent slip per stretch of ground), not at a standstill.

@@ -9,6 +9,7 @@
 // edges T_ab from their vertices a to teach vertices b. Nothing is ever made globally consistent.
 #include <Eigen/Core>
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -49,6 +50,14 @@ struct Vertex {
   std::vector<Landmark> landmarks;
   std::vector<GnssPoint> gnss;
 };
+
+// A map read that missed its read deadline (estimator/map/vertex_cache.hpp): the `load`-th load
+// call of its frame (from 0), for vertex (run, index). At most kMaxMissesPerFrame are kept a frame.
+struct VertexMiss {
+  std::uint16_t load = 0;
+  std::uint32_t run = 0, index = 0;
+};
+inline constexpr std::size_t kMaxMissesPerFrame = 32;
 
 enum class EdgeKind : std::uint8_t { temporal = 0, spatial = 1 };
 const char* to_string(EdgeKind k);

@@ -4,11 +4,11 @@
 
 namespace relazy::map {
 
-bool StoreVertexLoader::load(VertexId id, CachedVertex& out, std::size_t max_landmarks,
-                             std::size_t max_gnss) {
-  if (!store_.load_vertex(id, out.vertex, max_landmarks, max_gnss)) return false;
+LoadStatus StoreVertexLoader::load(VertexId id, CachedVertex& out, std::size_t max_landmarks,
+                                   std::size_t max_gnss) {
+  if (!store_.load_vertex(id, out.vertex, max_landmarks, max_gnss)) return LoadStatus::failed;
   out.T_k_km1 = id.index > 0 ? store_.temporal_edge(id) : std::nullopt;
-  return true;
+  return LoadStatus::ok;
 }
 
 VertexCache::VertexCache(MapStore& store, std::size_t slots, std::size_t max_landmarks,
@@ -36,6 +36,39 @@ void VertexCache::reserve_slots() {
     s.v.vertex.landmarks.reserve(max_landmarks_);
     s.v.vertex.gnss.reserve(max_gnss_);
   }
+}
+
+void VertexCache::begin_frame() {
+  frame_loads_ = 0;
+  n_misses_ = 0;
+  replaying_ = armed_;
+  armed_ = false;
+  next_replay_ = 0;
+  loader_->begin_frame();
+}
+
+void VertexCache::arm_replay(std::span<const VertexMiss> misses) {
+  n_replay_ = std::min(misses.size(), replay_.size());
+  std::copy_n(misses.begin(), n_replay_, replay_.begin());
+  armed_ = true;
+}
+
+LoadStatus VertexCache::load(VertexId id, CachedVertex& out) {
+  const std::uint32_t ordinal = frame_loads_;
+  if (frame_loads_ < UINT16_MAX) ++frame_loads_;
+  // A frame that has had kMaxMissesPerFrame misses misses the rest of its loads (see the header).
+  bool miss = n_misses_ == misses_.size();
+  if (!miss && replaying_ && next_replay_ < n_replay_ && replay_[next_replay_].load == ordinal) {
+    miss = true;
+    ++next_replay_;
+  }
+  const LoadStatus st = miss ? LoadStatus::late : loader_->load(id, out, max_landmarks_, max_gnss_);
+  if (st == LoadStatus::late) {
+    ++total_misses_;
+    if (n_misses_ < misses_.size())
+      misses_[n_misses_++] = VertexMiss{static_cast<std::uint16_t>(ordinal), id.run, id.index};
+  }
+  return st;
 }
 
 std::size_t VertexCache::size() const {
@@ -88,7 +121,9 @@ bool VertexCache::prefetch(std::uint32_t run, std::uint32_t first, std::uint32_t
     }
     if (victim->used) ++evictions_;
     victim->used = false;
-    if (!loader_->load(id, victim->v, max_landmarks_, max_gnss_)) {
+    const LoadStatus st = load(id, victim->v);
+    if (st == LoadStatus::late) continue;  // a miss: left out of the window this time
+    if (st == LoadStatus::failed) {
       error_ = loader_->error();
       return false;
     }

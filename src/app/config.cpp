@@ -373,6 +373,7 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
     s.get_range("keyframe_min_rotation_deg", m.keyframe_min_rotation_deg, 3.0, 20.0, false);
     s.get_range("keyframe_max_rotation_deg", m.keyframe_max_rotation_deg, 3.0, 20.0, false);
     s.get_range("keyframe_standing_s", m.keyframe_standing_s, 0.0, 60.0, false);
+    s.get_range("read_deadline_ms", m.read_deadline_ms, 0.0, 50.0, false);
     if (m.keyframe_standing_s > 0.0 && m.keyframe_standing_s < 0.2)
       s.fail(s.at("keyframe_standing_s"), "keyframe_standing_s",
              "must be 0 (off) or at least 0.2 s (a keyframe costs a localization)");

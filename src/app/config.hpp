@@ -189,6 +189,10 @@ struct MapConfig {
   // Repeat: while not localized (dead reckoning or unsafe) and standing, a keyframe this often,
   // so the robot can localize before it moves (RepeatSessionConfig::standing_keyframe_s). 0: off.
   double keyframe_standing_s = 1.0;  // 0 or [0.2, 60]
+  // Repeat: the longest a frame waits, in all, for teach vertices the map I/O thread has not read
+  // yet; a read still missing then is a miss (counted, recorded for replay) and the keyframe
+  // localizes against the vertices that are cached (src/app/map_io_thread.hpp). 0: never wait.
+  double read_deadline_ms = 5.0;  // [0, 50] (a 50 ms stall makes the drives quick-stop)
 };
 
 // How a repeat localizes against the map (src/app/repeat_session.hpp). lazy is relazy; the others

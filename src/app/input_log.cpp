@@ -149,6 +149,8 @@ const char* to_string(RecordType t) {
       return "end";
     case RecordType::cuts:
       return "cuts";
+    case RecordType::misses:
+      return "misses";
   }
   return "unknown";
 }
@@ -250,6 +252,22 @@ std::size_t encode_cuts(std::uint32_t sequence, std::span<const solver::SolveCut
   for (const solver::SolveCut& c : cuts) {
     p.u16(c.solve);
     p.u16(c.iterations);
+  }
+  return p.ok ? p.n : 0;
+}
+
+std::size_t encode_misses(std::uint32_t sequence, std::span<const map::VertexMiss> misses,
+                          std::span<std::uint8_t> out) {
+  if (misses.empty() || misses.size() > kMaxMissesPerFrame) return 0;
+  Put p{out};
+  p.u32(sequence);
+  p.u16(static_cast<std::uint16_t>(misses.size()));
+  p.u16(0);
+  for (const map::VertexMiss& m : misses) {
+    p.u16(m.load);
+    p.u16(0);
+    p.u32(m.run);
+    p.u32(m.index);
   }
   return p.ok ? p.n : 0;
 }
@@ -443,8 +461,9 @@ bool InputLogReader::next(LogRecord& r) {
   if (len > kMaxPayload)
     fail(at, "record length " + std::to_string(len) + " exceeds the format's limit");
   if (type < static_cast<std::uint16_t>(RecordType::header) ||
-      type > static_cast<std::uint16_t>(RecordType::cuts) ||
-      (type == static_cast<std::uint16_t>(RecordType::cuts) && version_ < 2))
+      type > static_cast<std::uint16_t>(RecordType::misses) ||
+      (type == static_cast<std::uint16_t>(RecordType::cuts) && version_ < 2) ||
+      (type == static_cast<std::uint16_t>(RecordType::misses) && version_ < 3))
     fail(at, "unknown record type " + std::to_string(type));
   if (flags != 0) fail(at, "unknown record flags " + std::to_string(flags));
   if (remaining < kRecordOverheadBytes + len) return torn();
@@ -593,6 +612,29 @@ std::size_t decode_cuts(const InputLogReader& reader, const LogRecord& r, std::u
     cuts[i].solve = g.u16();
     cuts[i].iterations = g.u16();
     if (cuts[i].iterations == 0) reader.fail(r.offset, "a cut after 0 iterations");
+  }
+  return n;
+}
+
+std::size_t decode_misses(const InputLogReader& reader, const LogRecord& r,
+                          std::uint32_t* sequence,
+                          std::span<map::VertexMiss, kMaxMissesPerFrame> misses) {
+  if (r.payload.size() < 8)
+    reader.fail(r.offset, "misses record of " + std::to_string(r.payload.size()) + " bytes");
+  Get g{r.payload};
+  *sequence = g.u32();
+  const std::size_t n = g.u16();
+  const std::uint16_t zero = g.u16();
+  if (n == 0 || n > kMaxMissesPerFrame || zero != 0 || r.payload.size() != 8 + 12 * n)
+    reader.fail(r.offset, "misses record of " + std::to_string(r.payload.size()) +
+                              " bytes for " + std::to_string(n) + " misses");
+  for (std::size_t i = 0; i < n; ++i) {
+    misses[i].load = g.u16();
+    if (g.u16() != 0) reader.fail(r.offset, "misses record: nonzero padding");
+    misses[i].run = g.u32();
+    misses[i].index = g.u32();
+    if (i > 0 && misses[i].load <= misses[i - 1].load)
+      reader.fail(r.offset, "misses record: loads not in increasing order");
   }
   return n;
 }

@@ -4,11 +4,12 @@
 // (src/app/input_recorder.hpp); `relazy replay --log LOG` feeds it back through the same
 // estimator (src/app/replay.hpp).
 //
-// Wire format, version 2 (version 1, without the cuts record, is read too). Every integer little-endian, every double its IEEE-754 bits as a u64
+// Wire format, version 3 (versions 1, without the cuts and misses records, and 2, without the
+// misses record, are read too). Every integer little-endian, every double its IEEE-754 bits as a u64
 // (so replay sees bit-identical values), CRC-32 = IEEE 802.3 (zlib's crc32, check value
 // crc32("123456789") = 0xCBF43926).
 //
-//   file header, 16 bytes:  "RELAZYIN" (8 bytes) | u32 version = 2 | u32 reserved = 0
+//   file header, 16 bytes:  "RELAZYIN" (8 bytes) | u32 version = 3 | u32 reserved = 0
 //   then records, each 24 + L bytes:
 //     +0   u32 L             payload length (at most kMaxPayload)
 //     +4   u16 type          RecordType
@@ -46,6 +47,14 @@
 //   cuts      (9)  u32 frame sequence | u16 n (<= 16) | u16 0 | n x (u16 solve | u16 iterations)
 //                  the solves of that frame its deadline stopped (solver/budget.hpp), written
 //                  just before the frame record; a replay stops them at the same iteration
+//   misses    (10) u32 frame sequence | u16 n (1..32) | u16 0 |
+//                  n x (u16 load | u16 0 | u32 run | u32 index)   (version 3)
+//                  the map reads of that frame that missed their read deadline (repeat:
+//                  map.read_deadline_ms; estimator/map/vertex_cache.hpp): the load-th load of
+//                  the frame, for vertex (run, index), in load order; written just before the
+//                  frame record; a replay fails the same loads of the same frame
+//                  e.g. frame 7, its 3rd load (vertex 0/12) late: 07 00 00 00 01 00 00 00
+//                  02 00 00 00 00 00 00 00 0c 00 00 00
 //
 // Reading: a record cut short at the end of the file (a crash while writing), or a tail of zero
 // bytes (a power cut after the file grew but before its data landed), is a torn tail: reading
@@ -59,6 +68,7 @@
 #include <string>
 #include <vector>
 
+#include "estimator/map/map_types.hpp"
 #include "estimator/solver/budget.hpp"
 #include "src/msg/gnss_fix.hpp"
 #include "src/msg/localization_estimate.hpp"
@@ -72,7 +82,7 @@ struct InputLogError : std::runtime_error {
 };
 
 inline constexpr char kInputLogMagic[8] = {'R', 'E', 'L', 'A', 'Z', 'Y', 'I', 'N'};
-inline constexpr std::uint32_t kInputLogVersion = 2;
+inline constexpr std::uint32_t kInputLogVersion = 3;
 inline constexpr std::uint32_t kInputLogOldestVersion = 1;
 inline constexpr std::size_t kFileHeaderBytes = 16;
 inline constexpr std::size_t kRecordHeaderBytes = 20;  // including header_crc
@@ -89,6 +99,7 @@ enum class RecordType : std::uint16_t {
   gap = 7,
   end = 8,
   cuts = 9,
+  misses = 10,
 };
 const char* to_string(RecordType t);
 
@@ -126,8 +137,11 @@ inline constexpr std::size_t kEstimatePayloadBytes = 10 + 8 * (16 + 36);
 inline constexpr std::size_t kVertexPayloadBytes = 13 + 8 * (16 + 36);
 inline constexpr std::size_t kMaxCutsPerFrame = solver::FrameBudget::kMaxCuts;
 inline constexpr std::size_t kCutsPayloadMaxBytes = 8 + 4 * kMaxCutsPerFrame;
+inline constexpr std::size_t kMaxMissesPerFrame = map::kMaxMissesPerFrame;
+inline constexpr std::size_t kMissesPayloadMaxBytes = 8 + 12 * kMaxMissesPerFrame;
 inline constexpr std::size_t kLargestSmallPayload = kVertexPayloadBytes;
 static_assert(kCutsPayloadMaxBytes <= kLargestSmallPayload);
+static_assert(kMissesPayloadMaxBytes <= kLargestSmallPayload);
 
 // Encoders write into `out` (which must be large enough: the k*PayloadBytes above) and return the
 // payload length. They never allocate: the recorder calls them on the localization thread.
@@ -139,6 +153,9 @@ std::size_t encode_frame_prefix(const FrameHeader& f, std::span<std::uint8_t> ou
 std::size_t encode_gap(std::uint64_t dropped, std::span<std::uint8_t> out);
 std::size_t encode_cuts(std::uint32_t sequence, std::span<const solver::SolveCut> cuts,
                         std::span<std::uint8_t> out);
+// 0 (nothing written) for no misses or more than kMaxMissesPerFrame.
+std::size_t encode_misses(std::uint32_t sequence, std::span<const map::VertexMiss> misses,
+                          std::span<std::uint8_t> out);
 std::size_t encode_end(std::uint64_t written, std::uint64_t dropped, std::span<std::uint8_t> out);
 std::vector<std::uint8_t> encode_header(const LogHeader& h);  // start-up only: allocates
 
@@ -219,6 +236,11 @@ std::uint64_t decode_gap(const InputLogReader& reader, const LogRecord& r);
 // The frame's sequence; its cuts (at most kMaxCutsPerFrame) into `cuts`, their count returned.
 std::size_t decode_cuts(const InputLogReader& reader, const LogRecord& r, std::uint32_t* sequence,
                         std::span<solver::SolveCut, kMaxCutsPerFrame> cuts);
+// The frame's sequence; its misses (1..kMaxMissesPerFrame, loads increasing) into `misses`,
+// their count returned.
+std::size_t decode_misses(const InputLogReader& reader, const LogRecord& r,
+                          std::uint32_t* sequence,
+                          std::span<map::VertexMiss, kMaxMissesPerFrame> misses);
 void decode_end(const InputLogReader& reader, const LogRecord& r, std::uint64_t* written,
                 std::uint64_t* dropped);
 

@@ -181,6 +181,13 @@ bool InputRecorder::record_vertex(msg::MonoNs t_mono, const VertexRecord& v) {
                       [&](std::span<std::uint8_t> out) { return encode_vertex(v, out); });
 }
 
+bool InputRecorder::record_misses(const msg::StereoFrame& frame,
+                                  std::span<const map::VertexMiss> misses) {
+  return record_small(RecordType::misses, frame.t_mono, [&](std::span<std::uint8_t> out) {
+    return encode_misses(frame.sequence, misses, out);
+  });
+}
+
 bool InputRecorder::record_cuts(const msg::StereoFrame& frame,
                                 std::span<const solver::SolveCut> cuts) {
   return record_small(RecordType::cuts, frame.t_mono, [&](std::span<std::uint8_t> out) {

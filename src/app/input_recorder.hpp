@@ -80,6 +80,9 @@ class InputRecorder {
   bool record_vertex(msg::MonoNs t_mono, const VertexRecord& vertex);
   // The solves the frame's deadline stopped (before that frame's record_frame).
   bool record_cuts(const msg::StereoFrame& frame, std::span<const solver::SolveCut> cuts);
+  // The map reads of the frame that missed their read deadline (before that frame's
+  // record_frame).
+  bool record_misses(const msg::StereoFrame& frame, std::span<const map::VertexMiss> misses);
 
   const InputRecorderStats& stats() const { return stats_; }
   const std::string& path() const { return config_.path; }

@@ -128,6 +128,14 @@ void LocalizationPipeline::replay_cuts(std::uint32_t sequence,
   have_replay_cuts_ = true;
 }
 
+void LocalizationPipeline::replay_misses(std::uint32_t sequence,
+                                         std::span<const map::VertexMiss> misses) {
+  if (!repeat_) return;
+  repeat_->replay_map_misses(misses);
+  replay_misses_sequence_ = sequence;
+  have_replay_misses_ = true;
+}
+
 void LocalizationPipeline::add_gnss(const msg::GnssFix& fix) {
   if (recorder_) recorder_->record_gnss(fix);
   const double t_s = msg::ns_to_s(fix.t_mono);
@@ -142,6 +150,10 @@ FrameOutcome LocalizationPipeline::process(const msg::StereoFrame& frame, const 
   // budget_ already holds the recorded cuts when replay_cuts() named this frame.
   const bool replayed = have_replay_cuts_ && replay_sequence_ == frame.sequence;
   have_replay_cuts_ = false;
+  // The repeat session holds replayed misses for this frame, or for one that was not processed.
+  if (have_replay_misses_ && replay_misses_sequence_ != frame.sequence)
+    repeat_->cancel_replay_map_misses();
+  have_replay_misses_ = false;
   if (!replayed) {
     if (budget_ns_ > 0)
       budget_.begin_live(msg::mono_now_ns() + budget_ns_);
@@ -149,11 +161,14 @@ FrameOutcome LocalizationPipeline::process(const msg::StereoFrame& frame, const 
       budget_.begin_off();
   }
   // Recorded once the frame is processed, when its cuts are known; in the order consumed, since
-  // nothing else is consumed meanwhile: wheel prior, cuts, frame, then its vertex or estimate.
+  // nothing else is consumed meanwhile: wheel prior, cuts, misses, frame, then its vertex or
+  // estimate.
   auto record_inputs = [&] {
     if (!recorder_) return;
     if (wheel) recorder_->record_wheel(*wheel);
     if (budget_.live() && !budget_.cuts().empty()) recorder_->record_cuts(frame, budget_.cuts());
+    if (repeat_ && !repeat_->frame_map_misses().empty())
+      recorder_->record_misses(frame, repeat_->frame_map_misses());
     recorder_->record_frame(frame, left, right);
   };
   vision::StereoInput in;
@@ -181,6 +196,7 @@ FrameOutcome LocalizationPipeline::process(const msg::StereoFrame& frame, const 
     }
   } else {
     out.estimate = repeat_->process(in, &out.keyframe, &report_);
+    out.map_misses = static_cast<int>(repeat_->frame_map_misses().size());
     record_inputs();
     if (out.keyframe) {
       out.vision_inliers = report_.localization.vision_inliers;

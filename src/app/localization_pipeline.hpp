@@ -54,6 +54,9 @@ struct FrameOutcome {
   // ended after its deadline all the same.
   int solves_cut = 0;
   bool over_budget = false;
+  // Repeat: map reads of this frame that missed map.read_deadline_ms (recorded as a misses
+  // record; the keyframe localized against the vertices that were cached).
+  int map_misses = 0;
 };
 
 class LocalizationPipeline {
@@ -80,6 +83,9 @@ class LocalizationPipeline {
   // Replay: the recorded frame with this sequence number stops its solves where the cuts say
   // (the next frame processed, if it is that frame; otherwise they are dropped).
   void replay_cuts(std::uint32_t sequence, std::span<const solver::SolveCut> cuts);
+  // Replay: the recorded frame with this sequence number misses the map reads the record names
+  // (the next frame processed, if it is that frame; otherwise they are dropped). Repeat only.
+  void replay_misses(std::uint32_t sequence, std::span<const map::VertexMiss> misses);
 
   void add_gnss(const msg::GnssFix& fix);
   // One frame: `frame` gives its times (t_mono is the estimator's clock), `left`/`right` its
@@ -107,6 +113,8 @@ class LocalizationPipeline {
   std::int64_t budget_ns_ = 0;
   std::uint32_t replay_sequence_ = 0;  // the frame budget_ holds replayed cuts for
   bool have_replay_cuts_ = false;
+  std::uint32_t replay_misses_sequence_ = 0;  // the frame the repeat session holds misses for
+  bool have_replay_misses_ = false;
   KeyframeReport report_;  // repeat: the last keyframe's details (FrameOutcome's diagnostics)  //
                            // repeat: frozen camera, VO vs wheels (estimate.health)
 };

@@ -13,9 +13,23 @@
 namespace relazy::app {
 
 MapIoThread::MapIoThread(const MapIoConfig& config) : config_(config) {
+  store_ = std::make_unique<map::MapStore>(config_.path, map::MapStore::Mode::read_only);
+  store_loader_.emplace(*store_);
+  source_ = &*store_loader_;
+  init();
+}
+
+MapIoThread::MapIoThread(const MapIoConfig& config, map::VertexLoader& source)
+    : config_(config), source_(&source) {
+  init();
+}
+
+void MapIoThread::init() {
   if (config_.slots < 2 || config_.slots > kMaxSlots)
     throw std::invalid_argument("map I/O: slots must be 2.." + std::to_string(kMaxSlots));
-  store_ = std::make_unique<map::MapStore>(config_.path, map::MapStore::Mode::read_only);
+  if (!(config_.read_deadline_ms >= 0.0 && config_.read_deadline_ms <= 1000.0))
+    throw std::invalid_argument("map I/O: read_deadline_ms must be 0..1000");
+  error_.reserve(256);  // the reasons are formatted into it without allocating
   pool_.resize(config_.slots);
   for (Slot& s : pool_) {
     s.v.vertex.landmarks.reserve(config_.max_landmarks);
@@ -56,13 +70,12 @@ void MapIoThread::run_io() {
     }
     Slot& s = pool_[static_cast<std::size_t>(slot)];
     const map::VertexId id{r.run, r.index};
-    bool ok = store_->load_vertex(id, s.v.vertex, config_.max_landmarks, config_.max_gnss);
-    if (ok) {
-      s.v.T_k_km1 = id.index > 0 ? store_->temporal_edge(id) : std::nullopt;
+    const bool ok = source_->load(id, s.v, config_.max_landmarks, config_.max_gnss) ==
+                    map::LoadStatus::ok;
+    if (ok)
       s.error[0] = '\0';
-    } else {
-      std::snprintf(s.error.data(), s.error.size(), "%s", store_->last_error().c_str());
-    }
+    else
+      std::snprintf(s.error.data(), s.error.size(), "%s", source_->error().c_str());
     stats_.reads.fetch_add(1, std::memory_order_relaxed);
     done_.push(Done{slot, r.run, r.index, ok});
   }
@@ -70,7 +83,7 @@ void MapIoThread::run_io() {
 
 std::uint32_t MapIoThread::vertex_count(std::uint32_t run) const {
   // The store is read-only: its per-run counts are fixed at open, safe to read from here.
-  return store_->vertex_count(run);
+  return source_->vertex_count(run);
 }
 
 bool MapIoThread::wanted(map::VertexId id) const {
@@ -135,11 +148,26 @@ void MapIoThread::expect(std::uint32_t run, std::uint32_t first, std::uint32_t h
   }
 }
 
-bool MapIoThread::load(map::VertexId id, map::CachedVertex& out, std::size_t max_landmarks,
-                       std::size_t max_gnss) {
+void MapIoThread::begin_frame() {
+  in_frame_ = true;
+  wait_left_ns_ = static_cast<std::int64_t>(config_.read_deadline_ms * 1e6);
+}
+
+namespace {
+// error_ = the formatted text, within its reserved capacity (no allocation).
+template <class... A>
+void set_error(std::string& error, const char* fmt, A... a) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, fmt, a...);
+  error.assign(buf);
+}
+}  // namespace
+
+map::LoadStatus MapIoThread::load(map::VertexId id, map::CachedVertex& out,
+                                  std::size_t max_landmarks, std::size_t max_gnss) {
   if (!running_.load(std::memory_order_relaxed)) {
     error_ = "map I/O thread not running";
-    return false;
+    return map::LoadStatus::failed;
   }
   drain();
   int e = find_entry(id);
@@ -151,29 +179,49 @@ bool MapIoThread::load(map::VertexId id, map::CachedVertex& out, std::size_t max
         give_back(i);
       }
     if (!request(id)) {
+      // Every slot waits for a read: in a frame that is a miss like any other (the reads go on).
+      if (in_frame_) {
+        stats_.misses.fetch_add(1, std::memory_order_relaxed);
+        return map::LoadStatus::late;
+      }
       error_ = "map I/O: every slot is waiting for a read";
-      return false;
+      return map::LoadStatus::failed;
     }
     e = n_entries_ - 1;
   }
   if (entries_[static_cast<std::size_t>(e)].slot < 0) {
     stats_.waits.fetch_add(1, std::memory_order_relaxed);
     const msg::MonoNs t0 = msg::mono_now_ns();
-    const auto timeout_ns = static_cast<std::int64_t>(config_.wait_timeout_s * 1e9);
+    // In a frame: what is left of its read deadline; at start-up: wait_timeout_s.
+    const std::int64_t limit_ns =
+        in_frame_ ? wait_left_ns_ : static_cast<std::int64_t>(config_.wait_timeout_s * 1e9);
+    bool arrived = false;
     while (true) {
-      std::this_thread::sleep_for(std::chrono::microseconds(50));
       collect();  // not drain(): nothing is dropped while we wait
       e = find_entry(id);
-      if (entries_[static_cast<std::size_t>(e)].slot >= 0) break;
-      if (msg::mono_now_ns() - t0 > timeout_ns) {
-        error_ = "map I/O: vertex " + std::to_string(id.run) + "/" + std::to_string(id.index) +
-                 " not read within " + std::to_string(config_.wait_timeout_s) + " s";
-        return false;
+      if (entries_[static_cast<std::size_t>(e)].slot >= 0) {
+        arrived = true;
+        break;
       }
+      const std::int64_t waited = msg::mono_now_ns() - t0;
+      if (waited >= limit_ns) break;
+      // Poll in steps of at most 50 us, never past the limit.
+      std::this_thread::sleep_for(
+          std::chrono::nanoseconds(std::min<std::int64_t>(50'000, limit_ns - waited)));
     }
     const std::int64_t waited = msg::mono_now_ns() - t0;
+    if (in_frame_) wait_left_ns_ = std::max<std::int64_t>(0, wait_left_ns_ - waited);
     std::int64_t prev = stats_.max_wait_ns.load(std::memory_order_relaxed);
     while (waited > prev && !stats_.max_wait_ns.compare_exchange_weak(prev, waited)) {
+    }
+    if (!arrived) {
+      if (in_frame_) {  // a miss: the request stays in flight for a later frame
+        stats_.misses.fetch_add(1, std::memory_order_relaxed);
+        return map::LoadStatus::late;
+      }
+      set_error(error_, "map I/O: vertex %u/%u not read within %.3f s", id.run, id.index,
+                config_.wait_timeout_s);
+      return map::LoadStatus::failed;
     }
   }
   const Entry en = entries_[static_cast<std::size_t>(e)];
@@ -183,9 +231,8 @@ bool MapIoThread::load(map::VertexId id, map::CachedVertex& out, std::size_t max
     error_.assign(s.error.data());
   } else if (s.v.vertex.landmarks.size() > max_landmarks || s.v.vertex.gnss.size() > max_gnss) {
     ok = false;
-    error_ = "vertex " + std::to_string(id.index) + " has " +
-             std::to_string(s.v.vertex.landmarks.size()) + " landmarks; the cache slots hold " +
-             std::to_string(max_landmarks);
+    set_error(error_, "vertex %u has %zu landmarks; the cache slots hold %zu", id.index,
+              s.v.vertex.landmarks.size(), max_landmarks);
   } else {
     // Element-wise copies into out's reserved vectors: no allocation.
     out.vertex.id = s.v.vertex.id;
@@ -197,7 +244,7 @@ bool MapIoThread::load(map::VertexId id, map::CachedVertex& out, std::size_t max
     stats_.taken.fetch_add(1, std::memory_order_relaxed);
   }
   give_back(e);
-  return ok;
+  return ok ? map::LoadStatus::ok : map::LoadStatus::failed;
 }
 
 }  // namespace relazy::app

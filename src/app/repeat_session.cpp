@@ -355,12 +355,22 @@ void RepeatSession::build_teach_window(std::uint32_t m, double* t_m) {
   int nv = 0, np = 0, pose_from = 0, m_index = -1;
   double s = 0.0, s_m = 0.0;
   lie::Mat4 T_first_k = lie::Mat4::Identity();  // T_{first',k}, first' = pose_from's vertex
+  bool linked = false;  // vertex k-1 is in the window: k's edge continues it
   for (std::uint32_t k = first; k <= last; ++k) {
     const map::CachedVertex* v = cache_.find({run_, k});
-    if (!v) break;
-    if (k > first && v->T_k_km1) s += v->T_k_km1->T.topRightCorner<3, 1>().norm();
+    if (!v) {
+      // Not in the cache (its read missed the deadline): past m the window ends here; before m
+      // nothing earlier relates to m any more, so the window starts again after it.
+      if (m_index >= 0 || k == m) break;
+      nv = np = pose_from = 0;
+      s = 0.0;
+      T_first_k.setIdentity();
+      linked = false;
+      continue;
+    }
+    if (linked && v->T_k_km1) s += v->T_k_km1->T.topRightCorner<3, 1>().norm();
     teach_edge_cov_[static_cast<std::size_t>(nv)].setZero();
-    if (k > first) {
+    if (linked) {
       if (v->T_k_km1) {
         const lie::TransformWithCovariance e = to_vehicle(*v->T_k_km1, T_vc_, T_cv_, Ad_vc_);
         T_first_k = T_first_k * lie::se3_inverse(e.T);
@@ -377,6 +387,7 @@ void RepeatSession::build_teach_window(std::uint32_t m, double* t_m) {
       *t_m = v->vertex.t_s;
       m_index = nv;
     }
+    linked = true;
     vertex_t_[static_cast<std::size_t>(nv)] = v->vertex.t_s;
     vertex_s_[static_cast<std::size_t>(nv)] = s;
     teach_poses_[static_cast<std::size_t>(nv)] = {v->vertex.t_s, T_first_k};
@@ -386,6 +397,11 @@ void RepeatSession::build_teach_window(std::uint32_t m, double* t_m) {
       teach_points_[static_cast<std::size_t>(np++)] =
           gnss::GnssPoint{g.t_s, g.x_m, g.y_m, g.sigma_m, g.fix, 0.0};
     }
+  }
+  if (m_index < 0) {  // m itself is not in the cache: no teach window, so no GNSS term
+    teach_window_.clear();
+    n_teach_poses_ = 0;
+    return;
   }
   std::span<gnss::GnssPoint> pts(teach_points_.data(), static_cast<std::size_t>(np));
   gnss::assign_path_distance(pts, {vertex_t_.data(), static_cast<std::size_t>(nv)},
@@ -575,6 +591,7 @@ msg::LocalizationEstimate RepeatSession::process(const vision::StereoInput& in, 
                                                  KeyframeReport* report) {
   KeyframeReport local;
   KeyframeReport& rep = report ? *report : local;
+  cache_.begin_frame();  // this frame's map reads: its read deadline, its misses
   const vision::VoResult r = vo_->process(in);
   rep.vo = r;
   last_vo_status_ = r.status;

@@ -192,6 +192,18 @@ class RepeatSession {
   // liberal as the GNSS term's defaults (m, rad).
   static constexpr double kGlobalFilterZSigma = 1.0, kGlobalFilterTiltSigma = 0.1745;
 
+  // Map reads that missed the loader's read deadline (map.read_deadline_ms, VertexCache): this
+  // frame's (after process(), for the input log) and all so far. A missed vertex is left out of
+  // the window: the landmarks of the others are matched, the chain stays at the vertex it has
+  // while the next is missing, the GNSS teach window stops at (or starts after) the gap, and with
+  // m itself missing there is neither vision nor a GNSS term — the keyframe is then
+  // dead-reckoned, as any keyframe that finds nothing to localize against.
+  std::span<const map::VertexMiss> frame_map_misses() const { return cache_.frame_misses(); }
+  std::uint64_t map_misses() const { return cache_.misses(); }
+  // Replay: the next process() misses the loads these recorded misses name (VertexCache).
+  void replay_map_misses(std::span<const map::VertexMiss> misses) { cache_.arm_replay(misses); }
+  void cancel_replay_map_misses() { cache_.disarm_replay(); }
+
   // Every solve of a frame (VO and localizer) is the frame's (solver/budget.hpp); not owned.
   void set_budget(solver::FrameBudget* b) {
     vo_->set_budget(b);

@@ -178,6 +178,15 @@ void replay_log(const ReplayOptions& o, ReplayReport& rep) {
         rep.solves_cut += n;
         break;
       }
+      case RecordType::misses: {
+        if (rep.mode != RunMode::repeat) reader.fail(r.offset, "a misses record in a teach log");
+        std::array<map::VertexMiss, kMaxMissesPerFrame> misses{};
+        std::uint32_t sequence = 0;
+        const std::size_t n = decode_misses(reader, r, &sequence, misses);
+        pipeline.replay_misses(sequence, {misses.data(), n});
+        rep.map_misses += n;
+        break;
+      }
       case RecordType::gap:
         ++rep.gaps;
         rep.dropped += decode_gap(reader, r);
@@ -243,6 +252,9 @@ void print_replay_report(const ReplayOptions& o, const ReplayReport& rep, std::F
     std::fprintf(out,
                  "  %llu solves stopped where the recorded run's frame deadline stopped them\n",
                  static_cast<unsigned long long>(rep.solves_cut));
+  if (rep.map_misses)
+    std::fprintf(out, "  %llu map reads missed where the recorded run's read deadline missed them\n",
+                 static_cast<unsigned long long>(rep.map_misses));
   if (!rep.clean_end)
     std::fprintf(
         out, "  no end record (the run did not stop cleanly); torn tail of %llu bytes ignored\n",

@@ -39,6 +39,7 @@ struct ReplayReport {
   std::uint64_t first_difference_offset = 0;  // of the recorded record; 0: none
   std::uint64_t gaps = 0, dropped = 0;        // gap records and the inputs they stand for
   std::uint64_t solves_cut = 0;  // solves the recorded run's frame deadlines stopped (cuts)
+  std::uint64_t map_misses = 0;  // map reads the recorded run's read deadline missed (misses)
   bool clean_end = false;                     // the log ends with its end record
   std::uint64_t torn_bytes = 0;               // torn tail ignored
   double seconds = 0.0;                       // wall time of the replay loop

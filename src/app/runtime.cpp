@@ -522,6 +522,7 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
       mc.max_landmarks = rc.max_landmarks;
       mc.max_gnss = rc.max_gnss_per_vertex;
       mc.slots = std::min(MapIoThread::kMaxSlots, 2 * rc.teach_window_vertices + 4);
+      mc.read_deadline_ms = cfg.map.read_deadline_ms;
       map_io = std::make_unique<MapIoThread>(mc);
       map_io->start();
     }
@@ -867,11 +868,12 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
       const MapIoStats& ms = map_io->stats();
       std::printf(
           "  map I/O: %llu vertices read ahead, %llu taken, %llu discarded, %llu waits "
-          "(longest %.1f ms)\n",
+          "(longest %.1f ms), %llu missed the %.0f ms read deadline\n",
           static_cast<unsigned long long>(ms.reads.load()),
           static_cast<unsigned long long>(ms.taken.load()),
           static_cast<unsigned long long>(ms.discarded.load()),
-          static_cast<unsigned long long>(ms.waits.load()), ms.max_wait_ns.load() * 1e-6);
+          static_cast<unsigned long long>(ms.waits.load()), ms.max_wait_ns.load() * 1e-6,
+          static_cast<unsigned long long>(ms.misses.load()), cfg.map.read_deadline_ms);
     }
     if (gnss) {
       std::printf("  gnss: %llu fixes, %llu dropped, %llu disconnects, %llu opens\n",

@@ -107,6 +107,13 @@ inline int input_log_fuzz_one(const std::uint8_t* data, std::size_t size) {
             if (app::decode_cuts(reader, r, &sequence, cuts) > cuts.size()) std::abort();
             break;
           }
+          case app::RecordType::misses: {
+            std::array<map::VertexMiss, app::kMaxMissesPerFrame> misses{};
+            std::uint32_t sequence = 0;
+            const std::size_t n = app::decode_misses(reader, r, &sequence, misses);
+            if (n == 0 || n > misses.size()) std::abort();
+            break;
+          }
           case app::RecordType::end: {
             std::uint64_t written = 0, dropped = 0;
             app::decode_end(reader, r, &written, &dropped);
@@ -162,8 +169,11 @@ inline Seeds input_log_seeds(const SeedContext&) {
     w.append(app::RecordType::vertex, 6, std::span(buf.data(), app::encode_vertex(v, buf)));
     const solver::SolveCut cuts[] = {{0, 2}, {3, 1}};
     w.append(app::RecordType::cuts, 7, std::span(buf.data(), app::encode_cuts(9, cuts, buf)));
+    const map::VertexMiss misses[] = {{2, 0, 12}, {5, 0, 14}};
+    w.append(app::RecordType::misses, 7,
+             std::span(buf.data(), app::encode_misses(9, misses, buf)));
     w.append(app::RecordType::gap, 7, std::span(buf.data(), app::encode_gap(3, buf)));
-    w.append(app::RecordType::end, 8, std::span(buf.data(), app::encode_end(9, 3, buf)));
+    w.append(app::RecordType::end, 8, std::span(buf.data(), app::encode_end(10, 3, buf)));
   }
   const std::vector<std::uint8_t> log = read_file_bytes(path);
   Seeds out;

@@ -336,6 +336,18 @@ TEST(Config, StandingKeyframeIntervalReachesTheRepeatAndIsRangeChecked) {
                "keyframe costs a localization)");
 }
 
+TEST(Config, MapReadDeadlineIsRangeChecked) {
+  EXPECT_DOUBLE_EQ(parse_config("", "e.yaml").map.read_deadline_ms, 5.0);
+  EXPECT_DOUBLE_EQ(parse_config("map:\n  read_deadline_ms: 0\n", "r.yaml").map.read_deadline_ms,
+                   0.0);
+  EXPECT_DOUBLE_EQ(parse_config("map:\n  read_deadline_ms: 12.5\n", "r.yaml").map.read_deadline_ms,
+                   12.5);
+  expect_error("map:\n  read_deadline_ms: 60\n",
+               "robot.yaml:2: map.read_deadline_ms: must be 0..50");
+  expect_error("map:\n  read_deadline_ms: -1\n",
+               "robot.yaml:2: map.read_deadline_ms: must be 0..50");
+}
+
 TEST(Config, MinFixAndKeyframeRulesReachTheSessions) {
   // Before: gnss.min_fix and map.keyframe_* were accepted and never used.
   const RelazyConfig c = parse_config(

@@ -127,7 +127,7 @@ TEST(InputLog, WheelRecordBytesMatchTheWorkedExample) {
     ASSERT_EQ(encode_wheel(o, buf), kWheelPayloadBytes);
     ASSERT_TRUE(w.append(RecordType::wheel, 1'000'000'000, buf));
   }
-  std::vector<std::uint8_t> want = {'R', 'E', 'L', 'A', 'Z', 'Y', 'I', 'N', 2, 0, 0, 0, 0, 0, 0, 0};
+  std::vector<std::uint8_t> want = {'R', 'E', 'L', 'A', 'Z', 'Y', 'I', 'N', 3, 0, 0, 0, 0, 0, 0, 0};
   const std::size_t rec = want.size();
   put_le(want, 33, 4);  // payload length
   put_le(want, 4, 2);   // type wheel
@@ -178,6 +178,8 @@ std::vector<std::uint64_t> write_every_type(const std::string& path,
   add(RecordType::vertex, 4'000'000'000, {buf, encode_vertex(v, buf)});
   const solver::SolveCut cuts[] = {{0, 3}, {2, 1}};
   add(RecordType::cuts, 4'050'000'000, {buf, encode_cuts(42, cuts, buf)});
+  const map::VertexMiss misses[] = {{2, 0, 12}, {7, 1, 70000}};
+  add(RecordType::misses, 4'050'000'000, {buf, encode_misses(42, misses, buf)});
   add(RecordType::gap, 4'100'000'000, {buf, encode_gap(5, buf)});
   add(RecordType::end, 4'200'000'000, {buf, encode_end(8, 5, buf)});
   offsets.push_back(w.bytes());  // end of file
@@ -273,6 +275,27 @@ TEST(InputLog, EveryRecordTypeRoundTripsBitForBit) {
         EXPECT_EQ(rec.payload.size(), 16u) << "u32 sequence, u16 n, u16 0, 2 x (u16, u16)";
         break;
       }
+      case RecordType::misses: {
+        std::array<map::VertexMiss, kMaxMissesPerFrame> m{};
+        std::uint32_t seq = 0;
+        ASSERT_EQ(decode_misses(r, rec, &seq, m), 2u);
+        EXPECT_EQ(seq, 42u);
+        EXPECT_EQ(m[0].load, 2);
+        EXPECT_EQ(m[0].run, 0u);
+        EXPECT_EQ(m[0].index, 12u);
+        EXPECT_EQ(m[1].load, 7);
+        EXPECT_EQ(m[1].run, 1u);
+        EXPECT_EQ(m[1].index, 70000u);
+        // The header's worked example: frame 7, its 3rd load (vertex 0/12) late.
+        std::uint8_t one[kMissesPayloadMaxBytes];
+        const map::VertexMiss example[] = {{2, 0, 12}};
+        const std::uint8_t expect[] = {7, 0, 0, 0, 1, 0, 0, 0, 2, 0, 0, 0,
+                                       0, 0, 0, 0, 12, 0, 0, 0};
+        ASSERT_EQ(encode_misses(7, example, one), sizeof expect);
+        EXPECT_EQ(std::memcmp(one, expect, sizeof expect), 0);
+        EXPECT_EQ(rec.payload.size(), 32u) << "u32 sequence, u16 n, u16 0, 2 x 12 bytes";
+        break;
+      }
       case RecordType::end: {
         std::uint64_t w = 0, d = 0;
         decode_end(r, rec, &w, &d);
@@ -282,7 +305,7 @@ TEST(InputLog, EveryRecordTypeRoundTripsBitForBit) {
       }
     }
   }
-  EXPECT_EQ(types.size(), 9u);
+  EXPECT_EQ(types.size(), 10u);
   EXPECT_EQ(r.torn_bytes(), 0u);
   // A decoder given the wrong record type or size names the offset.
   InputLogReader r2(path);
@@ -316,10 +339,54 @@ TEST(InputLog, AVersion1LogIsReadAndACutsRecordInItIsRefused) {
     EXPECT_NE(std::string(e.what()).find("unknown record type 9"), std::string::npos) << e.what();
   }
   EXPECT_EQ(n, 6u) << "header, gnss, wheel, frame, estimate, vertex";
-  bytes[8] = 3;
+  bytes[8] = 4;
   write_bytes(path, bytes);
   EXPECT_THROW(InputLogReader{path}, InputLogError) << "a version from the future";
   (void)offsets;
+}
+
+// Version 2 logs (before the misses record) are still read; a misses record in one is not theirs.
+TEST(InputLog, AVersion2LogIsReadAndAMissesRecordInItIsRefused) {
+  const std::string path = temp_path("v2.rlog");
+  std::vector<std::uint8_t> l, r;
+  write_every_type(path, &l, &r);
+  auto bytes = read_bytes(path);
+  bytes[8] = 2;
+  write_bytes(path, bytes);
+  InputLogReader rd(path);
+  EXPECT_EQ(rd.version(), 2u);
+  LogRecord rec;
+  std::size_t n = 0;
+  try {
+    while (rd.next(rec)) ++n;
+    ADD_FAILURE() << "read a misses record in a version 2 log";
+  } catch (const InputLogError& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown record type 10"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(n, 7u) << "header, gnss, wheel, frame, estimate, vertex, cuts";
+}
+
+TEST(InputLog, AMissesRecordOutOfOrderOrEmptyIsRefused) {
+  std::uint8_t buf[kMissesPayloadMaxBytes];
+  EXPECT_EQ(encode_misses(1, {}, buf), 0u) << "no misses, no record";
+  const map::VertexMiss backwards[] = {{5, 0, 1}, {5, 0, 2}};
+  const std::string path = temp_path("misses-bad.rlog");
+  {
+    InputLogWriter w(path);
+    ASSERT_TRUE(w.append(RecordType::misses, 1, {buf, encode_misses(3, backwards, buf)}));
+  }
+  InputLogReader rd(path);
+  LogRecord rec;
+  ASSERT_TRUE(rd.next(rec));
+  std::array<map::VertexMiss, kMaxMissesPerFrame> m{};
+  std::uint32_t seq = 0;
+  try {
+    decode_misses(rd, rec, &seq, m);
+    ADD_FAILURE() << "decoded two misses of the same load";
+  } catch (const InputLogError& e) {
+    EXPECT_NE(std::string(e.what()).find("increasing"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("offset 16"), std::string::npos) << e.what();
+  }
 }
 
 TEST(InputLog, TornTailIsIgnoredAndMeasured) {
@@ -338,7 +405,7 @@ TEST(InputLog, TornTailIsIgnoredAndMeasured) {
     LogRecord rec;
     std::size_t n = 0;
     while (rd.next(rec)) ++n;
-    const std::size_t whole = cut > last ? 8u : 3u;
+    const std::size_t whole = cut > last ? 9u : 3u;
     EXPECT_EQ(n, whole) << "cut at " << cut;
     EXPECT_EQ(rd.torn_offset(), cut > last ? last : frame_at);
     EXPECT_EQ(rd.torn_bytes(), cut - rd.torn_offset());
@@ -351,7 +418,7 @@ TEST(InputLog, TornTailIsIgnoredAndMeasured) {
   LogRecord rec;
   std::size_t n = 0;
   while (rd.next(rec)) ++n;
-  EXPECT_EQ(n, 8u);
+  EXPECT_EQ(n, 9u);
   EXPECT_EQ(rd.torn_offset(), last);
   EXPECT_EQ(rd.torn_bytes(), 4096u);
 }
@@ -390,12 +457,12 @@ TEST(InputLog, FlippedByteIsRefusedNamingTheRecordOffset) {
 
 TEST(InputLog, RefusesOtherFilesAndExistingLogs) {
   const std::string path = temp_path("bad.rlog");
-  write_bytes(path, {'R', 'E', 'L', 'A', 'Z', 'Y', 'I', 'N', 3, 0, 0, 0, 0, 0, 0, 0});
+  write_bytes(path, {'R', 'E', 'L', 'A', 'Z', 'Y', 'I', 'N', 4, 0, 0, 0, 0, 0, 0, 0});
   EXPECT_THROW({ InputLogReader r(path); }, InputLogError);
   try {
     InputLogReader r(path);
   } catch (const InputLogError& e) {
-    EXPECT_NE(std::string(e.what()).find("version 3 not supported"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("version 4 not supported"), std::string::npos) << e.what();
   }
   write_bytes(path, {'P', 'K', 3, 4, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0});
   EXPECT_THROW({ InputLogReader r(path); }, InputLogError);

@@ -22,17 +22,17 @@ class MemoryLoader final : public map::VertexLoader {
   std::uint32_t vertex_count(std::uint32_t) const override {
     return static_cast<std::uint32_t>(vertices.size());
   }
-  bool load(map::VertexId id, map::CachedVertex& out, std::size_t max_landmarks,
-            std::size_t) override {
-    if (id.index >= vertices.size()) return false;
+  map::LoadStatus load(map::VertexId id, map::CachedVertex& out, std::size_t max_landmarks,
+                       std::size_t) override {
+    if (id.index >= vertices.size()) return map::LoadStatus::failed;
     const map::CachedVertex& v = vertices[id.index];
-    if (v.vertex.landmarks.size() > max_landmarks) return false;
+    if (v.vertex.landmarks.size() > max_landmarks) return map::LoadStatus::failed;
     out.vertex.id = v.vertex.id;
     out.vertex.t_s = v.vertex.t_s;
     out.vertex.landmarks.assign(v.vertex.landmarks.begin(), v.vertex.landmarks.end());
     out.vertex.gnss.clear();
     out.T_k_km1 = v.T_k_km1;
-    return true;
+    return map::LoadStatus::ok;
   }
   const std::string& error() const override { return error_; }
 

@@ -1,11 +1,15 @@
 // MapIoThread: teach vertices read on the map I/O thread reach the localization thread's
 // VertexCache exactly as a synchronous read would give them, ahead of need, without allocating on
-// the consumer side; and a repeat run through it gives bit-identical estimates.
+// the consumer side; and a repeat run through it gives bit-identical estimates. A read that has
+// not finished by the frame's read deadline is a miss: load() returns while the read is still
+// blocked (no clock involved: the read waits for the test), and the frame goes on without it.
 #include "src/app/map_io_thread.hpp"
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <thread>
@@ -19,6 +23,33 @@
 
 namespace relazy::app {
 namespace {
+
+// Reads the map on the I/O thread like MapIoThread's own connection, except that a read of
+// vertex `gate` blocks until the test opens the gate: the slowest disk there is.
+class GatedLoader final : public map::VertexLoader {
+ public:
+  explicit GatedLoader(const std::string& path)
+      : store_(path, map::MapStore::Mode::read_only), inner_(store_) {}
+  std::uint32_t vertex_count(std::uint32_t run) const override { return inner_.vertex_count(run); }
+  map::LoadStatus load(map::VertexId id, map::CachedVertex& out, std::size_t max_landmarks,
+                       std::size_t max_gnss) override {
+    if (id.index == gate.load()) {
+      blocked = true;
+      while (id.index == gate.load()) std::this_thread::sleep_for(std::chrono::microseconds(100));
+      blocked = false;
+    }
+    return inner_.load(id, out, max_landmarks, max_gnss);
+  }
+  const std::string& error() const override { return inner_.error(); }
+  void open() { gate = UINT32_MAX; }
+
+  std::atomic<std::uint32_t> gate{UINT32_MAX};
+  std::atomic<bool> blocked{false};  // a read is held at the gate now
+
+ private:
+  map::MapStore store_;
+  map::StoreVertexLoader inner_;
+};
 
 class MapIoFixture : public ::testing::Test {
  protected:
@@ -110,6 +141,69 @@ TEST_F(MapIoFixture, JumpsBackDiscardReadAheadAndStillLoad) {
   EXPECT_EQ(io.stats().discarded.load(), 6u) << "37..42 were read ahead and are not wanted now";
 }
 
+TEST_F(MapIoFixture, AReadPastTheDeadlineIsAMissAndArrivesLater) {
+  GatedLoader slow(path_);
+  MapIoConfig mc = io_config(12);
+  mc.read_deadline_ms = 2.0;
+  MapIoThread io(mc, slow);
+  io.start();
+  map::VertexCache cache(io, 10, 64, 4, /*lookahead=*/1);
+  ASSERT_TRUE(cache.prefetch(0, 0, 6)) << cache.error();  // start-up: waits as long as it takes
+  ASSERT_TRUE(wait_reads(io, 8)) << "0..6 and 7, read ahead";
+  // Vertex 8's read hangs. The frame wants 2..8: 7 is there, 8 misses, and the prefetch is done.
+  slow.gate = 8;
+  cache.begin_frame();
+  ASSERT_TRUE(cache.prefetch(0, 2, 8)) << cache.error();
+  EXPECT_TRUE(slow.blocked.load()) << "load() returned only after the read finished";
+  EXPECT_NE(cache.find({0, 7}), nullptr);
+  EXPECT_EQ(cache.find({0, 8}), nullptr) << "a vertex that was never read is in the window";
+  ASSERT_EQ(cache.frame_misses().size(), 1u);
+  EXPECT_EQ(cache.frame_misses()[0].load, 1u) << "7 was the frame's first load, 8 its second";
+  EXPECT_EQ(cache.frame_misses()[0].run, 0u);
+  EXPECT_EQ(cache.frame_misses()[0].index, 8u);
+  EXPECT_EQ(cache.misses(), 1u);
+  EXPECT_EQ(io.stats().misses.load(), 1u);
+  // A second frame while the read still hangs: the same miss, counted again, nothing waits.
+  cache.begin_frame();
+  ASSERT_TRUE(cache.prefetch(0, 2, 8)) << cache.error();
+  EXPECT_EQ(cache.find({0, 8}), nullptr);
+  ASSERT_EQ(cache.frame_misses().size(), 1u);
+  EXPECT_EQ(cache.frame_misses()[0].load, 0u);
+  EXPECT_EQ(io.stats().misses.load(), 2u);
+  // The disk comes back: the read that was in flight is there for the next frame.
+  slow.open();
+  ASSERT_TRUE(wait_reads(io, 8 + 2)) << "8 and 9 (read ahead of the frame's range)";
+  cache.begin_frame();
+  ASSERT_TRUE(cache.prefetch(0, 2, 8)) << cache.error();
+  EXPECT_TRUE(cache.frame_misses().empty());
+  ASSERT_NE(cache.find({0, 8}), nullptr);
+  EXPECT_TRUE(test::same_vertex(cache.find({0, 8})->vertex, test::make_vertex(0, 8)));
+  EXPECT_EQ(io.stats().misses.load(), 2u);
+}
+
+TEST_F(MapIoFixture, ReplayedMissesFailTheSameLoadsWithoutAskingTheLoader) {
+  map::MapStore direct(path_, map::MapStore::Mode::read_only);
+  map::VertexCache cache(direct, 10, 64, 4);
+  ASSERT_TRUE(cache.prefetch(0, 0, 6));
+  const map::VertexMiss recorded[] = {{1, 0, 8}, {2, 0, 9}};
+  cache.arm_replay(recorded);
+  cache.begin_frame();
+  ASSERT_TRUE(cache.prefetch(0, 3, 10));  // loads 7, 8, 9, 10
+  EXPECT_NE(cache.find({0, 7}), nullptr);
+  EXPECT_EQ(cache.find({0, 8}), nullptr);
+  EXPECT_EQ(cache.find({0, 9}), nullptr);
+  EXPECT_NE(cache.find({0, 10}), nullptr);
+  ASSERT_EQ(cache.frame_misses().size(), 2u);
+  EXPECT_EQ(cache.frame_misses()[1].index, 9u);
+  // Only that frame: the next loads 8 and 9.
+  cache.begin_frame();
+  ASSERT_TRUE(cache.prefetch(0, 3, 10));
+  EXPECT_NE(cache.find({0, 8}), nullptr);
+  EXPECT_NE(cache.find({0, 9}), nullptr);
+  EXPECT_TRUE(cache.frame_misses().empty());
+  EXPECT_EQ(cache.misses(), 2u);
+}
+
 TEST_F(MapIoFixture, ErrorsComeBackWithTheStoresReason) {
   // make_vertex has 40..46 landmarks: too many for slots of 10
   MapIoThread io(io_config(4, 10));
@@ -163,9 +257,11 @@ TEST(MapIoThreadRepeat, EstimatesAreBitIdenticalToReadingOnTheLocalizationThread
   MapIoConfig mc;
   mc.path = db;
   mc.slots = 2 * rc.teach_window_vertices + 4;
+  mc.read_deadline_ms = 1000.0;  // no misses on a loaded test machine: those are tested below
   MapIoThread io(mc);
   io.start();
   const auto threaded = run(&io);
+  EXPECT_EQ(io.stats().misses.load(), 0u);
   ASSERT_EQ(direct.size(), threaded.size());
   std::uint32_t last_vertex = 0;
   for (std::size_t i = 0; i < direct.size(); ++i) {
@@ -179,6 +275,89 @@ TEST(MapIoThreadRepeat, EstimatesAreBitIdenticalToReadingOnTheLocalizationThread
   }
   EXPECT_GE(last_vertex, 20u) << "the repeat did not travel along the map";
   EXPECT_GT(io.stats().taken.load(), 20u);
+  test::remove_map(db);
+}
+
+// The repeat again, through the I/O thread with a read deadline, and a disk that stops answering
+// at vertex 12 for good: no frame waits for it, every frame still has its estimate, the frames
+// before it are those of the unhurried run, and the chain stays at vertex 11 (the last it can
+// reach through cached edges), localizing against what the cache holds.
+TEST(MapIoThreadRepeat, AMapReadThatNeverArrivesStillGivesEveryFrameAnEstimate) {
+  RELAZY_REQUIRE_DATA("kitti/seq06_0-50/calib.txt");
+  const std::string dir = test::shared_data_path("kitti/seq06_0-50");
+  const std::string db = std::string(RELAZY_BINARY_DIR) + "/map_io_thread_miss_test.db";
+  test::remove_map(db);
+  const test::KittiFrames kitti = test::read_kitti_frames(dir);
+  const vision::StereoCamera& cam = kitti.camera;
+  const std::vector<cv::Mat>&left = kitti.left, &right = kitti.right;
+  std::vector<double> times;
+  for (const msg::StereoFrame& f : kitti.frames) times.push_back(f.t_sensor_s);
+  {
+    map::MapStore store(db, map::MapStore::Mode::create);
+    TeachSessionConfig tc;
+    tc.T_vehicle_camera = test::kitti_vehicle_camera();
+    TeachSession teach(tc, store, cam);
+    for (std::size_t i = 0; i < left.size(); i += 2) {
+      vision::StereoInput in{&left[i], &right[i], times[i], 0, nullptr};
+      teach.process(in);
+    }
+  }
+  RepeatSessionConfig rc;
+  rc.T_vehicle_camera = test::kitti_vehicle_camera();
+  rc.teach_window_vertices = 2;
+  rc.cache_slots = 8;
+  constexpr std::uint32_t kGone = 12;
+  GatedLoader slow(db);
+  MapIoConfig mc;
+  mc.path = db;
+  mc.slots = 2 * rc.teach_window_vertices + 4;
+  mc.read_deadline_ms = 1.0;
+  MapIoThread io(mc, slow);
+  io.start();
+  auto run = [&](map::VertexLoader* loader, std::vector<std::uint64_t>* misses) {
+    map::MapStore store(db, map::MapStore::Mode::read_only);
+    RepeatSession session(rc, store, 0, cam, loader);
+    if (loader) slow.gate = kGone;  // after the start-up window
+    std::vector<msg::LocalizationEstimate> out;
+    for (std::size_t i = 1; i < left.size(); i += 2) {
+      vision::StereoInput in{&left[i], &right[i], times[i], 0, nullptr};
+      out.push_back(session.process(in));
+      if (misses) misses->push_back(session.map_misses());
+    }
+    return out;
+  };
+  const auto direct = run(nullptr, nullptr);
+  std::vector<std::uint64_t> misses;
+  const auto hurried = run(&io, &misses);
+  EXPECT_TRUE(slow.blocked.load()) << "vertex " << kGone << " was never asked for";
+  slow.open();  // let the I/O thread finish before it is stopped
+  ASSERT_EQ(direct.size(), hurried.size());
+  std::size_t first_miss = hurried.size();
+  for (std::size_t i = 0; i < misses.size(); ++i)
+    if (misses[i] > 0) {
+      first_miss = i;
+      break;
+    }
+  ASSERT_LT(first_miss, hurried.size()) << "no read missed its deadline";
+  EXPECT_GT(io.stats().misses.load(), 0u);
+  // Every miss of the thread is one of the cache's (which also counts, without asking the
+  // thread, the loads of a frame past its first kMaxMissesPerFrame misses).
+  EXPECT_LE(io.stats().misses.load(), misses.back());
+  for (std::size_t i = 0; i < hurried.size(); ++i) {
+    const msg::LocalizationEstimate& e = hurried[i];
+    EXPECT_TRUE(msg::is_finite(e)) << "frame " << 2 * i + 1;
+    EXPECT_LT(e.vertex_index, kGone) << "frame " << 2 * i + 1 << " went past a vertex never read";
+    if (i < first_miss) {
+      EXPECT_EQ(std::memcmp(direct[i].T_qm.data(), e.T_qm.data(), sizeof(double) * 16), 0)
+          << "frame " << 2 * i + 1 << ", before any miss";
+    }
+  }
+  EXPECT_EQ(hurried.back().vertex_index, kGone - 1);
+  EXPECT_GT(direct.back().vertex_index, kGone) << "the unhurried repeat passed vertex " << kGone;
+  std::printf("repeat with vertex %u never read: %llu misses from frame %zu on, last vertex %u "
+              "(unhurried: %u)\n",
+              kGone, static_cast<unsigned long long>(misses.back()), 2 * first_miss + 1,
+              hurried.back().vertex_index, direct.back().vertex_index);
   test::remove_map(db);
 }
 

@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <vector>
 
@@ -51,6 +52,32 @@ int run(const std::string& cmd, const std::string& log) {
   const int st = std::system((cmd + " > " + log + " 2>&1").c_str());
   return WIFEXITED(st) ? WEXITSTATUS(st) : 128;
 }
+
+// The teach map as a map I/O thread whose disk stalls on vertex 10: its first 20 loads in frames
+// miss their read deadline (deterministically, so the test can count on them), long enough for
+// the repeat to reach vertex 9 meanwhile (a vertex is first read 8 vertices ahead of m).
+class SlowDiskLoader final : public map::VertexLoader {
+ public:
+  explicit SlowDiskLoader(const std::string& path)
+      : store_(path, map::MapStore::Mode::read_only), inner_(store_) {}
+  std::uint32_t vertex_count(std::uint32_t run) const override { return inner_.vertex_count(run); }
+  void begin_frame() override { in_frame_ = true; }
+  map::LoadStatus load(map::VertexId id, map::CachedVertex& out, std::size_t max_landmarks,
+                       std::size_t max_gnss) override {
+    if (in_frame_ && id.index == 10 && late_ < 20) {
+      ++late_;
+      return map::LoadStatus::late;
+    }
+    return inner_.load(id, out, max_landmarks, max_gnss);
+  }
+  const std::string& error() const override { return inner_.error(); }
+
+ private:
+  map::MapStore store_;
+  map::StoreVertexLoader inner_;
+  bool in_frame_ = false;
+  int late_ = 0;
+};
 
 // The README's configuration for the KITTI car (config/kitti.yaml), on the shared data.
 std::string kitti_config(const std::string& data_dir, int max_features) {
@@ -258,15 +285,18 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
   // Records a repeat; with budget_ns > 0 every frame has a deadline, as a live camera's. A 1 ns
   // budget has passed before any solve's first iteration ends, so every solve stops after it:
   // the worst case of a machine too slow for its camera, made deterministic.
+  // With slow_disk, vertices are read through SlowDiskLoader.
   int gnss_used = 0;
-  int frames_cut = 0;
-  std::uint64_t solves_cut = 0;
-  auto record = [&](const std::string& log, std::int64_t budget_ns) {
+  int frames_cut = 0, frames_missed = 0;
+  std::uint64_t solves_cut = 0, map_misses = 0;
+  auto record = [&](const std::string& log, std::int64_t budget_ns, bool slow_disk = false) {
     std::vector<msg::LocalizationEstimate> live;
-    gnss_used = frames_cut = 0;
-    solves_cut = 0;
+    gnss_used = frames_cut = frames_missed = 0;
+    solves_cut = map_misses = 0;
     map::MapStore store(map, map::MapStore::Mode::read_write);
-    LocalizationPipeline repeat(cfg, RunMode::repeat, store, 0, cam);
+    std::optional<SlowDiskLoader> disk;
+    if (slow_disk) disk.emplace(map);
+    LocalizationPipeline repeat(cfg, RunMode::repeat, store, 0, cam, disk ? &*disk : nullptr);
     repeat.set_frame_budget(budget_ns);
     LogHeader h;
     h.mode = 1;
@@ -301,6 +331,8 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
                    out.estimate.source == msg::LocalizationSource::vision_gnss;
       frames_cut += out.solves_cut > 0;
       solves_cut += static_cast<std::uint64_t>(out.solves_cut);
+      frames_missed += out.map_misses > 0;
+      map_misses += static_cast<std::uint64_t>(out.map_misses);
       EXPECT_EQ(out.over_budget, budget_ns > 0);
     }
     rec.stop();
@@ -310,6 +342,7 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
   const std::string log = d + "/repeat.rlog";
   const std::vector<msg::LocalizationEstimate> live = record(log, 0);
   EXPECT_EQ(frames_cut, 0);
+  EXPECT_EQ(map_misses, 0u);
   std::printf("repeat: %zu estimates, %d with a GNSS term\n", live.size(), gnss_used);
   // The fixes must have reached the localizer, or this test would not cover them.
   EXPECT_GT(gnss_used, 10);
@@ -401,6 +434,49 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
   ReplayReport ru;
   replay(uncut, ru);
   EXPECT_GT(ru.differ, 0u);
+
+  // A disk too slow for the read deadline: vertex 10's reads miss for a while, the keyframes
+  // localize against the vertices that were cached (other estimates than the unhurried run's),
+  // and the replay, reading the map with no deadline, misses the same reads of the same frames.
+  const std::string missed_log = d + "/repeat-slow-disk.rlog";
+  const std::vector<msg::LocalizationEstimate> starved = record(missed_log, 0, true);
+  std::printf("repeat on a slow disk: %d frames missed %llu map reads\n", frames_missed,
+              static_cast<unsigned long long>(map_misses));
+  EXPECT_GT(frames_missed, 0);
+  int moved = 0;
+  for (std::size_t i = 0; i < live.size(); ++i) moved += !bitwise_equal(live[i], starved[i]);
+  EXPECT_GT(moved, 0) << "the misses changed nothing: this part would prove nothing";
+  ReplayReport rm;
+  replay(missed_log, rm);
+  EXPECT_EQ(rm.compared, 25u);
+  EXPECT_EQ(rm.differ, 0u);
+  EXPECT_EQ(rm.map_misses, map_misses);
+  // Without its misses records the replay reads every vertex, and does not reproduce the run.
+  const std::string unmissed = d + "/repeat-slow-disk-stripped.rlog";
+  {
+    InputLogReader in(missed_log);
+    InputLogWriter out(unmissed);
+    LogRecord r;
+    std::uint64_t removed = 0;
+    std::uint8_t buf[16];
+    while (in.next(r)) {
+      if (r.type == RecordType::misses) {
+        ++removed;
+      } else if (r.type == RecordType::end) {
+        std::uint64_t written = 0, dropped = 0;
+        decode_end(in, r, &written, &dropped);
+        ASSERT_TRUE(out.append(RecordType::end, r.t_mono,
+                               {buf, encode_end(written - removed, dropped, buf)}));
+      } else {
+        ASSERT_TRUE(out.append(r.type, r.t_mono, r.payload));
+      }
+    }
+    EXPECT_EQ(removed, static_cast<std::uint64_t>(frames_missed));
+  }
+  ReplayReport rs;
+  replay(unmissed, rs);
+  EXPECT_EQ(rs.map_misses, 0u);
+  EXPECT_GT(rs.differ, 0u);
 }
 
 }  // namespace
