@@ -57,6 +57,8 @@ TeachSessionConfig teach_session_config(const RelazyConfig& cfg) {
   tc.vo.keyframes = keyframe_rules(cfg.map);
   tc.vo.dead_reckoning = slip_model(cfg.dead_reckoning);
   tc.vo.slip_calibration = slip_calibration(cfg.dead_reckoning);
+  // The vertices go to the map writer thread: the localization thread never syncs the disk.
+  tc.writer_slots = kTeachWriterSlots;
   return tc;
 }
 

@@ -38,6 +38,9 @@ namespace relazy::app {
 
 enum class RunMode : std::uint8_t { teach, repeat };
 
+// Teach vertices the map writer thread may be behind the localization thread (16 m of teach at
+// the 1 m keyframe spacing; see map_writer.hpp for what a full queue does).
+inline constexpr std::uint32_t kTeachWriterSlots = 16;
 TeachSessionConfig teach_session_config(const RelazyConfig& config);
 RepeatSessionConfig repeat_session_config(const RelazyConfig& config);
 FrameHealthConfig frame_health_config(const RelazyConfig& config);

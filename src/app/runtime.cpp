@@ -864,6 +864,16 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
             static_cast<unsigned long long>(fc.dropped));
       }
     }
+    if (teach_session) {
+      const MapWriterStats& ws = teach_session->writer().stats();
+      std::printf(
+          "  map writer: %llu vertices committed, %llu refused with its queue full, %llu refused "
+          "by the store; longest commit %.1f ms, at most %u queued\n",
+          static_cast<unsigned long long>(ws.committed.load()),
+          static_cast<unsigned long long>(ws.queue_full.load()),
+          static_cast<unsigned long long>(ws.store_failures.load()),
+          static_cast<double>(ws.max_commit_ns.load()) * 1e-6, ws.max_queued.load());
+    }
     if (map_io) {
       const MapIoStats& ms = map_io->stats();
       std::printf(

@@ -32,12 +32,19 @@ TeachSession::TeachSession(const TeachSessionConfig& config, map::MapStore& stor
   pending_.reserve(config.max_gnss_per_vertex);
   vertex_.landmarks.reserve(static_cast<std::size_t>(config.vo.features.max_features));
   vertex_.gnss.reserve(config.max_gnss_per_vertex);
+  MapWriterConfig wc;
+  wc.slots = config.writer_slots;
+  wc.max_landmarks = static_cast<std::size_t>(config.vo.features.max_features);
+  wc.max_gnss = config.max_gnss_per_vertex;
+  writer_ = std::make_unique<MapWriter>(wc, store_, info_, run_);
+  writer_->start();
 }
 
 TeachSession::~TeachSession() {
-  if (!pending_.empty() && !finish())
+  if (gnss_pending() > 0 && !finish())
     std::fprintf(stderr, "relazy: teach: GNSS after the last vertex not stored: %s\n",
-                 error_.c_str());
+                 last_error().c_str());
+  writer_->stop();  // commits every vertex still queued
 }
 
 void TeachSession::add_gnss(const msg::GnssFix& fix, double t_s) {
@@ -56,21 +63,14 @@ void TeachSession::add_gnss(const msg::GnssFix& fix, double t_s) {
     ++gnss_dropped_;
 }
 
-bool TeachSession::ensure_utm_zone() {
-  if (store_.utm_zone().zone != 0) return true;
-  if (store_.set_utm_zone({utm_.zone(), utm_.north()})) return true;
-  error_ = store_.last_error();
-  return false;
-}
-
 bool TeachSession::process(const vision::StereoInput& in, vision::VoResult* result) {
   const vision::VoResult r = vo_->process(in);
   if (result) *result = r;
   if (!r.new_keyframe || !r.keyframe) return false;
   const vision::Keyframe& kf = *r.keyframe;
   const bool first = next_index_ == 0;
-  // The privileged edge to the last stored vertex: T_{k,s} = T_{k,k-1} T_{k-1,s} when keyframe
-  // k-1 was refused.
+  // The privileged edge to the last vertex handed over: T_{k,s} = T_{k,k-1} T_{k-1,s} when the
+  // writer's queue refused keyframe k-1.
   lie::TransformWithCovariance edge;
   if (!first) {
     if (!kf.has_edge) {  // VO restarted: nothing relates this keyframe to the map
@@ -79,14 +79,6 @@ bool TeachSession::process(const vision::StereoInput& in, vision::VoResult* resu
       return false;
     }
     edge = carrying_ ? lie::compose(kf.T_k_km1, carry_) : kf.T_k_km1;
-  }
-  if (first && !run_begun_) {  // the run comes into being with its first vertex
-    if (!store_.begin_run(info_, run_)) {
-      ++store_failures_;
-      error_ = store_.last_error();
-      return false;
-    }
-    run_begun_ = true;
   }
   vertex_.id = {run_, next_index_};
   vertex_.t_s = kf.t_s;
@@ -102,53 +94,38 @@ bool TeachSession::process(const vision::StereoInput& in, vision::VoResult* resu
   }
   // The fixes received since the previous vertex are logged with this one.
   vertex_.gnss.assign(pending_.begin(), pending_.end());
-  bool stored = pending_.empty() || ensure_utm_zone();
-  if (stored && !store_.add_vertex(vertex_, first ? nullptr : &edge)) {
-    error_ = store_.last_error();
-    stored = false;
-  }
-  if (!stored) {
-    ++store_failures_;
-    if (!first) {
-      carry_ = edge;
-      carrying_ = true;
+  const map::UtmZone zone{utm_.zone(), utm_.north()};
+  if (!writer_->submit_vertex(vertex_, first ? nullptr : &edge, zone)) {
+    if (writer_->threaded()) {
+      // The writer's queue is full: the keyframe is not handed over. Its fixes wait here for the
+      // next vertex and its edge is carried into the next one's (see map_writer.hpp).
+      ++store_failures_;
+      error_ = "the map writer's queue is full (the disk is " +
+               std::to_string(config_.writer_slots) + " vertices behind)";
+      if (!first) {
+        carry_ = edge;
+        carrying_ = true;
+      }
+      return false;
     }
+    // Synchronous and refused by the store: the writer keeps the fixes and carries the edge.
+    pending_.clear();
     return false;
   }
   carrying_ = false;
-  if (!first) route_m_ += edge.T.topRightCorner<3, 1>().norm();
-  gnss_logged_ += pending_.size();
-  last_vertex_gnss_ = pending_.size();
   pending_.clear();
   ++next_index_;
   return true;
 }
 
 bool TeachSession::finish() {
-  if (pending_.empty()) return true;
-  const std::size_t room = config_.max_gnss_per_vertex > last_vertex_gnss_
-                               ? config_.max_gnss_per_vertex - last_vertex_gnss_
-                               : 0;
-  const std::size_t n = next_index_ == 0 ? 0 : std::min(room, pending_.size());
-  gnss_dropped_ += pending_.size() - n;
-  pending_.resize(n);  // shrinks: no allocation
-  bool ok = true;
-  if (n > 0) {
-    if (!ensure_utm_zone()) {
-      ok = false;
-    } else if (!store_.append_gnss({run_, next_index_ - 1}, pending_)) {
-      error_ = store_.last_error();
-      ok = false;
-    }
-    if (ok) {
-      gnss_logged_ += n;
-      last_vertex_gnss_ += n;
-    } else {
-      gnss_dropped_ += n;
-    }
-  }
+  writer_->flush();  // a free slot for the fixes, and the writer's counts final
+  if (pending_.empty() && writer_->stats().gnss_waiting.load() == 0) return true;
+  const map::UtmZone zone{utm_.zone(), utm_.north()};
+  const bool taken = writer_->submit_gnss(pending_, zone);
   pending_.clear();
-  return ok;
+  writer_->flush();
+  return taken && writer_->last_job_ok();
 }
 
 }  // namespace relazy::app

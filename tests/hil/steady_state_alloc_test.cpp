@@ -199,10 +199,10 @@ const Allowed kAllowed[] = {
      "landmarks (estimator/solver: SchurComplementSolver::set_structure's adjacency and block "
      "vectors, the reduced system's LLT, Solver::ensure_workspace); ~19 per keyframe. To go: "
      "the structure sized at start-up for window_keyframes x max_features."},
-    {"relazy-localize", "relazy::map::MapStore::add_vertex", Per::keyframe, 64,
-     "teach: the new vertex's SQLite transaction (statement parsing, row and page buffers) on "
-     "the localization thread itself; ~34 per keyframe. Goes away with 'teach writes through the "
-     "map I/O thread' (issue 15)."},
+    {"relazy-mapwr", "relazy::map::MapStore::", Per::keyframe, 64,
+     "teach: the new vertex's SQLite transaction (statement parsing, row and page buffers), on "
+     "the map writer thread that exists to keep it (and its sync) off the localization thread; "
+     "~34 per keyframe."},
     {"relazy-mapio", "relazy::map::MapStore::", Per::vertex_read, 24,
      "repeat: SQLite reading a teach vertex ahead of the robot (result rows, page cache), on the "
      "map I/O thread that exists to keep this off the real-time loops; ~9 per vertex read."},
@@ -221,6 +221,7 @@ const Loop kLoops[] = {
     {"relazy-gnss", "fix", "fixes", &Counts::fixes},
     {"relazy-motor", "cycle", "cycles", &Counts::cycles},
     {"relazy-mapio", "vertex read", "vertex reads", &Counts::reads},
+    {"relazy-mapwr", "vertex written", "vertices written", &Counts::keyframes},
     {"relazy-record", "record", "records", &Counts::records},
 };
 
@@ -342,7 +343,8 @@ TEST(Hil, NoThreadLoopAllocatesInSteadyState) {
   check_run(rig.dir, "teach",
             {kBin + "/relazy", "run", "--config", rig.config, "--mode", "teach", "--no-drive",
              "--duration", "26", "--map", map, "--record", rig.dir + "/teach.rlog"},
-            8, 24, {"relazy-camera", "relazy-localize", "relazy-gnss", "relazy-record"});
+            8, 24,
+            {"relazy-camera", "relazy-localize", "relazy-gnss", "relazy-mapwr", "relazy-record"});
   wait_exit(s, 30);
   if (HasFatalFailure()) return;
 

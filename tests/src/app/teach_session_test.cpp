@@ -4,8 +4,10 @@
 
 #include <sqlite3.h>
 
+#include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <thread>
 
 #include "hal/camera/stereo_source.hpp"
 #include "tests/support/shared_data.hpp"
@@ -411,6 +413,117 @@ TEST(TeachSession, ARefusedVertexIsSpannedByTheNextVertexsEdge) {
     EXPECT_LT((e->T - T).norm(), 1e-12);
     EXPECT_LT((e->cov - cov).norm(), 1e-12 * cov.norm());
     EXPECT_GT((e->T.topRightCorner<3, 1>().norm()), 1.8);  // two frames of KITTI's ~1.2 m each
+  }
+}
+
+// relazy run's teach: the vertices go through the map writer thread (teach_session_config's
+// writer_slots), and the map is the one a teach writing on its own thread makes.
+TEST(TeachSession, ThroughTheWriterThreadTheMapIsTheSynchronousOne) {
+  RELAZY_REQUIRE_DATA("kitti/seq06_0-50/calib.txt");
+  const std::string db_sync = fresh_db("writer_sync"), db = fresh_db("writer_thread");
+  const int frames = 12;
+  auto fixes = [](int i, TeachSession& t) {
+    t.add_gnss(fix_at(49.0, 8.4 + 1e-6 * i), 0.1 * i - 0.05);
+  };
+  {
+    KittiTeach kitti;
+    map::MapStore store(db_sync, map::MapStore::Mode::create);
+    TeachSession teach({}, store, kitti.cam);
+    kitti.run(teach, frames, fixes);
+    ASSERT_TRUE(teach.finish());
+  }
+  {
+    KittiTeach kitti;
+    map::MapStore store(db, map::MapStore::Mode::create);
+    TeachSessionConfig tc;
+    tc.writer_slots = 16;
+    TeachSession teach(tc, store, kitti.cam);
+    ASSERT_TRUE(teach.writer().threaded());
+    kitti.run(teach, frames, fixes);
+    ASSERT_TRUE(teach.finish()) << teach.last_error();
+    EXPECT_EQ(teach.store_failures(), 0u) << teach.last_error();
+    EXPECT_EQ(teach.writer().stats().committed.load(), teach.vertices());
+    EXPECT_EQ(teach.gnss_logged(), static_cast<std::uint64_t>(frames));
+    EXPECT_GT(teach.route_m(), 10.0);
+  }
+  map::MapStore a(db_sync, map::MapStore::Mode::read_only), b(db, map::MapStore::Mode::read_only);
+  ASSERT_EQ(a.vertex_count(0), static_cast<std::uint32_t>(frames));
+  ASSERT_EQ(b.vertex_count(0), a.vertex_count(0));
+  map::Vertex va, vb;
+  for (std::uint32_t k = 0; k < a.vertex_count(0); ++k) {
+    ASSERT_TRUE(a.load_vertex({0, k}, va));
+    ASSERT_TRUE(b.load_vertex({0, k}, vb));
+    EXPECT_EQ(va.t_s, vb.t_s) << k;
+    ASSERT_EQ(va.landmarks.size(), vb.landmarks.size()) << k;
+    for (std::size_t i = 0; i < va.landmarks.size(); ++i)
+      ASSERT_EQ(va.landmarks[i].p_in_vertex, vb.landmarks[i].p_in_vertex) << k << " " << i;
+    ASSERT_EQ(va.gnss.size(), vb.gnss.size()) << k;
+    for (std::size_t i = 0; i < va.gnss.size(); ++i) EXPECT_EQ(va.gnss[i].t_s, vb.gnss[i].t_s);
+    if (k == 0) continue;
+    const auto ea = a.temporal_edge({0, k}), eb = b.temporal_edge({0, k});
+    ASSERT_TRUE(ea && eb);
+    EXPECT_EQ(ea->T, eb->T) << k;
+    EXPECT_EQ(ea->cov, eb->cov) << k;
+  }
+}
+
+// The writer's one slot is held by a vertex the disk does not take (another connection holds the
+// write lock): the next keyframe finds the queue full and is refused at once — counted, said why —
+// and the keyframe after it, once the disk is back, carries its edge, so the chain stays true.
+TEST(TeachSession, AFullWriterQueueRefusesTheKeyframeAndTheNextEdgeSpansIt) {
+  RELAZY_REQUIRE_DATA("kitti/seq06_0-50/calib.txt");
+  const std::string db_ref = fresh_db("queue_ref"), db = fresh_db("queue_full");
+  const int frames = 8, stalled = 3, refused = 4;
+  {
+    KittiTeach kitti;
+    map::MapStore store(db_ref, map::MapStore::Mode::create);
+    TeachSession teach({}, store, kitti.cam);
+    kitti.run(teach, frames, [](int, TeachSession&) {});
+  }
+  std::uint64_t failures = 0;
+  {
+    KittiTeach kitti;
+    map::MapStore store(db, map::MapStore::Mode::create);
+    TeachSessionConfig tc;
+    tc.writer_slots = 1;
+    TeachSession teach(tc, store, kitti.cam);
+    sqlite3* other = nullptr;
+    kitti.run(teach, frames, [&](int i, TeachSession& t) {
+      // Every vertex before the stall committed, so the one slot is free for it.
+      if (i <= stalled)
+        while (t.writer().pending() > 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      if (i == stalled) {  // the writer waits on the lock (up to 5 s) holding vertex 3's slot
+        ASSERT_EQ(sqlite3_open(db.c_str(), &other), SQLITE_OK);
+        ASSERT_EQ(sqlite3_exec(other, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr), SQLITE_OK);
+      } else if (i == refused + 1) {
+        sqlite3_exec(other, "ROLLBACK", nullptr, nullptr, nullptr);
+        sqlite3_close(other);
+        while (t.writer().pending() > 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      }
+    });
+    ASSERT_TRUE(teach.finish());
+    failures = teach.store_failures();
+    EXPECT_EQ(teach.writer().stats().queue_full.load(), 1u);
+    EXPECT_NE(teach.last_error().find("queue is full"), std::string::npos) << teach.last_error();
+  }
+  map::MapStore ref(db_ref, map::MapStore::Mode::read_only);
+  map::MapStore got(db, map::MapStore::Mode::read_only);
+  ASSERT_EQ(ref.vertex_count(0), static_cast<std::uint32_t>(frames));  // a keyframe a frame
+  ASSERT_EQ(failures, 1u);
+  ASSERT_EQ(got.vertex_count(0), static_cast<std::uint32_t>(frames - 1));
+  map::Vertex a, b;
+  for (int k = 0; k < frames - 1; ++k) {
+    const int rk = k < refused ? k : k + 1;
+    ASSERT_TRUE(got.load_vertex({0, static_cast<std::uint32_t>(k)}, a));
+    ASSERT_TRUE(ref.load_vertex({0, static_cast<std::uint32_t>(rk)}, b));
+    EXPECT_EQ(a.t_s, b.t_s) << k;
+    if (k == 0) continue;
+    const auto e = got.temporal_edge({0, static_cast<std::uint32_t>(k)});
+    ASSERT_TRUE(e.has_value());
+    Eigen::Matrix4d T = ref.temporal_edge({0, static_cast<std::uint32_t>(rk)})->T;
+    if (k == refused)  // T_{5,3} = T_{5,4} T_{4,3}
+      T = T * ref.temporal_edge({0, static_cast<std::uint32_t>(refused)})->T;
+    EXPECT_LT((e->T - T).norm(), 1e-12) << k;
   }
 }
 
