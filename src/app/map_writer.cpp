@@ -19,8 +19,8 @@ void store_max(std::atomic<T>& a, T v) {
 }
 }  // namespace
 
-MapWriter::MapWriter(const MapWriterConfig& config, map::MapStore& store,
-                     const map::RunInfo& info, std::uint32_t run_id)
+MapWriter::MapWriter(const MapWriterConfig& config, map::MapStore& store, const map::RunInfo& info,
+                     std::uint32_t run_id)
     : config_(config), store_(store), info_(info), run_(run_id) {
   if (config_.slots > kMaxSlots)
     throw std::invalid_argument("map writer: slots must be 0.." + std::to_string(kMaxSlots));
@@ -83,8 +83,7 @@ void MapWriter::flush() {
   while (pending() > 0) std::this_thread::sleep_for(std::chrono::microseconds(200));
 }
 
-bool MapWriter::fill(Job& j, Kind kind, const map::Vertex* v,
-                     std::span<const map::GnssPoint> fixes,
+bool MapWriter::fill(Job& j, Kind kind, const map::Vertex* v, std::span<const map::GnssPoint> fixes,
                      const lie::TransformWithCovariance* edge, map::UtmZone zone) {
   j.kind = kind;
   j.zone = zone;
@@ -213,9 +212,9 @@ bool MapWriter::write_vertex(Job& j) {
   }
   carrying_ = false;
   if (!first)
-    stats_.route_m.store(stats_.route_m.load(std::memory_order_relaxed) +
-                             edge.T.topRightCorner<3, 1>().norm(),
-                         std::memory_order_relaxed);
+    stats_.route_m.store(
+        stats_.route_m.load(std::memory_order_relaxed) + edge.T.topRightCorner<3, 1>().norm(),
+        std::memory_order_relaxed);
   stats_.gnss_logged.fetch_add(n_gnss, std::memory_order_relaxed);
   last_vertex_gnss_ = n_gnss;
   waiting_gnss_.clear();

@@ -96,8 +96,7 @@ class MapWriter {
   const std::string& last_error() const { return error_; }
   // Jobs submitted and not yet done (a snapshot).
   std::uint64_t pending() const {
-    return stats_.submitted.load(std::memory_order_acquire) -
-           done_.load(std::memory_order_acquire);
+    return stats_.submitted.load(std::memory_order_acquire) - done_.load(std::memory_order_acquire);
   }
 
  private:
@@ -124,10 +123,10 @@ class MapWriter {
   map::RunInfo info_;
   std::uint32_t run_;
   std::vector<Job> pool_;
-  Job sync_job_;                                  // synchronous mode's one slot
-  SpscQueue<std::uint32_t, kMaxSlots> jobs_;      // producer -> writer: slots filled
-  SpscQueue<std::uint32_t, kMaxSlots> free_;      // writer -> producer: slots done
-  std::atomic<std::uint64_t> done_{0};            // jobs done (release: their effects visible)
+  Job sync_job_;                              // synchronous mode's one slot
+  SpscQueue<std::uint32_t, kMaxSlots> jobs_;  // producer -> writer: slots filled
+  SpscQueue<std::uint32_t, kMaxSlots> free_;  // writer -> producer: slots done
+  std::atomic<std::uint64_t> done_{0};        // jobs done (release: their effects visible)
   std::atomic<bool> last_ok_{true};
   // Writer side.
   bool run_begun_ = false;
