@@ -105,28 +105,17 @@ bool MapWriter::fill(Job& j, Kind kind, const map::Vertex* v, std::span<const ma
 
 bool MapWriter::submit_vertex(const map::Vertex& v, const lie::TransformWithCovariance* edge,
                               map::UtmZone zone) {
-  if (!threaded()) {
-    fill(sync_job_, Kind::vertex, &v, {}, edge, zone);
-    stats_.submitted.fetch_add(1, std::memory_order_relaxed);
-    const bool ok = execute(sync_job_);
-    done_.fetch_add(1, std::memory_order_release);
-    return ok;
-  }
-  std::uint32_t i = 0;
-  if (!free_.pop(i)) {
-    stats_.queue_full.fetch_add(1, std::memory_order_relaxed);
-    return false;
-  }
-  fill(pool_[i], Kind::vertex, &v, {}, edge, zone);
-  stats_.submitted.fetch_add(1, std::memory_order_release);
-  jobs_.push(i);  // never full: at most `slots` indices exist
-  store_max(stats_.max_queued, static_cast<std::uint32_t>(pending()));
-  return true;
+  return submit(Kind::vertex, &v, {}, edge, zone);
 }
 
 bool MapWriter::submit_gnss(std::span<const map::GnssPoint> fixes, map::UtmZone zone) {
+  return submit(Kind::gnss, nullptr, fixes, nullptr, zone);
+}
+
+bool MapWriter::submit(Kind kind, const map::Vertex* v, std::span<const map::GnssPoint> fixes,
+                       const lie::TransformWithCovariance* edge, map::UtmZone zone) {
   if (!threaded()) {
-    fill(sync_job_, Kind::gnss, nullptr, fixes, nullptr, zone);
+    fill(sync_job_, kind, v, fixes, edge, zone);
     stats_.submitted.fetch_add(1, std::memory_order_relaxed);
     const bool ok = execute(sync_job_);
     done_.fetch_add(1, std::memory_order_release);
@@ -137,9 +126,10 @@ bool MapWriter::submit_gnss(std::span<const map::GnssPoint> fixes, map::UtmZone 
     stats_.queue_full.fetch_add(1, std::memory_order_relaxed);
     return false;
   }
-  fill(pool_[i], Kind::gnss, nullptr, fixes, nullptr, zone);
+  fill(pool_[i], kind, v, fixes, edge, zone);
   stats_.submitted.fetch_add(1, std::memory_order_release);
-  jobs_.push(i);
+  jobs_.push(i);  // never full: at most `slots` indices exist
+  store_max(stats_.max_queued, static_cast<std::uint32_t>(pending()));
   return true;
 }
 

@@ -109,6 +109,9 @@ class MapWriter {
     map::UtmZone zone;
   };
 
+  // Both submit_*(): on this thread (synchronous) or into a free slot and the writer's queue.
+  bool submit(Kind kind, const map::Vertex* v, std::span<const map::GnssPoint> fixes,
+              const lie::TransformWithCovariance* edge, map::UtmZone zone);
   bool fill(Job& j, Kind kind, const map::Vertex* v, std::span<const map::GnssPoint> fixes,
             const lie::TransformWithCovariance* edge, map::UtmZone zone);
   bool execute(Job& j);  // the store side: the writer thread, or the caller when synchronous

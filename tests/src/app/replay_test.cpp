@@ -40,6 +40,29 @@ void replay(const std::string& log, ReplayReport& rep) {
   print_replay_report(o, rep, stdout);
 }
 
+// Copies the input log `from` to `to` without its records of `type` (the end record's count
+// of written records corrected); returns how many were removed.
+std::uint64_t strip_records(const std::string& from, const std::string& to, RecordType type) {
+  InputLogReader in(from);
+  InputLogWriter out(to);
+  LogRecord r;
+  std::uint64_t removed = 0;
+  std::uint8_t buf[16];
+  while (in.next(r)) {
+    if (r.type == type) {
+      ++removed;
+    } else if (r.type == RecordType::end) {
+      std::uint64_t written = 0, dropped = 0;
+      decode_end(in, r, &written, &dropped);
+      EXPECT_TRUE(out.append(RecordType::end, r.t_mono,
+                             {buf, encode_end(written - removed, dropped, buf)}));
+    } else {
+      EXPECT_TRUE(out.append(r.type, r.t_mono, r.payload));
+    }
+  }
+  return removed;
+}
+
 std::string slurp(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   std::stringstream ss;
@@ -411,26 +434,7 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
   EXPECT_EQ(rc.solves_cut, solves_cut);
   // Without its cuts records the same log does not replay: they are what makes it reproducible.
   const std::string uncut = d + "/repeat-deadline-uncut.rlog";
-  {
-    InputLogReader in(cut_log);
-    InputLogWriter out(uncut);
-    LogRecord r;
-    std::uint64_t removed = 0;
-    std::uint8_t buf[16];
-    while (in.next(r)) {
-      if (r.type == RecordType::cuts) {
-        ++removed;
-      } else if (r.type == RecordType::end) {
-        std::uint64_t written = 0, dropped = 0;
-        decode_end(in, r, &written, &dropped);
-        ASSERT_TRUE(out.append(RecordType::end, r.t_mono,
-                               {buf, encode_end(written - removed, dropped, buf)}));
-      } else {
-        ASSERT_TRUE(out.append(r.type, r.t_mono, r.payload));
-      }
-    }
-    EXPECT_EQ(removed, 25u);
-  }
+  EXPECT_EQ(strip_records(cut_log, uncut, RecordType::cuts), 25u);
   ReplayReport ru;
   replay(uncut, ru);
   EXPECT_GT(ru.differ, 0u);
@@ -453,26 +457,8 @@ TEST(Replay, ReproducesARepeatWithGnssAndWheelOdometry) {
   EXPECT_EQ(rm.map_misses, map_misses);
   // Without its misses records the replay reads every vertex, and does not reproduce the run.
   const std::string unmissed = d + "/repeat-slow-disk-stripped.rlog";
-  {
-    InputLogReader in(missed_log);
-    InputLogWriter out(unmissed);
-    LogRecord r;
-    std::uint64_t removed = 0;
-    std::uint8_t buf[16];
-    while (in.next(r)) {
-      if (r.type == RecordType::misses) {
-        ++removed;
-      } else if (r.type == RecordType::end) {
-        std::uint64_t written = 0, dropped = 0;
-        decode_end(in, r, &written, &dropped);
-        ASSERT_TRUE(out.append(RecordType::end, r.t_mono,
-                               {buf, encode_end(written - removed, dropped, buf)}));
-      } else {
-        ASSERT_TRUE(out.append(r.type, r.t_mono, r.payload));
-      }
-    }
-    EXPECT_EQ(removed, static_cast<std::uint64_t>(frames_missed));
-  }
+  EXPECT_EQ(strip_records(missed_log, unmissed, RecordType::misses),
+            static_cast<std::uint64_t>(frames_missed));
   ReplayReport rs;
   replay(unmissed, rs);
   EXPECT_EQ(rs.map_misses, 0u);
