@@ -127,7 +127,9 @@ TEST(Hil, ProfileCountsEveryStageOfTheRun) {
     EXPECT_EQ(p.count.at("e2e.capture_to_vertex"), store.vertex_count(0));
     // Every frame taken through each per-frame stage.
     EXPECT_EQ(p.counter.at("run.frames"), frames);
-    EXPECT_GT(frames, 50u);
+    // A real run, so the equalities say something; how many frames depends on the build's speed
+    // (60-100 in the 10 s; 25 under ThreadSanitizer), which this test does not judge.
+    EXPECT_GE(frames, 10u);
     EXPECT_EQ(p.count.at("localization.queue_wait"), frames);
     EXPECT_EQ(p.count.at("localization.frame"), frames);
     EXPECT_EQ(p.count.at("vo.total"), frames);
@@ -162,7 +164,7 @@ TEST(Hil, ProfileCountsEveryStageOfTheRun) {
   unsigned long long frames = 0, keyframes = 0;
   const std::string log = read_text(rig.dir + "/relazy-repeat.log");
   closing_counts(log, "repeat", frames, keyframes);
-  EXPECT_GT(frames, 50u);
+  EXPECT_GE(frames, 10u);  // a real run (35 in the 16 s under ThreadSanitizer)
   EXPECT_EQ(p.counter.at("run.frames"), frames);
   EXPECT_EQ(p.counter.at("run.keyframes"), keyframes);
   // Every frame the camera thread read was queued, and taken, or skipped to stay current (or
