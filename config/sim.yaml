@@ -86,6 +86,8 @@ dead_reckoning:
   refine_online: true
   refine_stretch_m: 2.0
   refine_prior_stretches: 10
+  # Teach stores the refined model in the map; a repeat starts from it, as at most 25 stretches.
+  refine_carry_stretches: 25
 localization:
   # lazy: relazy, vision and lazy GNSS. The paper's baselines, for comparison on the same route
   # (tools/experiment/run.sh): vo_only (no localization), gnss_only (no vision against the map),

@@ -4,6 +4,8 @@
 
 #include <bit>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -136,6 +138,63 @@ std::int64_t run_crc(std::int64_t id, std::int64_t kind, double started, const s
 
 std::int64_t meta_crc(const std::string& k, const std::string& v) {
   return RowCrc().text(k).text(v).value();
+}
+
+// A run's slip statistics as meta's value under 'slip/RUN' (see the header).
+constexpr const char* kSlipKeyPrefix = "slip/";
+constexpr std::size_t kSlipNumbers = 6 + 3 + 12 + 2;
+
+std::string slip_key(std::uint32_t run) { return kSlipKeyPrefix + std::to_string(run); }
+
+bool slip_ok(const RunSlip& s) {
+  auto ok = [](double d) { return std::isfinite(d) && d >= 0.0; };
+  for (double d : s.configured) if (!ok(d)) return false;
+  for (double d : s.moment) if (!ok(d)) return false;
+  for (const auto& g : s.part_sum)
+    for (double d : g) if (!ok(d)) return false;
+  return true;
+}
+
+std::string slip_text(const RunSlip& s) {
+  std::string t;
+  char buf[40];
+  auto add = [&](double d) {
+    std::snprintf(buf, sizeof buf, "%s%.17g", t.empty() ? "" : " ", d);
+    t += buf;
+  };
+  for (double d : s.configured) add(d);
+  for (double d : s.moment) add(d);
+  for (const auto& g : s.part_sum)
+    for (double d : g) add(d);
+  add(s.stretches);
+  add(s.rejected);
+  return t;
+}
+
+// Parses slip_text()'s numbers; none when they are not kSlipNumbers valid ones.
+std::optional<RunSlip> parse_slip(const std::string& text) {
+  double v[kSlipNumbers];
+  const char* p = text.c_str();
+  for (std::size_t i = 0; i < kSlipNumbers; ++i) {
+    char* end = nullptr;
+    v[i] = std::strtod(p, &end);
+    if (end == p) return std::nullopt;
+    p = end;
+  }
+  while (*p == ' ') ++p;
+  if (*p != '\0') return std::nullopt;
+  RunSlip s;
+  std::size_t i = 0;
+  for (double& d : s.configured) d = v[i++];
+  for (double& d : s.moment) d = v[i++];
+  for (auto& g : s.part_sum)
+    for (double& d : g) d = v[i++];
+  const double n = v[i++], r = v[i++];
+  auto count = [](double d) { return d >= 0.0 && d <= 4294967295.0 && d == std::floor(d); };
+  if (!count(n) || !count(r) || !slip_ok(s)) return std::nullopt;
+  s.stretches = static_cast<std::uint32_t>(n);
+  s.rejected = static_cast<std::uint32_t>(r);
+  return s;
 }
 
 // GNSS fixes as the vertex row's blob (see the header), appended to `b`.
@@ -325,6 +384,7 @@ void MapStore::verify() {
   summary_ = {};
   zone_ = {};
   bool have_format = false;
+  std::vector<std::pair<std::int64_t, RunSlip>> slips;  // checked against the runs below
   {
     Stmt st{must_prepare("SELECT key, value, crc FROM meta")};
     while (stepped(sqlite3_step(st.s))) {
@@ -334,6 +394,14 @@ void MapStore::verify() {
       if (k == "format") have_format = v == "relazy-map";
       if (k == "utm_zone") zone_.zone = std::atoi(v.c_str());
       if (k == "utm_northp") zone_.northp = v == "1";
+      if (k.rfind(kSlipKeyPrefix, 0) == 0) {
+        const std::string run = k.substr(std::strlen(kSlipKeyPrefix));
+        const std::optional<RunSlip> slip = parse_slip(v);
+        if (run.empty() || run.size() > 10 ||
+            run.find_first_not_of("0123456789") != std::string::npos || !slip)
+          throw damaged("meta '" + k + "' is malformed");
+        slips.emplace_back(std::stoll(run), *slip);
+      }
     }
   }
   if (!have_format) throw damaged("no 'format' entry in meta");
@@ -360,6 +428,12 @@ void MapStore::verify() {
     }
   }
   summary_.runs = static_cast<std::uint32_t>(vertex_counts_.size());
+  slips_.assign(vertex_counts_.size(), std::nullopt);
+  for (const auto& [run, slip] : slips) {
+    if (run >= static_cast<std::int64_t>(vertex_counts_.size()))
+      throw damaged("meta 'slip/" + std::to_string(run) + "' names no run");
+    slips_[static_cast<std::size_t>(run)] = slip;
+  }
   {
     Stmt st{
         must_prepare("SELECT key, run, idx, t_s, t_mono, n_landmarks, landmarks, n_gnss, gnss, crc "
@@ -445,8 +519,33 @@ bool MapStore::begin_run(RunInfo run, std::uint32_t& id) {
   sqlite3_bind_int64(st.s, 6, crc);
   if (sqlite3_step(st.s) != SQLITE_DONE) return error_ = fail(sqlite3_errmsg(db_)), false;
   vertex_counts_.push_back(0);
+  slips_.emplace_back(std::nullopt);
   ++summary_.runs;
   return true;
+}
+
+bool MapStore::set_run_slip(std::uint32_t run, const RunSlip& slip) {
+  if (!writable_) return error_ = fail("opened read-only"), false;
+  if (run >= vertex_counts_.size())
+    return error_ = fail("slip statistics for run " + std::to_string(run) + ": no such run"), false;
+  if (!slip_ok(slip))
+    return error_ = fail("slip statistics for run " + std::to_string(run) +
+                         ": a number is not finite or is negative"),
+           false;
+  const std::string k = slip_key(run), v = slip_text(slip);
+  Stmt st{prepare("INSERT OR REPLACE INTO meta(key, value, crc) VALUES(?,?,?)")};
+  if (!st.s) return error_ = fail(sqlite3_errmsg(db_)), false;
+  sqlite3_bind_text(st.s, 1, k.c_str(), static_cast<int>(k.size()), SQLITE_TRANSIENT);
+  sqlite3_bind_text(st.s, 2, v.c_str(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+  sqlite3_bind_int64(st.s, 3, meta_crc(k, v));
+  if (sqlite3_step(st.s) != SQLITE_DONE) return error_ = fail(sqlite3_errmsg(db_)), false;
+  // What is read back is what was stored: the text's numbers round-trip (%.17g).
+  slips_[run] = parse_slip(v);
+  return true;
+}
+
+std::optional<RunSlip> MapStore::run_slip(std::uint32_t run) const {
+  return run < slips_.size() ? slips_[run] : std::nullopt;
 }
 
 bool MapStore::set_utm_zone(UtmZone zone) {

@@ -13,7 +13,9 @@
 // the first fault; the caller never sees a partial map.
 //
 // Schema (version 1; PRAGMA application_id = 0x524C5A4D "RLZM", PRAGMA user_version = 1):
-//   meta(key TEXT PRIMARY KEY, value TEXT, crc INTEGER)          'format', 'utm_zone', 'utm_northp'
+//   meta(key TEXT PRIMARY KEY, value TEXT, crc INTEGER)          'format', 'utm_zone', 'utm_northp',
+//        'slip/RUN' (a run's RunSlip: 23 numbers, %.17g, space-separated, in RunSlip's order;
+//        optional, so maps without it, older ones included, read as before)
 //   runs(id INTEGER PRIMARY KEY, kind INTEGER, started REAL, source TEXT, camera BLOB, crc INTEGER)
 //   vertices(key INTEGER PRIMARY KEY, run INTEGER, idx INTEGER, t_s REAL, t_mono INTEGER,
 //            n_landmarks INTEGER, landmarks BLOB, n_gnss INTEGER, gnss BLOB, crc INTEGER)
@@ -80,6 +82,9 @@ class MapStore {
   // received after its last keyframe. Needs the map's UTM zone.
   bool append_gnss(VertexId id, const std::vector<GnssPoint>& fixes);
   bool add_spatial_edge(const Edge& e);
+  // Stores run `run`'s slip statistics, replacing the ones it had (teach stores them as they
+  // grow). The run must exist; every number finite and not negative.
+  bool set_run_slip(std::uint32_t run, const RunSlip& slip);
 
   // ---- reading
   std::vector<RunInfo> runs() const;
@@ -92,6 +97,8 @@ class MapStore {
   // The privileged edge T_{k,k-1} of vertex k (absent for a run's first vertex).
   std::optional<lie::TransformWithCovariance> temporal_edge(VertexId k);
   std::vector<Edge> edges(EdgeKind kind) const;
+  // Run `run`'s slip statistics; none when it has none stored (or no such run).
+  std::optional<RunSlip> run_slip(std::uint32_t run) const;
 
   const std::string& last_error() const { return error_; }
 
@@ -108,6 +115,7 @@ class MapStore {
   UtmZone zone_;
   MapSummary summary_;
   std::vector<std::uint32_t> vertex_counts_;  // per run id
+  std::vector<std::optional<RunSlip>> slips_;  // per run id
   sqlite3_stmt* insert_vertex_ = nullptr;
   sqlite3_stmt* insert_edge_ = nullptr;
   sqlite3_stmt* select_vertex_ = nullptr;

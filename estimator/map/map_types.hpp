@@ -89,6 +89,19 @@ struct RunInfo {
   RunCamera camera;
 };
 
+// The wheel-slip statistics a run's VO gathered (estimator/vision/slip_calibration.hpp's
+// SlipStatistics, copied so the map does not depend on vision): the configured slip σ its parts
+// were composed with, and the sums over the stretches it used. A repeat starts its dead
+// reckoning's slip model from its teach's.
+struct RunSlip {
+  // σ longitudinal, lateral, vertical (m/√m), yaw per radian turned (rad/√rad), yaw and tilt
+  // per metre (rad/√m)
+  std::array<double, 6> configured{};
+  std::array<double, 3> moment{};                  // Σ δ_c², c = x, y, ψ
+  std::array<std::array<double, 3>, 4> part_sum{};  // Σ Σ^g_cc, g = lon, lat, yaw, rest
+  std::uint32_t stretches = 0, rejected = 0;
+};
+
 // The map's one UTM zone (that of its first GNSS fix); zone 0 = none yet.
 struct UtmZone {
   int zone = 0;

@@ -27,8 +27,54 @@ void append(lie::Mat6& cov, const lie::Mat6& Ad_step, const lie::Mat6& step) {
 
 }  // namespace
 
+bool same_slip_parts(const SlipModel& a, const SlipModel& b) {
+  return a.sigma_longitudinal_m_per_sqrt_m == b.sigma_longitudinal_m_per_sqrt_m &&
+         a.sigma_lateral_m_per_sqrt_m == b.sigma_lateral_m_per_sqrt_m &&
+         a.sigma_vertical_m_per_sqrt_m == b.sigma_vertical_m_per_sqrt_m &&
+         a.sigma_yaw_rad_per_sqrt_rad == b.sigma_yaw_rad_per_sqrt_rad &&
+         a.sigma_yaw_rad_per_sqrt_m == b.sigma_yaw_rad_per_sqrt_m &&
+         a.sigma_tilt_rad_per_sqrt_m == b.sigma_tilt_rad_per_sqrt_m;
+}
+
 SlipCalibrator::SlipCalibrator(const SlipModel& configured, const SlipCalibrationConfig& config)
     : configured_(configured), config_(config), model_(configured) {}
+
+SlipStatistics SlipCalibrator::statistics() const {
+  SlipStatistics s;
+  s.configured = configured_;
+  for (int c = 0; c < 3; ++c) {
+    s.moment[c] = moment_[c];
+    for (int g = 0; g < 4; ++g) s.part_sum[g][c] = part_sum_[g][c];
+  }
+  s.stretches = stretches_;
+  s.rejected = rejected_;
+  return s;
+}
+
+SlipCalibrator::Restore SlipCalibrator::restore(const SlipStatistics& s, double max_stretches) {
+  if (!config_.enabled) return Restore::disabled;
+  if (!same_slip_parts(s.configured, configured_)) return Restore::other_model;
+  bool valid = true;
+  for (int c = 0; c < 3; ++c) {
+    valid = valid && std::isfinite(s.moment[c]) && s.moment[c] >= 0.0;
+    for (int g = 0; g < 4; ++g)
+      valid = valid && std::isfinite(s.part_sum[g][c]) && s.part_sum[g][c] >= 0.0;
+  }
+  if (!valid) return Restore::invalid;
+  if (s.stretches == 0 || !(max_stretches >= 1.0)) return Restore::empty;
+  // Scaled to at most max_stretches: the raw solution of the moment equations is unchanged,
+  // only its weight against the prior and the stretches to come.
+  const double n = static_cast<double>(s.stretches);
+  const double keep = std::min(1.0, std::floor(max_stretches) / n);
+  for (int c = 0; c < 3; ++c) {
+    moment_[c] = keep * s.moment[c];
+    for (int g = 0; g < 4; ++g) part_sum_[g][c] = keep * s.part_sum[g][c];
+  }
+  stretches_ = static_cast<std::uint32_t>(std::lround(keep * n));
+  rejected_ = s.rejected;
+  update_model();
+  return Restore::restored;
+}
 
 void SlipCalibrator::break_stretch() {
   distance_ = 0.0;

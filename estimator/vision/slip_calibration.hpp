@@ -28,6 +28,14 @@
 // millimetres it is under 1 % of the wheels' variance), slip correlated between stretches (the
 // long-run σ per √m is what the model means anyway).
 //
+// Carried between runs. The equations are sums over stretches, so a calibrator continues another's
+// by starting from its sums (statistics(), restore()): teach, where vision tracks the whole route,
+// is the best place to learn the wheels, and a repeat starts from what its teach learnt instead
+// of from the configuration. restore() scales the carried sums down to at most `max_stretches`
+// stretches, so the teach day counts as that much driving and today's ground (wet, loose) moves
+// the model as fast as the teach's did. Carried only under the configured model the sums were
+// composed with: a different configuration has other parts, and the sums do not convert.
+//
 // Deterministic (replay recomputes it from the same frames); no allocation; not thread-safe.
 #include <cstdint>
 
@@ -51,6 +59,19 @@ struct SlipScales {
   double longitudinal = 1.0, lateral = 1.0, yaw = 1.0;  // variance scales
 };
 
+// The calibrator's sufficient statistics: the configured model its parts were composed with, and
+// the sums over the stretches it used (see the method above).
+struct SlipStatistics {
+  SlipModel configured;
+  double moment[3] = {0.0, 0.0, 0.0};  // Σ δ_c², c = x, y, ψ
+  double part_sum[4][3] = {};          // Σ Σ^g_cc, g = longitudinal, lateral, yaw, rest
+  std::uint32_t stretches = 0, rejected = 0;
+};
+
+// Whether two slip models have the same slip parts (the σ that compose Σ^g; the no-wheels rates
+// play no part in a stretch).
+bool same_slip_parts(const SlipModel& a, const SlipModel& b);
+
 class SlipCalibrator {
  public:
   SlipCalibrator(const SlipModel& configured, const SlipCalibrationConfig& config);
@@ -62,6 +83,16 @@ class SlipCalibrator {
                 const lie::Mat4& T_vo, bool vo_valid);
   // Ends the stretch under way without using it (VO lost, wheels invalid, reset).
   void break_stretch();
+
+  // The sums so far (finished stretches only; the one under way is not in them).
+  SlipStatistics statistics() const;
+  enum class Restore : std::uint8_t { restored, empty, other_model, invalid, disabled };
+  // Continues from another calibrator's sums (a teach's, read from the map): before the first
+  // step. Sums over more than max_stretches stretches are scaled down to max_stretches (their
+  // counts too); max_stretches 0 carries nothing. Anything but `restored` leaves this calibrator
+  // as it was: `empty` no stretches (or max_stretches 0), `other_model` composed with other slip
+  // parts, `invalid` a non-finite or negative sum, `disabled` refinement is off.
+  Restore restore(const SlipStatistics& s, double max_stretches);
 
   const SlipModel& model() const { return model_; }
   const SlipScales& scales() const { return scales_; }

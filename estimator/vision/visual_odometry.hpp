@@ -161,6 +161,11 @@ class VisualOdometry {
   const StereoCamera& camera() const { return camera_; }
   // The slip model dead reckoning uses, refined from the stretches VO measured.
   const SlipCalibrator& slip_calibration() const { return slip_; }
+  // Starts the slip model from another run's statistics (a repeat from its teach's; see
+  // SlipCalibrator::restore). Before the first frame.
+  SlipCalibrator::Restore restore_slip(const SlipStatistics& s, double max_stretches) {
+    return slip_.restore(s, max_stretches);
+  }
   // The last keyframe (nullptr before the first frame).
   const Keyframe* last_keyframe() const;
 

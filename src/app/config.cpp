@@ -400,6 +400,7 @@ RelazyConfig read_root(const YAML::Node& root, const std::string& file) {
     s.get("refine_online", d.refine_online);
     s.get_range("refine_stretch_m", d.refine_stretch_m, 0.5, 50.0);
     s.get_range("refine_prior_stretches", d.refine_prior_stretches, 0.0, 10000.0, false);
+    s.get_range("refine_carry_stretches", d.refine_carry_stretches, 0.0, 10000.0, false);
   }
   {
     Section s = top.sub("localization");

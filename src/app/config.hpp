@@ -175,6 +175,10 @@ struct DeadReckoningConfig {
   bool refine_online = true;
   double refine_stretch_m = 2.0;         // (0.5, 50]
   double refine_prior_stretches = 10.0;  // [0, 10000]
+  // A teach stores what it learnt in the map, and a repeat starts from it, counted as at most
+  // this many stretches (the teach day weighs as much as this much of today's driving). 0: a
+  // repeat starts from the configured σ.
+  double refine_carry_stretches = 25.0;  // [0, 10000]
 };
 
 // The keyframe rules of teach and repeat VO (estimator/vision/keyframe_rules.hpp), within the

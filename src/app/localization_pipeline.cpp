@@ -74,6 +74,7 @@ RepeatSessionConfig repeat_session_config(const RelazyConfig& cfg) {
   rc.vo.keyframes = keyframe_rules(cfg.map);
   rc.vo.dead_reckoning = slip_model(cfg.dead_reckoning);
   rc.vo.slip_calibration = slip_calibration(cfg.dead_reckoning);
+  rc.slip_carry_stretches = cfg.dead_reckoning.refine_carry_stretches;
   rc.path_error.min_fix = fix_type(cfg.gnss.min_fix);
   rc.path_error.width_m = cfg.gnss.window_width_m;
   rc.path_error.window_model = cfg.gnss.window_model == "constant_velocity"

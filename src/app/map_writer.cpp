@@ -84,9 +84,12 @@ void MapWriter::flush() {
 }
 
 bool MapWriter::fill(Job& j, Kind kind, const map::Vertex* v, std::span<const map::GnssPoint> fixes,
-                     const lie::TransformWithCovariance* edge, map::UtmZone zone) {
+                     const lie::TransformWithCovariance* edge, map::UtmZone zone,
+                     const map::RunSlip* slip) {
   j.kind = kind;
   j.zone = zone;
+  j.has_slip = slip != nullptr;
+  if (slip) j.slip = *slip;
   j.has_edge = edge != nullptr;
   if (edge) j.edge = *edge;
   if (v) {
@@ -104,18 +107,23 @@ bool MapWriter::fill(Job& j, Kind kind, const map::Vertex* v, std::span<const ma
 }
 
 bool MapWriter::submit_vertex(const map::Vertex& v, const lie::TransformWithCovariance* edge,
-                              map::UtmZone zone) {
-  return submit(Kind::vertex, &v, {}, edge, zone);
+                              map::UtmZone zone, const map::RunSlip* slip) {
+  return submit(Kind::vertex, &v, {}, edge, zone, slip);
 }
 
 bool MapWriter::submit_gnss(std::span<const map::GnssPoint> fixes, map::UtmZone zone) {
-  return submit(Kind::gnss, nullptr, fixes, nullptr, zone);
+  return submit(Kind::gnss, nullptr, fixes, nullptr, zone, nullptr);
+}
+
+bool MapWriter::submit_slip(const map::RunSlip& slip) {
+  return submit(Kind::slip, nullptr, {}, nullptr, {}, &slip);
 }
 
 bool MapWriter::submit(Kind kind, const map::Vertex* v, std::span<const map::GnssPoint> fixes,
-                       const lie::TransformWithCovariance* edge, map::UtmZone zone) {
+                       const lie::TransformWithCovariance* edge, map::UtmZone zone,
+                       const map::RunSlip* slip) {
   if (!threaded()) {
-    fill(sync_job_, kind, v, fixes, edge, zone);
+    fill(sync_job_, kind, v, fixes, edge, zone, slip);
     stats_.submitted.fetch_add(1, std::memory_order_relaxed);
     const bool ok = execute(sync_job_);
     done_.fetch_add(1, std::memory_order_release);
@@ -126,7 +134,7 @@ bool MapWriter::submit(Kind kind, const map::Vertex* v, std::span<const map::Gns
     stats_.queue_full.fetch_add(1, std::memory_order_relaxed);
     return false;
   }
-  fill(pool_[i], kind, v, fixes, edge, zone);
+  fill(pool_[i], kind, v, fixes, edge, zone, slip);
   stats_.submitted.fetch_add(1, std::memory_order_release);
   jobs_.push(i);  // never full: at most `slots` indices exist
   store_max(stats_.max_queued, static_cast<std::uint32_t>(pending()));
@@ -134,7 +142,19 @@ bool MapWriter::submit(Kind kind, const map::Vertex* v, std::span<const map::Gns
 }
 
 bool MapWriter::execute(Job& j) {
-  const bool ok = j.kind == Kind::vertex ? write_vertex(j) : write_gnss(j);
+  bool ok = true;
+  switch (j.kind) {
+    case Kind::vertex:
+      ok = write_vertex(j);
+      if (ok && j.has_slip) write_slip(j.slip);  // the vertex stands whether or not they do
+      break;
+    case Kind::gnss:
+      ok = write_gnss(j);
+      break;
+    case Kind::slip:
+      ok = !run_begun_ || write_slip(j.slip);
+      break;
+  }
   last_ok_.store(ok, std::memory_order_release);
   return ok;
 }
@@ -211,6 +231,16 @@ bool MapWriter::write_vertex(Job& j) {
   stats_.gnss_waiting.store(0, std::memory_order_relaxed);
   ++next_index_;
   stats_.committed.fetch_add(1, std::memory_order_release);
+  return true;
+}
+
+bool MapWriter::write_slip(const map::RunSlip& slip) {
+  if (!store_.set_run_slip(run_, slip)) {
+    error_ = store_.last_error();
+    stats_.slip_failures.fetch_add(1, std::memory_order_relaxed);
+    return false;
+  }
+  stats_.slip_stored.fetch_add(1, std::memory_order_relaxed);
   return true;
 }
 

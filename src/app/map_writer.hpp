@@ -5,9 +5,13 @@
 // Consumes (one producer, the localization thread's TeachSession): each finished keyframe as a
 //   vertex with its privileged edge to the keyframe submitted before it, and at the end of the
 //   run the GNSS fixes received after the last keyframe.
+//   With a vertex, or alone at the end, the run's slip statistics as they grew (the VO's
+//   SlipCalibrator, map::RunSlip).
 // Produces: the run in the MapStore: the run row with the first vertex, the map's UTM zone with
 //   the first fixes, then each vertex in its own transaction (MapStore::add_vertex: WAL,
-//   synchronous=FULL), so every committed vertex survives kill -9 and a power cut.
+//   synchronous=FULL), so every committed vertex survives kill -9 and a power cut; the slip
+//   statistics in a transaction after their vertex (a crash between loses the newest, not the
+//   vertex).
 //
 // Two ways, chosen by MapWriterConfig::slots:
 //   0   synchronous: submit_*() writes on the calling thread and says whether it was stored (the
@@ -57,6 +61,8 @@ struct MapWriterStats {
   std::atomic<std::uint64_t> gnss_logged{0};     // fixes stored with a vertex
   std::atomic<std::uint64_t> gnss_dropped{0};    // over max_gnss, or refused at the end
   std::atomic<std::uint64_t> gnss_waiting{0};    // of refused vertices, for the next vertex
+  std::atomic<std::uint64_t> slip_stored{0};     // slip statistics written
+  std::atomic<std::uint64_t> slip_failures{0};   // ... refused by the store (last_error())
   std::atomic<double> route_m{0.0};              // the stored privileged edges' translations
   std::atomic<std::int64_t> max_commit_ns{0};    // longest vertex transaction
   std::atomic<std::uint32_t> max_queued{0};      // most jobs waiting at once
@@ -82,11 +88,15 @@ class MapWriter {
   // ---- producer side (one thread)
   // Vertex `v` (its landmarks, its fixes, times; the id is the writer's) with T_{k,j}, its edge to
   // the vertex submitted before it (nullptr for the first). `zone`: the UTM zone of its fixes.
+  // `slip`: the run's slip statistics now, stored after the vertex (nullptr: unchanged).
   // Synchronous: true when stored. Threaded: true when queued, false when the queue is full.
   bool submit_vertex(const map::Vertex& v, const lie::TransformWithCovariance* edge,
-                     map::UtmZone zone);
+                     map::UtmZone zone, const map::RunSlip* slip = nullptr);
   // The fixes after the last vertex, appended to it. Same answers.
   bool submit_gnss(std::span<const map::GnssPoint> fixes, map::UtmZone zone);
+  // The run's slip statistics alone (the end of the run). Same answers; before the run's first
+  // vertex is stored there is no run to give them to, and they are dropped (true).
+  bool submit_slip(const map::RunSlip& slip);
   // Every submitted job done (threaded: waits, sleeping, for the writer; not running: does them).
   void flush();
 
@@ -100,23 +110,28 @@ class MapWriter {
   }
 
  private:
-  enum class Kind : std::uint8_t { vertex, gnss };
+  enum class Kind : std::uint8_t { vertex, gnss, slip };
   struct Job {
     Kind kind = Kind::vertex;
     map::Vertex v;  // gnss jobs: only v.gnss
     lie::TransformWithCovariance edge;
     bool has_edge = false;
     map::UtmZone zone;
+    bool has_slip = false;  // vertex and slip jobs
+    map::RunSlip slip;
   };
 
-  // Both submit_*(): on this thread (synchronous) or into a free slot and the writer's queue.
+  // Every submit_*(): on this thread (synchronous) or into a free slot and the writer's queue.
   bool submit(Kind kind, const map::Vertex* v, std::span<const map::GnssPoint> fixes,
-              const lie::TransformWithCovariance* edge, map::UtmZone zone);
+              const lie::TransformWithCovariance* edge, map::UtmZone zone,
+              const map::RunSlip* slip);
   bool fill(Job& j, Kind kind, const map::Vertex* v, std::span<const map::GnssPoint> fixes,
-            const lie::TransformWithCovariance* edge, map::UtmZone zone);
+            const lie::TransformWithCovariance* edge, map::UtmZone zone,
+            const map::RunSlip* slip);
   bool execute(Job& j);  // the store side: the writer thread, or the caller when synchronous
   bool write_vertex(Job& j);
   bool write_gnss(Job& j);
+  bool write_slip(const map::RunSlip& slip);
   bool ensure_zone(map::UtmZone zone);
   void run_writer();
   void drain();  // the writer's work: every queued job

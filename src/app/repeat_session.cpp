@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "src/app/landmark_window.hpp"
+#include "src/app/run_slip.hpp"
 
 namespace relazy::app {
 namespace {
@@ -113,6 +114,9 @@ RepeatSession::RepeatSession(const RepeatSessionConfig& config, map::MapStore& s
   vision::VoConfig vo = config.vo;
   vo.T_vehicle_camera = config.T_vehicle_camera;
   vo_ = std::make_unique<vision::VisualOdometry>(vo, camera);
+  if (const std::optional<map::RunSlip> slip = store.run_slip(teach_run))
+    slip_restore_ = vo_->restore_slip(to_slip_statistics(*slip, vo.dead_reckoning),
+                                      config.slip_carry_stretches);
   const std::uint32_t m = std::min(config.start_vertex, teach_vertices_ - 1);
   // Start on the taught path at vertex m, uncertain by a few decimetres and degrees: the first
   // localization pulls it in.

@@ -122,6 +122,10 @@ struct RepeatSessionConfig {
   // keyframe_standing_s): at the start of a repeat in the dark the GNSS fixes that arrive then
   // localize it, and after a stop for σ it is pulled back in when a sensor returns. 0: never.
   double standing_keyframe_s = 1.0;
+  // Dead reckoning's slip model starts from the teach run's slip statistics (map::RunSlip), as at
+  // most this many stretches (vision::SlipCalibrator::restore; dead_reckoning.
+  // refine_carry_stretches). 0: from the configuration.
+  double slip_carry_stretches = 25.0;
 };
 
 struct KeyframeReport {
@@ -171,6 +175,9 @@ class RepeatSession {
   double travelled_m() const { return s_now_; }
   bool vo_tracking() const { return last_vo_status_ == vision::VoStatus::kTracking; }
   const vision::VisualOdometry& vo() const { return *vo_; }
+  // What became of the teach run's slip statistics at the start (restored, or why not; `empty`
+  // also when the map holds none for the run).
+  vision::SlipCalibrator::Restore slip_restore() const { return slip_restore_; }
   LocalizationMethod method() const { return config_.method; }
   // global_filter: the teach run's UTM track (one pose per teach vertex) and how it was made.
   std::span<const global::Vec3> teach_utm_track() const { return teach_utm_; }
@@ -229,6 +236,7 @@ class RepeatSession {
   std::uint32_t run_;
   std::uint32_t teach_vertices_ = 0;
   map::VertexCache cache_;
+  vision::SlipCalibrator::Restore slip_restore_ = vision::SlipCalibrator::Restore::empty;
   std::unique_ptr<vision::VisualOdometry> vo_;
   localization::RepeatLocalizer localizer_;
   localization::MapMatcher matcher_;

@@ -446,6 +446,42 @@ std::string status_text(const RelazyConfig& c, bool teach, const Threads& t,
   return s;
 }
 
+// Where a repeat's slip model starts: from its teach's statistics, or the configuration and why.
+void print_slip_start(const RepeatSession& repeat, const map::MapStore& store,
+                      std::uint32_t teach_run, const DeadReckoningConfig& d) {
+  using Restore = vision::SlipCalibrator::Restore;
+  const vision::SlipCalibrator& slip = repeat.vo().slip_calibration();
+  const std::optional<map::RunSlip> stored = store.run_slip(teach_run);
+  switch (repeat.slip_restore()) {
+    case Restore::restored:
+      std::printf(
+          "relazy: slip model: from teach run %u's %u stretches (as %u), variances x %.2f "
+          "longitudinal, x %.2f lateral, x %.2f yaw of the configured\n",
+          teach_run, stored ? stored->stretches : 0u, slip.stretches(), slip.scales().longitudinal,
+          slip.scales().lateral, slip.scales().yaw);
+      break;
+    case Restore::other_model:
+      std::printf(
+          "relazy: slip model: from the configuration; teach run %u's slip statistics were "
+          "measured against other dead_reckoning sigmas\n",
+          teach_run);
+      break;
+    case Restore::invalid:
+      std::printf("relazy: slip model: from the configuration; teach run %u's slip statistics "
+                  "are unusable\n",
+                  teach_run);
+      break;
+    case Restore::empty:
+      std::printf("relazy: slip model: from the configuration (%s)\n",
+                  d.refine_carry_stretches < 1.0 ? "dead_reckoning.refine_carry_stretches 0"
+                  : stored ? "the teach measured no stretch"
+                           : "the map holds no slip statistics for the teach run");
+      break;
+    case Restore::disabled:
+      break;
+  }
+}
+
 // `relazy ctl resume`: ask, then wait for the motor thread's decision (at once, or once the
 // drives re-enabled after a fault reset: its resume window) and report it as it stands.
 std::string resume_and_wait(MotorThread& motor) {
@@ -534,6 +570,8 @@ int run_runtime(const RelazyConfig& cfg, const RuntimeOptions& opt) {
   }
   TeachSession* teach_session = pipeline->teach();
   RepeatSession* repeat_session = pipeline->repeat();
+  if (repeat_session && cfg.dead_reckoning.refine_online)
+    print_slip_start(*repeat_session, *store, opt.teach_run, cfg.dead_reckoning);
 
   // ---- input log (replay): fixed slots sized for this camera, written by its own thread
   std::unique_ptr<InputRecorder> recorder;

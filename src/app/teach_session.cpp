@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <cstring>
 
+#include "src/app/run_slip.hpp"
+
 namespace relazy::app {
 
 std::string teach_map_refusal(const map::MapStore& store, bool append) {
@@ -95,7 +97,13 @@ bool TeachSession::process(const vision::StereoInput& in, vision::VoResult* resu
   // The fixes received since the previous vertex are logged with this one.
   vertex_.gnss.assign(pending_.begin(), pending_.end());
   const map::UtmZone zone{utm_.zone(), utm_.north()};
-  if (!writer_->submit_vertex(vertex_, first ? nullptr : &edge, zone)) {
+  // The slip statistics go with the vertex when a stretch has ended since they last did.
+  const vision::SlipCalibrator& slip = vo_->slip_calibration();
+  const std::uint64_t slip_seen = std::uint64_t{slip.stretches()} + slip.rejected();
+  map::RunSlip run_slip;
+  if (slip_seen != slip_submitted_) run_slip = to_run_slip(slip.statistics());
+  if (!writer_->submit_vertex(vertex_, first ? nullptr : &edge, zone,
+                              slip_seen != slip_submitted_ ? &run_slip : nullptr)) {
     if (writer_->threaded()) {
       // The writer's queue is full: the keyframe is not handed over. Its fixes wait here for the
       // next vertex and its edge is carried into the next one's (see map_writer.hpp).
@@ -113,6 +121,7 @@ bool TeachSession::process(const vision::StereoInput& in, vision::VoResult* resu
     return false;
   }
   carrying_ = false;
+  slip_submitted_ = slip_seen;
   pending_.clear();
   ++next_index_;
   return true;
@@ -120,12 +129,21 @@ bool TeachSession::process(const vision::StereoInput& in, vision::VoResult* resu
 
 bool TeachSession::finish() {
   writer_->flush();  // a free slot for the fixes, and the writer's counts final
-  if (pending_.empty() && writer_->stats().gnss_waiting.load() == 0) return true;
+  const vision::SlipCalibrator& slip = vo_->slip_calibration();
+  const std::uint64_t slip_seen = std::uint64_t{slip.stretches()} + slip.rejected();
+  bool slip_ok = true;
+  if (slip_seen != slip_submitted_) {  // the stretches since the last vertex
+    slip_ok = writer_->submit_slip(to_run_slip(slip.statistics()));
+    writer_->flush();
+    slip_ok = slip_ok && writer_->last_job_ok();
+    if (slip_ok) slip_submitted_ = slip_seen;
+  }
+  if (pending_.empty() && writer_->stats().gnss_waiting.load() == 0) return slip_ok;
   const map::UtmZone zone{utm_.zone(), utm_.north()};
   const bool taken = writer_->submit_gnss(pending_, zone);
   pending_.clear();
   writer_->flush();
-  return taken && writer_->last_job_ok();
+  return slip_ok && taken && writer_->last_job_ok();
 }
 
 }  // namespace relazy::app

@@ -127,6 +127,8 @@ class TeachSession {
   // queue refused j (a store refusal the writer carries itself).
   lie::TransformWithCovariance carry_;
   bool carrying_ = false;
+  // Stretches (used + rejected) of the slip statistics last handed to the writer.
+  std::uint64_t slip_submitted_ = 0;
   std::uint64_t gnss_dropped_ = 0, store_failures_ = 0, gnss_accepted_ = 0;
   std::string error_;
   std::unique_ptr<MapWriter> writer_;

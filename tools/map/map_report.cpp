@@ -5,6 +5,8 @@
 
 #include "estimator/gnss/utm.hpp"
 #include "estimator/lie/se3.hpp"
+#include "estimator/vision/slip_calibration.hpp"
+#include "src/app/run_slip.hpp"
 
 namespace relazy::tools {
 
@@ -86,6 +88,24 @@ std::vector<RunReport> build_report(map::MapStore& store, std::optional<std::uin
   return out;
 }
 
+// A run's slip statistics: what the teach's wheels did against VO, and the variance scales a
+// repeat would start from (the default calibration: 10 prior stretches, all of them carried).
+void print_slip(std::ostream& out, const std::optional<map::RunSlip>& stored) {
+  if (!stored) {
+    out << "  slip: none stored\n";
+    return;
+  }
+  const vision::SlipStatistics s = app::to_slip_statistics(*stored, vision::SlipModel{});
+  vision::SlipCalibrator c(s.configured, vision::SlipCalibrationConfig{});
+  c.restore(s, static_cast<double>(s.stretches));
+  out << "  slip: " << stored->stretches << " stretches of wheels against VO (" << stored->rejected
+      << " refused as jumps); variances x " << fmt("%.2f", c.scales().longitudinal)
+      << " longitudinal, x " << fmt("%.2f", c.scales().lateral) << " lateral, x "
+      << fmt("%.2f", c.scales().yaw) << " yaw of the taught sigmas " << fmt("%g", stored->configured[0])
+      << " / " << fmt("%g", stored->configured[1]) << " m/sqrt(m), " << fmt("%g", stored->configured[3])
+      << " rad/sqrt(rad), " << fmt("%g", stored->configured[4]) << " rad/sqrt(m)\n";
+}
+
 void print_info(std::ostream& out, map::MapStore& store, const std::vector<RunReport>& runs) {
   const map::MapSummary& s = store.summary();
   const map::UtmZone z = store.utm_zone();
@@ -111,6 +131,7 @@ void print_info(std::ostream& out, map::MapStore& store, const std::vector<RunRe
         << "%), " << fmt("%.2f", r.gnss_route_m) << " of " << fmt("%.2f", r.route_m)
         << " m of route (" << fmt("%.0f", r.route_m > 0 ? 100.0 * r.gnss_route_m / r.route_m : 0.0)
         << "%)\n";
+    print_slip(out, store.run_slip(r.info.id));
   }
 }
 

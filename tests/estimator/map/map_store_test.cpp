@@ -6,6 +6,7 @@
 #include <sqlite3.h>
 #include <sys/wait.h>
 
+#include <cmath>
 #include <fstream>
 #include <thread>
 
@@ -324,5 +325,61 @@ TEST(MapStore, AppendsGnssToAStoredVertexInOneTransaction) {
     ASSERT_TRUE(s.load_vertex({0, k}, v));
     EXPECT_TRUE(test::same_vertex(v, test::make_vertex(0, k))) << k;
   }
+  test::remove_map(p);
+}
+
+// A run's slip statistics (what its teach learnt of the wheels) round-trip exactly, replace the
+// run's earlier ones, survive reopening, and are refused for a run that does not exist or with a
+// number that is not one; a map without them reads as before, and a tampered entry is damage.
+TEST(MapStore, RoundTripsARunsSlipStatistics) {
+  const std::string p = test::temp_map_path("run_slip");
+  test::remove_map(p);
+  map::RunSlip slip;
+  slip.configured = {0.03, 0.01, 0.005, 0.03, 0.002, 0.001};
+  slip.moment = {1.0 / 3.0, 2.5e-7, 0.1};
+  for (int g = 0; g < 4; ++g)
+    for (int c = 0; c < 3; ++c) slip.part_sum[g][c] = std::ldexp(1.0 + g + 0.1 * c, -20 - g) / 7.0;
+  slip.stretches = 4294967295u;
+  slip.rejected = 3;
+  auto same = [](const map::RunSlip& a, const map::RunSlip& b) {
+    return a.configured == b.configured && a.moment == b.moment && a.part_sum == b.part_sum &&
+           a.stretches == b.stretches && a.rejected == b.rejected;
+  };
+  {
+    MapStore s(p, MapStore::Mode::create);
+    EXPECT_FALSE(s.set_run_slip(0, slip));  // no run yet
+    EXPECT_NE(s.last_error().find("no such run"), std::string::npos) << s.last_error();
+    test::write_teach_run(s, 3);
+    EXPECT_FALSE(s.run_slip(0).has_value());
+    map::RunSlip first = slip;
+    first.stretches = 1;
+    ASSERT_TRUE(s.set_run_slip(0, first)) << s.last_error();
+    ASSERT_TRUE(s.set_run_slip(0, slip)) << s.last_error();  // replaces
+    ASSERT_TRUE(s.run_slip(0).has_value());
+    EXPECT_TRUE(same(*s.run_slip(0), slip));
+    map::RunSlip bad = slip;
+    bad.moment[1] = std::nan("");
+    EXPECT_FALSE(s.set_run_slip(0, bad));
+    bad.moment[1] = -1.0;
+    EXPECT_FALSE(s.set_run_slip(0, bad));
+    EXPECT_TRUE(same(*s.run_slip(0), slip));  // the refused ones changed nothing
+    EXPECT_FALSE(s.run_slip(1).has_value());
+  }
+  {
+    MapStore s(p, MapStore::Mode::read_only);
+    ASSERT_TRUE(s.run_slip(0).has_value());
+    EXPECT_TRUE(same(*s.run_slip(0), slip));
+    EXPECT_TRUE(map_matches_fixture(s, 3));
+  }
+  {
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open(p.c_str(), &db), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(db, "UPDATE meta SET value = replace(value, '0.1', '0.2') WHERE key = 'slip/0'",
+                           nullptr, nullptr, nullptr),
+              SQLITE_OK);
+    sqlite3_close(db);
+  }
+  const std::string e = open_error(p);
+  EXPECT_NE(e.find("meta 'slip/0' fails its checksum"), std::string::npos) << e;
   test::remove_map(p);
 }

@@ -166,6 +166,96 @@ TEST(SlipCalibration, DisabledKeepsTheConfiguredModel) {
   EXPECT_EQ(cal.model().sigma_yaw_rad_per_sqrt_m, configured.sigma_yaw_rad_per_sqrt_m);
 }
 
+// A repeat starts from its teach's statistics: a calibrator restored from another's sums and fed
+// the drive that follows ends exactly where one calibrator fed both drives does (the teach's
+// unfinished stretch ends with the teach in both).
+TEST(SlipCalibration, ARestoredCalibratorContinuesWhereTheTeachStopped) {
+  const SlipModel configured;
+  const SlipModel truth = scaled(configured, 2.0, 1.5, 2.0);
+  SlipCalibrator both(configured, SlipCalibrationConfig{});
+  SlipCalibrator teach(configured, SlipCalibrationConfig{});
+  std::mt19937_64 rng(21);
+  drive(150.0, truth, rng, 0.0, [&](double d, double th, const Mat4& Tw, const Mat4& Tt) {
+    both.add_step(d, th, Tw, Tt, true);
+    teach.add_step(d, th, Tw, Tt, true);
+  });
+  both.break_stretch();
+  SlipCalibrator repeat(configured, SlipCalibrationConfig{});
+  ASSERT_EQ(repeat.restore(teach.statistics(), 1e4), SlipCalibrator::Restore::restored);
+  EXPECT_EQ(repeat.stretches(), teach.stretches());
+  EXPECT_EQ(repeat.scales().longitudinal, teach.scales().longitudinal);
+  drive(100.0, truth, rng, 150.0, [&](double d, double th, const Mat4& Tw, const Mat4& Tt) {
+    both.add_step(d, th, Tw, Tt, true);
+    repeat.add_step(d, th, Tw, Tt, true);
+  });
+  EXPECT_GT(teach.stretches(), 70u);
+  EXPECT_EQ(repeat.stretches(), both.stretches());
+  EXPECT_EQ(repeat.scales().longitudinal, both.scales().longitudinal);
+  EXPECT_EQ(repeat.scales().lateral, both.scales().lateral);
+  EXPECT_EQ(repeat.scales().yaw, both.scales().yaw);
+  EXPECT_EQ(repeat.model().sigma_yaw_rad_per_sqrt_m, both.model().sigma_yaw_rad_per_sqrt_m);
+}
+
+// Carried as at most max_stretches: the moment equations' solution ŝ stays the teach's, its weight
+// against the prior's n0 = 10 becomes max_stretches, s = (K ŝ + n0) / (K + n0); and so a day whose
+// ground slips otherwise moves the restored model further than one that carries the whole teach.
+TEST(SlipCalibration, CarriedStatisticsCountAsAtMostTheirCap) {
+  const SlipModel configured;
+  const SlipCalibrator teach = calibrate(configured, scaled(configured, 3.0, 1.0, 1.0), 400.0, 8);
+  const double n = teach.stretches(), n0 = SlipCalibrationConfig{}.prior_stretches;
+  ASSERT_GT(n, 190.0);
+  const double s_teach = teach.scales().longitudinal;
+  const double raw = (s_teach * (n + n0) - n0) / n;  // ŝ, from the teach's shrunk scale
+  SlipCalibrator capped(configured, SlipCalibrationConfig{});
+  ASSERT_EQ(capped.restore(teach.statistics(), 25.0), SlipCalibrator::Restore::restored);
+  EXPECT_EQ(capped.stretches(), 25u);
+  EXPECT_NEAR(capped.scales().longitudinal, (25.0 * raw + n0) / (25.0 + n0), 1e-9 * s_teach);
+  SlipCalibrator whole(configured, SlipCalibrationConfig{});
+  ASSERT_EQ(whole.restore(teach.statistics(), 1e4), SlipCalibrator::Restore::restored);
+  EXPECT_EQ(whole.scales().longitudinal, s_teach);
+  // Today the wheels slip as configured (scale 1), for 60 m.
+  std::mt19937_64 rng(9);
+  drive(60.0, configured, rng, 0.0, [&](double d, double th, const Mat4& Tw, const Mat4& Tt) {
+    capped.add_step(d, th, Tw, Tt, true);
+    whole.add_step(d, th, Tw, Tt, true);
+  });
+  std::printf("teach longitudinal scale %.2f; after 60 m of scale-1 ground: %.2f carried as 25 "
+              "stretches, %.2f carried whole\n",
+              s_teach, capped.scales().longitudinal, whole.scales().longitudinal);
+  EXPECT_GT(s_teach, 6.0);
+  EXPECT_LT(capped.scales().longitudinal, 0.75 * whole.scales().longitudinal);
+}
+
+// Statistics that cannot be continued leave the calibrator as configured, and say why.
+TEST(SlipCalibration, StatisticsThatCannotBeContinuedAreRefused) {
+  const SlipModel configured;
+  const SlipCalibrator teach = calibrate(configured, scaled(configured, 2.0, 2.0, 2.0), 60.0, 4);
+  using R = SlipCalibrator::Restore;
+  auto unchanged = [&](const SlipCalibrator& c) {
+    return c.stretches() == 0 && c.scales().longitudinal == 1.0 &&
+           c.model().sigma_lateral_m_per_sqrt_m == configured.sigma_lateral_m_per_sqrt_m;
+  };
+  SlipModel other = configured;
+  other.sigma_tilt_rad_per_sqrt_m *= 2.0;  // another configuration, even of a part not refined
+  SlipCalibrator c1(other, SlipCalibrationConfig{});
+  EXPECT_EQ(c1.restore(teach.statistics(), 25.0), R::other_model);
+  EXPECT_EQ(c1.stretches(), 0u);
+  SlipCalibrator c2(configured, SlipCalibrationConfig{});
+  SlipStatistics broken = teach.statistics();
+  broken.part_sum[1][1] = std::nan("");
+  EXPECT_EQ(c2.restore(broken, 25.0), R::invalid);
+  EXPECT_TRUE(unchanged(c2));
+  EXPECT_EQ(c2.restore(SlipCalibrator(configured, SlipCalibrationConfig{}).statistics(), 25.0),
+            R::empty);
+  EXPECT_EQ(c2.restore(teach.statistics(), 0.0), R::empty);
+  EXPECT_TRUE(unchanged(c2));
+  SlipCalibrationConfig off;
+  off.enabled = false;
+  SlipCalibrator c3(configured, off);
+  EXPECT_EQ(c3.restore(teach.statistics(), 25.0), R::disabled);
+  EXPECT_TRUE(unchanged(c3));
+}
+
 }  // namespace
 }  // namespace relazy::vision
 

@@ -7,8 +7,8 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
-
 #include <filesystem>
+#include <random>
 #include <opencv2/core.hpp>
 #include <vector>
 
@@ -159,6 +159,110 @@ TEST(RepeatSession, StandingUnlocalizedRobotMakesAKeyframeEveryInterval) {
     EXPECT_LE(keyframe_t.size(), 7u);
     for (std::size_t i = 1; i < keyframe_t.size(); ++i)
       EXPECT_NEAR(keyframe_t[i] - keyframe_t[i - 1], 1.1, 1e-6) << i;
+  }
+}
+
+}  // namespace
+}  // namespace relazy::app
+
+namespace relazy::app {
+namespace {
+
+// The teach learns the wheels' slip against VO and stores it with the run (map::RunSlip through
+// the map writer thread, at vertices and at finish()); the repeat of that run starts its dead
+// reckoning's slip model from it, as at most slip_carry_stretches stretches, unless its configured
+// slip σ are not the teach's. KITTI 06 frames 0-50 (60 m) with wheels slipping at 3 × the
+// configured longitudinal σ, made from the ground truth as in SlipCalibration's KITTI test.
+// The longitudinal scale a calibrator with every teach stretch would give.
+double teach_scale(const vision::SlipStatistics& s) {
+  vision::SlipCalibrator c(s.configured, vision::SlipCalibrationConfig{});
+  c.restore(s, 1e9);
+  return c.scales().longitudinal;
+}
+
+TEST(RepeatSession, StartsItsSlipModelFromWhatItsTeachLearnt) {
+  RELAZY_REQUIRE_DATA("kitti/seq06_0-50/calib.txt");
+  const std::string dir = test::shared_data_path("kitti/seq06_0-50");
+  const test::KittiFrames k = test::read_kitti_frames(dir);
+  const std::vector<lie::Mat4> gt = test::read_kitti_poses(dir + "/poses.txt");
+  ASSERT_EQ(gt.size(), k.left.size());
+  const std::string db = std::string(RELAZY_BINARY_DIR) + "/repeat_session_slip.db";
+  for (const char* s : {"", "-wal", "-shm"}) std::filesystem::remove(db + s);
+  const lie::Mat4 T_vc = test::kitti_vehicle_camera(), T_cv = lie::se3_inverse(T_vc);
+
+  TeachSessionConfig tc;
+  tc.T_vehicle_camera = T_vc;
+  tc.source = "kitti:" + dir;
+  tc.writer_slots = 16;  // as relazy run: the map writer thread
+  vision::SlipStatistics learnt;
+  {
+    map::MapStore store(db, map::MapStore::Mode::create);
+    TeachSession teach(tc, store, k.camera);
+    std::mt19937_64 rng(4);
+    std::normal_distribution<double> n01(0.0, 1.0);
+    const double sigma = 3.0 * tc.vo.dead_reckoning.sigma_longitudinal_m_per_sqrt_m;
+    for (std::size_t i = 0; i < k.left.size(); ++i) {
+      vision::StereoInput in;
+      in.left = &k.left[i];
+      in.right = &k.right[i];
+      in.t_s = 0.1 * static_cast<double>(i);
+      msg::WheelOdometry w;
+      if (i > 0) {
+        const lie::Mat4 T = T_vc * lie::se3_inverse(gt[i - 1]) * gt[i] * T_cv;
+        const double d = T.topRightCorner<3, 1>().norm();
+        w.v_mps = (d + sigma * std::sqrt(d) * n01(rng)) / 0.1;
+        w.omega_rps = lie::so3_log(T.topLeftCorner<3, 3>())(2) / 0.1;
+        w.valid = true;
+        in.wheel = &w;
+      }
+      teach.process(in);
+    }
+    ASSERT_TRUE(teach.finish()) << teach.last_error();
+    learnt = teach.vo().slip_calibration().statistics();
+  }
+  ASSERT_GE(learnt.stretches, 20u);
+  map::MapStore store(db, map::MapStore::Mode::read_only);
+  const std::optional<map::RunSlip> stored = store.run_slip(0);
+  ASSERT_TRUE(stored.has_value());
+  EXPECT_EQ(stored->stretches, learnt.stretches);  // the last stretches, after the last vertex
+  EXPECT_EQ(stored->moment[0], learnt.moment[0]);
+  EXPECT_EQ(stored->part_sum[2][1], learnt.part_sum[2][1]);
+
+  RepeatSessionConfig rc;
+  rc.T_vehicle_camera = T_vc;
+  rc.vo.dead_reckoning = tc.vo.dead_reckoning;
+  // The expected start: the teach's sums restored by hand.
+  vision::SlipCalibrator by_hand(rc.vo.dead_reckoning, rc.vo.slip_calibration);
+  ASSERT_EQ(by_hand.restore(learnt, rc.slip_carry_stretches),
+            vision::SlipCalibrator::Restore::restored);
+  {
+    RepeatSession repeat(rc, store, 0, k.camera);
+    EXPECT_EQ(repeat.slip_restore(), vision::SlipCalibrator::Restore::restored);
+    const vision::SlipCalibrator& slip = repeat.vo().slip_calibration();
+    EXPECT_EQ(slip.stretches(), std::min<std::uint32_t>(learnt.stretches, 25u));
+    EXPECT_EQ(slip.scales().longitudinal, by_hand.scales().longitudinal);
+    EXPECT_EQ(slip.model().sigma_longitudinal_m_per_sqrt_m,
+              by_hand.model().sigma_longitudinal_m_per_sqrt_m);
+    std::printf("teach: %u stretches, longitudinal variance x %.2f; the repeat starts at x %.2f "
+                "(as %u stretches)\n",
+                learnt.stretches, teach_scale(learnt), slip.scales().longitudinal,
+                slip.stretches());
+    EXPECT_GT(slip.scales().longitudinal, 2.0);
+  }
+  {
+    RepeatSessionConfig other = rc;
+    other.vo.dead_reckoning.sigma_longitudinal_m_per_sqrt_m *= 2.0;
+    RepeatSession repeat(other, store, 0, k.camera);
+    EXPECT_EQ(repeat.slip_restore(), vision::SlipCalibrator::Restore::other_model);
+    EXPECT_EQ(repeat.vo().slip_calibration().stretches(), 0u);
+    EXPECT_EQ(repeat.vo().slip_calibration().scales().longitudinal, 1.0);
+  }
+  {
+    RepeatSessionConfig none = rc;
+    none.slip_carry_stretches = 0.0;
+    RepeatSession repeat(none, store, 0, k.camera);
+    EXPECT_EQ(repeat.slip_restore(), vision::SlipCalibrator::Restore::empty);
+    EXPECT_EQ(repeat.vo().slip_calibration().scales().longitudinal, 1.0);
   }
 }
 

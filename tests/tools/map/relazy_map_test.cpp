@@ -77,6 +77,34 @@ TEST_F(RelazyMapTool, InfoReportsRunsRouteAndGnssCoverage) {
   EXPECT_NE(r.out.find("UTM zone 32N"), std::string::npos) << r.out;
 }
 
+// The slip a teach learnt: sums whose moment equations are diagonal, so the scales are closed
+// forms: raw ŝ_g = moment_g / part_g (4, 2, 9), shrunk by the default 10 prior stretches over
+// n = 90: (90 ŝ + 10) / 100 = 3.70, 1.90, 8.20.
+TEST_F(RelazyMapTool, InfoShowsTheSlipATeachLearnt) {
+  Proc r = run(kTool + " info " + path_);
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("slip: none stored"), std::string::npos) << r.out;
+  {
+    map::MapStore s(path_, map::MapStore::Mode::read_write);
+    map::RunSlip slip;
+    slip.configured = {0.03, 0.01, 0.005, 0.03, 0.002, 0.001};
+    const double a = 0.09, b = 0.01, c = 0.0004;
+    slip.part_sum[0] = {a, 0.0, 0.0};
+    slip.part_sum[1] = {0.0, b, 0.0};
+    slip.part_sum[2] = {0.0, 0.0, c};
+    slip.moment = {4.0 * a, 2.0 * b, 9.0 * c};
+    slip.stretches = 90;
+    slip.rejected = 2;
+    ASSERT_TRUE(s.set_run_slip(0, slip)) << s.last_error();
+  }
+  r = run(kTool + " info " + path_);
+  ASSERT_EQ(r.status, 0) << r.out;
+  const std::string expect =
+      "slip: 90 stretches of wheels against VO (2 refused as jumps); variances x 3.70 "
+      "longitudinal, x 1.90 lateral, x 8.20 yaw";
+  EXPECT_NE(r.out.find(expect), std::string::npos) << r.out << "\nwanted: " << expect;
+}
+
 TEST_F(RelazyMapTool, CsvPosesChainPrivilegedEdgesAndGnssMatchesGeoConvert) {
   Proc r = run(kTool + " export " + path_ + " --format csv");
   ASSERT_EQ(r.status, 0) << r.out;
