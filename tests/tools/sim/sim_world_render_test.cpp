@@ -6,12 +6,14 @@
 #include <opencv2/imgproc.hpp>
 
 #include <Eigen/Geometry>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <vector>
 
 #include "tests/support/alloc_counter.hpp"
+#include "tools/sim/world/day_layout.hpp"
 #include "tools/sim/world/renderer.hpp"
 
 namespace relazy::sim {
@@ -310,6 +312,78 @@ TEST(StereoRenderer, SunFollowsThePlaceAndTheTimeOfDay) {
   cv::Mat diff;
   cv::absdiff(a, b, diff);
   EXPECT_GT(cv::mean(diff)[0], 4.0);
+}
+
+// Objects that moved between days (day_layout.hpp) change the image where they stood and where
+// they stand now, and nowhere else: the rest of the world (structural walls, the ground, the
+// boxes that stayed) renders to the same bytes. Same sun: the layout's day is shifted instead of
+// the run's UTC (a day later the sun would shade every face a little differently).
+const char* kYard = R"(
+start_utc_s: 1781884800
+route: {segments: [{line: 10}]}
+world:
+  seed: 5
+  changes:
+    kiosk: {move_prob_per_day: 1.0, shift_m: 0.8, yaw_deg: 30, gone_prob: 0.0}
+  boxes:
+    - {center: [14, 0], size: [0.3, 20, 5]}                        # a wall, structural
+    - {center: [7, 1.5], size: [0.8, 0.8, 1.0], movable: kiosk}
+    - {center: [8, -2.0], size: [0.6, 1.2, 0.8], yaw_deg: 20, movable: kiosk}
+    - {center: [9, 3.5], size: [1, 1, 1.5]}                        # stays
+)";
+TEST(StereoRenderer, MovedObjectsChangeTheImageOnlyWhereTheyStoodAndStand) {
+  const Scenario teach = parse_scenario(kYard, "yard");
+  Scenario later = teach;
+  later.layout_utc_s = teach.start_utc_s - 86400.0;  // the run is one day after the layout
+  const auto home = boxes_on_day(teach, teach.start_utc_s);
+  const auto moved = boxes_on_day(later, later.start_utc_s);
+  ASSERT_TRUE(moved[1].displaced && moved[2].displaced && !moved[0].displaced && !moved[3].displaced);
+  StereoRenderer a(teach, teach.world_seed), b(later, later.world_seed);
+  const int W = a.width(), H = a.height();
+  std::vector<std::uint8_t> ia(static_cast<std::size_t>(W * H)), ib(ia.size()), r(ia.size());
+  const Eigen::Matrix4d T = camera_pose(teach, 0.0, 0.0, 0.0);
+  a.render_view(T, 1.0, 0, ia.data());
+  b.render_view(T, 1.0, 0, ib.data());
+  // Screen bounding boxes of the movable boxes, home and moved, from their corners (independent
+  // of the renderer: the pinhole projection of the camera pose), 2 px margin.
+  const Eigen::Matrix4d T_cw = T.inverse();
+  const CameraSimConfig& c = teach.camera;
+  std::vector<std::array<double, 4>> rects;
+  for (const auto* layout : {&home, &moved}) {
+    for (std::size_t i : {1u, 2u}) {
+      const Box& bx = (*layout)[i].box;
+      std::array<double, 4> rc{1e9, 1e9, -1e9, -1e9};
+      for (int k = 0; k < 8; ++k) {
+        const double lx = (k & 1 ? 0.5 : -0.5) * bx.size_x, ly = (k & 2 ? 0.5 : -0.5) * bx.size_y;
+        const Eigen::Vector4d pw(bx.x + std::cos(bx.yaw) * lx - std::sin(bx.yaw) * ly,
+                                 bx.y + std::sin(bx.yaw) * lx + std::cos(bx.yaw) * ly,
+                                 k & 4 ? bx.height : 0.0, 1.0);
+        const Eigen::Vector4d pc = T_cw * pw;
+        ASSERT_GT(pc.z(), 1.0);
+        const double u = c.fx * pc.x() / pc.z() + c.cx, v = c.fy * pc.y() / pc.z() + c.cy;
+        rc = {std::min(rc[0], u - 2), std::min(rc[1], v - 2), std::max(rc[2], u + 2),
+              std::max(rc[3], v + 2)};
+      }
+      rects.push_back(rc);
+    }
+  }
+  int differ = 0, outside = 0;
+  for (int v = 0; v < H; ++v) {
+    for (int u = 0; u < W; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v * W + u);
+      if (ia[i] == ib[i]) continue;
+      ++differ;
+      bool in = false;
+      for (const auto& rc : rects) in = in || (u >= rc[0] && u <= rc[2] && v >= rc[1] && v <= rc[3]);
+      outside += !in;
+    }
+  }
+  EXPECT_GT(differ, 2000);  // the two objects moved by decimetres at 7-8 m: thousands of pixels
+  EXPECT_EQ(outside, 0);
+  // The same layout day renders the same bytes.
+  StereoRenderer a2(teach, teach.world_seed);
+  a2.render_view(T, 1.0, 0, r.data());
+  EXPECT_EQ(r, ia);
 }
 
 TEST(StereoRenderer, SameInputsSameBytesAndNoAllocationPerFrame) {

@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "tools/sim/world/day_layout.hpp"
 #include "tools/sim/world/scenario.hpp"
 #include "tools/sim/world/simulator.hpp"
 
@@ -183,6 +184,22 @@ int main(int argc, char** argv) {
                    scenario.name.c_str(), scenario.path.c_str(), mode.c_str(), sim.route().length(),
                    static_cast<unsigned long long>(opt.seed), opt.can_uri.c_str(),
                    opt.gnss_link.c_str(), opt.camera_shm.c_str());
+    }
+    {
+      // The world of the run's day (tools/sim/world/day_layout.hpp), for the experiment's logs.
+      const double utc = std::isfinite(opt.start_utc_s) ? opt.start_utc_s : scenario.start_utc_s;
+      int movable = 0, displaced = 0, gone = 0;
+      for (const relazy::sim::PlacedBox& p : relazy::sim::boxes_on_day(scenario, utc)) {
+        movable += p.box.movable >= 0;
+        displaced += p.displaced;
+        gone += !p.present;
+      }
+      std::fprintf(stderr,
+                   "relazy-sim: day %+lld of the scenario's layout: %d of %d movable objects "
+                   "displaced, %d of them gone\n",
+                   static_cast<long long>(relazy::sim::local_day(scenario, utc) -
+                                          relazy::sim::local_day(scenario, scenario.layout_utc_s)),
+                   displaced, movable, gone);
     }
     // Truth times are seconds since t = 0; relazy stamps frames on CLOCK_MONOTONIC. This line
     // lets a script put the two side by side (tools/experiment/dead_reckoning.py).

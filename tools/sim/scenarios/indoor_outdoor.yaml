@@ -35,26 +35,26 @@ world:
     - {center: [43.0, 30], size: [1.0, 5.0, 2.2], albedo: 0.45}
     - {center: [33.0, 38], size: [1.0, 6.0, 1.8], albedo: 0.5}
     - {center: [43.0, 42], size: [1.0, 4.0, 2.0], albedo: 0.55}
-    - {center: [35.3, 33], size: [0.6, 0.6, 1.0], yaw_deg: 20, albedo: 0.4}
-    - {center: [40.8, 22], size: [0.8, 0.8, 0.9], yaw_deg: -15, albedo: 0.6}
+    - {center: [35.3, 33], size: [0.6, 0.6, 1.0], yaw_deg: 20, albedo: 0.4, movable: chair}
+    - {center: [40.8, 22], size: [0.8, 0.8, 0.9], yaw_deg: -15, albedo: 0.6, movable: bin}
     # Outside: buildings, sheds, crates and posts around the loop.
     - {center: [19, 33], size: [10, 14, 6], albedo: 0.5}
     - {center: [15, -12], size: [12, 8, 8], albedo: 0.45}
     - {center: [50, -8], size: [10, 6, 6], albedo: 0.55}
     - {center: [60, 35], size: [8, 20, 10], albedo: 0.5}
-    - {center: [10, -4], size: [1, 1, 1.5], albedo: 0.6}
-    - {center: [22, 4.5], size: [2, 1, 1], yaw_deg: 10, albedo: 0.5}
+    - {center: [10, -4], size: [1, 1, 1.5], albedo: 0.6, movable: bin}
+    - {center: [22, 4.5], size: [2, 1, 1], yaw_deg: 10, albedo: 0.5, movable: crate}
     - {center: [42, -5], size: [3, 3, 3], albedo: 0.45}
-    - {center: [44, 10], size: [1.5, 1.5, 2], yaw_deg: 30, albedo: 0.6}
+    - {center: [44, 10], size: [1.5, 1.5, 2], yaw_deg: 30, albedo: 0.6, movable: crate}
     - {center: [32, 58], size: [1, 1, 2.5], albedo: 0.5}
     - {center: [43, 62], size: [2, 2, 2], yaw_deg: 15, albedo: 0.55}
     - {center: [25, 71], size: [6, 3, 4], albedo: 0.5}
     - {center: [10, 61], size: [1, 3, 1.2], albedo: 0.6}
     - {center: [-5, 50], size: [2, 6, 3], albedo: 0.45}
     - {center: [-4, 30], size: [1, 1, 2], albedo: 0.55}
-    - {center: [5, 20], size: [1.2, 1.2, 1], yaw_deg: 40, albedo: 0.5}
+    - {center: [5, 20], size: [1.2, 1.2, 1], yaw_deg: 40, albedo: 0.5, movable: crate}
     - {center: [-6, 10], size: [4, 4, 5], albedo: 0.5}
-    - {center: [15, 70.5], size: [1, 1, 1], albedo: 0.6}
+    - {center: [15, 70.5], size: [1, 1, 1], albedo: 0.6, movable: bin}
     - {center: [-3, 66], size: [2, 2, 2.5], yaw_deg: 25, albedo: 0.5}
 lighting:
   outdoor: [[0, 1.0], [300, 0.9]]   # factor over run time; --lighting-scale 0.1 is night

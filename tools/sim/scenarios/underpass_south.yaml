@@ -30,16 +30,16 @@ world:
     - {center: [35.0, -14], size: [0.4, 8, 4.5], albedo: 0.5}
     # Around the route: buildings, sheds, crates, posts.
     - {center: [10, 6], size: [8, 4, 5], albedo: 0.5}
-    - {center: [-5, -4], size: [2, 2, 2], albedo: 0.55}
-    - {center: [20, 4], size: [1, 1, 1.5], albedo: 0.6}
+    - {center: [-5, -4], size: [2, 2, 2], albedo: 0.55, movable: crate}
+    - {center: [20, 4], size: [1, 1, 1.5], albedo: 0.6, movable: bin}
     - {center: [30, 6], size: [6, 2, 3], yaw_deg: 10, albedo: 0.45}
     - {center: [39, -5], size: [4, 6, 6], albedo: 0.5}
-    - {center: [39, -23], size: [3, 3, 3], yaw_deg: 20, albedo: 0.55}
+    - {center: [39, -23], size: [3, 3, 3], yaw_deg: 20, albedo: 0.55, movable: crate}
     - {center: [20, -36], size: [10, 3, 4], albedo: 0.45}
     - {center: [30, -40], size: [2, 2, 3], albedo: 0.6}
     - {center: [4, -27], size: [2, 4, 2.5], albedo: 0.5}
-    - {center: [16, -27], size: [1.2, 1.2, 1], yaw_deg: 35, albedo: 0.6}
-    - {center: [18, -12], size: [3, 3, 2], albedo: 0.5}
+    - {center: [16, -27], size: [1.2, 1.2, 1], yaw_deg: 35, albedo: 0.6, movable: bin}
+    - {center: [18, -12], size: [3, 3, 2], albedo: 0.5, movable: crate}
     - {center: [12, -16], size: [2, 2, 4], albedo: 0.45}
     - {center: [-2, -20], size: [1, 6, 2], albedo: 0.55}
 lighting:

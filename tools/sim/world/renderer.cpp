@@ -8,6 +8,7 @@
 #include <cstring>
 #include <limits>
 
+#include "tools/sim/world/day_layout.hpp"
 #include "tools/sim/world/sim_random.hpp"
 
 namespace relazy::sim {
@@ -218,7 +219,13 @@ StereoRenderer::StereoRenderer(const Scenario& scenario, std::uint64_t world_see
 
   Rng rng(hash_combine(world_seed, 0x424F58ull));  // "BOX"
   int index = 0;
-  for (const Box& b : scenario.boxes) add_box(b, rng.next(), index++);
+  // The boxes as they stand on the run's day (day_layout.hpp); a moved box keeps its own
+  // texture and a gone one its draw, so the rest of the world renders as on any other day.
+  for (const PlacedBox& p : boxes_on_day(scenario, scenario.start_utc_s)) {
+    const std::uint64_t box_seed = rng.next();
+    if (p.present) add_box(p.box, box_seed, index);
+    ++index;
+  }
   for (std::size_t i = 1; i < faces_.size(); ++i) sun_relief(faces_[i]);
   for (const IndoorRegion& r : scenario.indoor) {
     Face f;

@@ -24,6 +24,9 @@
 // reach (the ground a few metres ahead, objects ahead, falling off with distance), and sensor
 // noise (seeded per frame) grows as the ambient light falls.
 //
+// The world of the run's day: movable boxes stand where tools/sim/world/day_layout.hpp puts them
+// on the local day of the run's UTC (a repeat days after the teach sees some moved or gone).
+//
 // The rectified pair: the right camera sits at +baseline along the left camera's x axis, so a
 // point at depth Z has disparity fx * baseline / Z exactly (up to texture sampling).
 // No allocation per frame: depth and radiance buffers are sized at construction.

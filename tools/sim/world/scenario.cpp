@@ -177,6 +177,44 @@ void read_world(Map& top, Scenario& s) {
       s.indoor.push_back(reg);
     }
   }
+  // Before the boxes, which name their class.
+  std::vector<bool> user_class;  // defined in the file (must then be used by a box)
+  user_class.assign(s.movable_classes.size(), false);
+  if (YAML::Node ch = w.get("changes")) {
+    if (!ch.IsMap()) w.fail(ch, "'world.changes' maps a class name to {move_prob_per_day, ...}");
+    for (auto it = ch.begin(); it != ch.end(); ++it) {
+      const std::string name = it->first.as<std::string>();
+      auto cls = std::find_if(s.movable_classes.begin(), s.movable_classes.end(),
+                              [&](const MovableClass& c) { return c.name == name; });
+      if (cls == s.movable_classes.end()) {
+        s.movable_classes.push_back(MovableClass{});
+        s.movable_classes.back().name = name;
+        user_class.push_back(true);
+        cls = s.movable_classes.end() - 1;
+      }
+      Map m(it->second, top.file(), "'world.changes." + name + "'");
+      m.read_nonneg("move_prob_per_day", cls->move_prob_per_day);
+      if (cls->move_prob_per_day > 1.0) m.fail(it->second, "move_prob_per_day is a probability");
+      m.read_nonneg("shift_m", cls->shift_m);
+      m.read_nonneg("yaw_deg", cls->yaw_deg);
+      if (cls->yaw_deg > 180.0) m.fail(it->second, "yaw_deg must be <= 180");
+      m.read_nonneg("gone_prob", cls->gone_prob);
+      if (cls->gone_prob > 1.0) m.fail(it->second, "gone_prob is a probability");
+      std::string dir;
+      m.read("direction", dir);
+      if (dir == "any") {
+        cls->direction = MovableClass::Direction::any;
+      } else if (dir == "x") {
+        cls->direction = MovableClass::Direction::x;
+      } else if (dir == "y") {
+        cls->direction = MovableClass::Direction::y;
+      } else if (!dir.empty()) {
+        m.fail(it->second, "direction is any, x or y (the box's own axes)");
+      }
+      m.finish();
+    }
+  }
+  std::vector<bool> used(s.movable_classes.size(), false);
   if (YAML::Node bx = w.get("boxes")) {
     if (!bx.IsSequence()) w.fail(bx, "'world.boxes' must be a list");
     for (const YAML::Node& e : bx) {
@@ -196,8 +234,27 @@ void read_world(Map& top, Scenario& s) {
       m.read("yaw_deg", yaw_deg);
       b.yaw = yaw_deg * kDeg;
       m.read("albedo", b.albedo);
+      std::string cls;
+      m.read("movable", cls);
+      if (!cls.empty()) {
+        const auto it = std::find_if(s.movable_classes.begin(), s.movable_classes.end(),
+                                     [&](const MovableClass& c) { return c.name == cls; });
+        if (it == s.movable_classes.end()) {
+          std::string names;
+          for (const MovableClass& c : s.movable_classes) names += (names.empty() ? "" : ", ") + c.name;
+          m.fail(e, "unknown movable class '" + cls + "' (" + names + ", or one of world.changes)");
+        }
+        b.movable = static_cast<int>(it - s.movable_classes.begin());
+        used[static_cast<std::size_t>(b.movable)] = true;
+      }
       m.finish();
       s.boxes.push_back(b);
+    }
+  }
+  for (std::size_t i = 0; i < s.movable_classes.size(); ++i) {
+    if (user_class[i] && !used[i]) {
+      w.fail(w.get("changes"), "world.changes." + s.movable_classes[i].name +
+                                   " is no built-in class and no box is of it (a typo?)");
     }
   }
   w.finish();
@@ -360,6 +417,16 @@ void read_camera(Map& top, Scenario& s) {
 
 }  // namespace
 
+std::vector<MovableClass> default_movable_classes() {
+  using D = MovableClass::Direction;
+  return {
+      {"car", 0.7, 3.0, 4.0, 0.35, D::y},
+      {"bin", 0.3, 0.8, 40.0, 0.05, D::any},
+      {"crate", 0.25, 1.0, 25.0, 0.10, D::any},
+      {"chair", 0.5, 0.6, 60.0, 0.0, D::any},
+  };
+}
+
 double Rect::distance(double x, double y) const {
   const double dx = std::max({x_min - x, 0.0, x - x_max});
   const double dy = std::max({y_min - y, 0.0, y - y_max});
@@ -433,6 +500,7 @@ Scenario parse_scenario(const std::string& yaml_text, const std::string& origin)
       }
     }
     top.read("start_utc_s", s.start_utc_s);
+    s.layout_utc_s = s.start_utc_s;
     read_route(top, s);
     read_world(top, s);
     read_lighting(top, s);

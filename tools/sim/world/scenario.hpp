@@ -62,7 +62,31 @@ struct Box {
   double size_x = 1.0, size_y = 1.0, height = 1.0;
   double yaw = 0.0;
   double albedo = 0.6;  // mean reflectance 0..1
+  // Index into Scenario::movable_classes (key `movable: CLASS`); -1: structural, never moves.
+  int movable = -1;
 };
+
+// What moves between days and how (world.changes; tools/sim/world/day_layout.hpp): on any day
+// an object of the class is moved with move_prob_per_day, to 0.5..1.5 x shift_m from its home
+// (in any direction, or along its own x or y axis) turned by up to +-yaw_deg, or is gone with
+// gone_prob of the moves.
+struct MovableClass {
+  enum class Direction : std::uint8_t { any, x, y };
+  std::string name;
+  double move_prob_per_day = 0.2;
+  double shift_m = 1.0;
+  double yaw_deg = 20.0;
+  double gone_prob = 0.0;
+  Direction direction = Direction::any;
+};
+
+// The built-in classes, a site's ordinary changes (overridable under world.changes):
+//   car:   0.7 / day, 3 m along its row (its y axis: another bay), +-4 deg, gone 35 % of the days
+//          it moves (driven off);
+//   bin:   0.3 / day, 0.8 m, +-40 deg, gone 5 %;
+//   crate: 0.25 / day (pallets, crates, carts), 1 m, +-25 deg, gone 10 %;
+//   chair: 0.5 / day, 0.6 m, +-60 deg, never gone.
+std::vector<MovableClass> default_movable_classes();
 
 // Piecewise-linear lighting factor over run time (1 = midday, ~0.05 = night), plus the constant
 // artificial lighting indoors.
@@ -200,6 +224,9 @@ struct Scenario {
   std::string name;
   double origin_lat_deg = 43.7840, origin_lon_deg = -79.4659, origin_alt_m = 180.0;
   double start_utc_s = 1781870400.0;  // 2026-06-19 12:00:00 UTC
+  // The scenario file's start_utc_s, kept when a run's --start-utc replaces start_utc_s: the
+  // boxes stand where the file says on its local day (day_layout.hpp).
+  double layout_utc_s = 1781870400.0;
   std::uint64_t world_seed = 1;
 
   Pose2 start;
@@ -210,6 +237,7 @@ struct Scenario {
 
   std::vector<IndoorRegion> indoor;
   std::vector<Box> boxes;
+  std::vector<MovableClass> movable_classes = default_movable_classes();
   LightingProfile lighting;
   double ground_albedo = 0.5;
   TerrainConfig terrain;
