@@ -35,8 +35,8 @@ vcan-test: configure
 demo: build
 	@bash tools/demo.sh $(BUILD)
 
-# The paper's experiment on the simulated robot, in real time (~80 min with the baselines, ~50 min
-# with EXP_BASELINE=0; EXP_SCENARIO, EXP_FULL, ... as tools/experiment/run.sh says).
+# The paper's experiment on the simulated robot, in real time (on its 350 m route ~2.5 h with the
+# baselines, ~1.6 h with EXP_BASELINE=0; EXP_SCENARIO, EXP_FULL, ... as tools/experiment/run.sh says).
 experiment: build
 	@bash tools/experiment/run.sh $(BUILD)
 

@@ -7,12 +7,14 @@
 #
 #   tools/experiment/repeat.sh BUILD_DIR EXP_DIR N OUT_DIR [relazy-sim options...]
 #   REPEAT_CONFIG=FILE   the configuration (default EXP_DIR/sim.yaml; e.g. EXP_DIR/gnss_only.yaml)
-#   EXP_SCENARIO=FILE    the scenario run.sh used (default tools/sim/scenarios/indoor_outdoor.yaml)
-#   REPEAT_S=S           seconds of driving (default 280, as run.sh for indoor_outdoor)
-# Runs in real time (~5 min); run it on an otherwise idle machine: a loaded one delays even
+#   EXP_SCENARIO=FILE    the scenario (default: the one run.sh used, from EXP_DIR/experiment.txt;
+#                        tools/sim/scenarios/indoor_outdoor.yaml for a directory without one)
+#   REPEAT_S=S           seconds of driving (default: run.sh's, from EXP_DIR/experiment.txt; 280)
+# Runs in real time (REPEAT_S + 10 s and the replay: ~5 min for indoor_outdoor, ~9 for
+# indoor_outdoor_paper); run it on an otherwise idle machine: a loaded one delays even
 # relazy's real-time motor loop and the emulated drives then fault on its heartbeat (README).
 set -euo pipefail
-[ $# -ge 4 ] || { sed -n '2,13p' "$0" >&2; exit 2; }
+[ $# -ge 4 ] || { sed -n '2,15p' "$0" >&2; exit 2; }
 BUILD=$1 EXP=$2 N=$3 OUT=$4
 shift 4
 [ -f "$EXP/repeats.csv" ] && [ -f "$EXP/map.db" ] ||
@@ -21,7 +23,10 @@ row=$(awk -F, -v n="$N" '$1 == n' "$EXP/repeats.csv")
 [ -n "$row" ] || { echo "repeat.sh: no repeat $N in $EXP/repeats.csv" >&2; exit 2; }
 IFS=, read -r _ label light gnss seed utc method <<< "$row"
 CONFIG=${REPEAT_CONFIG:-$EXP/sim.yaml}
-SCENARIO=${EXP_SCENARIO:-tools/sim/scenarios/indoor_outdoor.yaml}
+experiment() { [ -f "$EXP/experiment.txt" ] && sed -n "s/^$1=//p" "$EXP/experiment.txt"; }
+RUN_SCENARIO=$(experiment scenario || true)
+RUN_REPEAT_S=$(experiment repeat_s || true)
+SCENARIO=${EXP_SCENARIO:-${RUN_SCENARIO:-tools/sim/scenarios/indoor_outdoor.yaml}}
 # The experiment's own endpoints, from its configuration (run.sh wrote them there).
 SHM=$(sed -n 's/^ *source: \(shm:[^ ]*\).*$/\1/p' "$CONFIG")
 PTY=$(sed -n 's/^ *device: \([^ #]*\).*$/\1/p' "$CONFIG" | head -1)
@@ -31,7 +36,8 @@ mkdir -p "$OUT"
 echo "N,label,lighting,gnss,seed,start_utc,method" > "$OUT/repeats.csv"
 echo "1,$label,$light,$gnss,$seed,$utc,${method:-lazy}" >> "$OUT/repeats.csv"
 for f in teach-truth.csv teach-gnss.csv; do [ -f "$EXP/$f" ] && cp "$EXP/$f" "$OUT/"; done
-REPEAT_S=${REPEAT_S:-280}  # s of relazy run (the simulator runs 10 s longer)
+REPEAT_S=${REPEAT_S:-${RUN_REPEAT_S:-280}}  # s of relazy run (the simulator runs 10 s longer)
+printf 'scenario=%s\nrepeat_s=%s\n' "$SCENARIO" "$REPEAT_S" > "$OUT/experiment.txt"
 echo "== repeat $N of $EXP again: $label (lighting $light, seed $seed), $CONFIG, build $BUILD"
 "$BUILD/relazy-sim" --scenario "$SCENARIO" --mode repeat --duration $((REPEAT_S + 10)) --quiet \
   --can "udp:$REMOTE:127.0.0.1:$LOCAL" --gnss-link "$PTY" --camera-shm "$SHM" --rt-priority 40 \

@@ -15,6 +15,8 @@ Inputs, in the experiment directory:
 
 usage: tools/experiment/report.py DIR [--jig NAME:X,Y ...] [--plot OUT.png]
 
+The jigs: --jig, else those of the scenario named in DIR/experiment.txt (JIGS below).
+
 Each repeat's outcome: completed (the truth ends within 3 m of the taught route's end, having
 driven 90 % of it) or stopped, where (metres along the taught route) and why (the safety
 supervisor's stop reasons relazy printed, and the first unsafe estimate's sigma). The handoff
@@ -32,10 +34,37 @@ import math
 import os
 import sys
 
-# Jigs on tools/sim/scenarios/indoor_outdoor.yaml: the building's south door, its middle, its
-# north door, and the open ground of the last leg.
-DEFAULT_JIGS = [("entering", 38.0, 18.0), ("inside", 38.0, 33.0), ("exiting", 38.0, 48.0),
-                ("last leg", 0.0, 36.0)]
+# The jigs of each scenario tools/experiment/run.sh knows, by the scenario's name (the ruled
+# boards of the paper's Table I: at the doors, inside, and on open ground after the building).
+JIGS = {
+    # tools/sim/scenarios/indoor_outdoor_paper.yaml (run.sh's default): the hall's west door, up
+    # its west aisle, the U-turn at its north end, down the east aisle, its east door, the east
+    # side outside (GNSS re-fixed), the last leg.
+    "indoor_outdoor_paper": [("entering", 38.0, 18.0), ("west aisle", 38.0, 44.0),
+                             ("U-turn", 48.0, 74.0), ("east aisle", 58.0, 44.0),
+                             ("exiting", 58.0, 18.0), ("east side", 76.0, 50.0),
+                             ("last leg", 20.0, 75.0)],
+    # tools/sim/scenarios/indoor_outdoor.yaml: the building's south door, its middle, its north
+    # door, and the open ground of the last leg.
+    "indoor_outdoor": [("entering", 38.0, 18.0), ("inside", 38.0, 33.0), ("exiting", 38.0, 48.0),
+                       ("last leg", 0.0, 36.0)],
+    # tools/sim/scenarios/underpass_south.yaml
+    "underpass_south": [("start", 12.0, 0.0), ("underpass", 31.0, -14.0),
+                        ("after U-turn", 16.0, -24.0), ("beside", 25.0, -12.0)],
+}
+# A directory without experiment.txt is from before run.sh wrote one: indoor_outdoor's.
+DEFAULT_SCENARIO = "indoor_outdoor"
+
+
+def experiment_scenario(d):
+    """The scenario's name from DIR/experiment.txt (run.sh: scenario=PATH), or the default."""
+    path = os.path.join(d, "experiment.txt")
+    if os.path.exists(path):
+        with open(path) as f:
+            for line in f:
+                if line.startswith("scenario="):
+                    return os.path.splitext(os.path.basename(line.strip()[len("scenario="):]))[0]
+    return DEFAULT_SCENARIO
 
 
 def read_truth(path):
@@ -189,7 +218,10 @@ def main():
                     help="NAME:X,Y in the simulator's world frame (repeatable)")
     ap.add_argument("--plot", help="write a figure of the lateral error along the route")
     args = ap.parse_args()
-    jigs = DEFAULT_JIGS
+    scenario = experiment_scenario(args.dir)
+    jigs = JIGS.get(scenario)
+    if not args.jig and jigs is None:
+        ap.error(f"{args.dir}: no jigs known for scenario {scenario} (give --jig NAME:X,Y ...)")
     if args.jig:
         jigs = []
         for j in args.jig:
@@ -225,7 +257,7 @@ def main():
     def s_of_vertex(v):
         return vertex_s[min(v, len(vertex_s) - 1)] if vertex_s else float(v)
 
-    print(f"taught route: {teach_len:.1f} m")
+    print(f"taught route: {teach_len:.1f} m ({scenario})")
     teach_cum = cumulative(teach)
     header = f"{'repeat':<24}{'method':>14}{'driven':>8}  " + "".join(f"{n:>18}" for n, _, _ in jigs)
     print("\nTrue path-tracking error at the jigs: lateral (m) / heading (deg)")

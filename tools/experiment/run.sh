@@ -15,8 +15,10 @@
 # spectra against the GNSS noise of relazy-sim --gnss-truth, the estimate's jumps at handoffs).
 #
 #   tools/experiment/run.sh [BUILD_DIR]          (make experiment)
-#   EXP_SCENARIO=FILE                     scenario (default tools/sim/scenarios/indoor_outdoor.yaml;
-#                                         tools/sim/scenarios/underpass_south.yaml is the other)
+#   EXP_SCENARIO=FILE                     scenario (default tools/sim/scenarios/indoor_outdoor_paper.yaml,
+#                                         the paper's 350 m with 123 m indoors;
+#                                         tools/sim/scenarios/indoor_outdoor.yaml is the short one,
+#                                         186 m with 30 indoors; underpass_south.yaml another route)
 #   EXP_LIGHTING="1.0 0.9 ... 0.1"        lighting of each repeat (1 = the teach daylight); ten
 #   EXP_FULL=1                            two seeds per lighting level (twenty repeats)
 #   EXP_TEACH_S=S                         seconds of teach driving (default: the whole route)
@@ -30,12 +32,15 @@
 #                                         the repeats (default 40; 0: none): the emulated drives
 #                                         are hardware on a robot, and a build on the same two
 #                                         cores must not make them miss relazy's heartbeats
-# Runs in real time: about (1 + repeats) x 4.5 minutes for the whole indoor_outdoor route; by
-# default 10 relazy repeats + 1 vision-only + 3 baselines x 2 levels = 17 repeats, about 80 min
-# (EXP_BASELINE=0: 50 min).
+# Runs in real time: each repeat drives the teach time + 40 s and is replayed, about (1 + repeats)
+# x 8.5 minutes for the whole indoor_outdoor_paper route (teach 445 s), x 4.5 minutes for
+# indoor_outdoor (240 s); by default 10 relazy repeats + 1 vision-only + 3 baselines x 2 levels =
+# 17 repeats: about 2.5 hours on indoor_outdoor_paper (EXP_BASELINE=0: 1.6 h), 80 min on
+# indoor_outdoor (EXP_BASELINE=0: 50 min).
+# Writes DIR/experiment.txt (scenario=, teach_s=, repeat_s=): repeat.sh and report.py read it.
 set -euo pipefail
 BUILD=${1:-build}
-SCENARIO=${EXP_SCENARIO:-tools/sim/scenarios/indoor_outdoor.yaml}
+SCENARIO=${EXP_SCENARIO:-tools/sim/scenarios/indoor_outdoor_paper.yaml}
 LIGHTING=${EXP_LIGHTING:-"1.0 0.9 0.8 0.7 0.6 0.5 0.4 0.3 0.2 0.1"}
 FULL=${EXP_FULL:-0}
 BASELINE=${EXP_BASELINE:-1}
@@ -60,21 +65,20 @@ for want in "source: $SHM" "device: $PTY" "bus: udp:$PORT:"; do
     { echo "run.sh: config/sim.yaml's camera, GNSS or CAN endpoint is not the one expected" >&2; exit 2; }
 done
 MAP=$OUT/map.db
-# Per scenario: the whole route's teach time and the jigs (report.py --jig NAME:X,Y).
+# Per scenario: the whole route's teach time (the autopilot's drive after --teach-wait, as
+# relazy-sim --realtime-factor 0 prints it, plus a few seconds); its jigs are report.py's
+# (JIGS there, by the scenario's name; EXP_JIGS="--jig NAME:X,Y ..." for another scenario).
 case "$(basename "$SCENARIO" .yaml)" in
-  indoor_outdoor)
-    ROUTE_S=240
-    JIGS=() ;;  # report.py's defaults: the building's doors and middle, the last leg
-  underpass_south)
-    ROUTE_S=155
-    JIGS=(--jig "start:12,0" --jig "underpass:31,-14" --jig "after U-turn:16,-24"
-          --jig "beside:25,-12") ;;
-  *)
-    ROUTE_S=${EXP_TEACH_S:?"EXP_TEACH_S is needed for a scenario run.sh does not know"}
-    JIGS=() ;;
+  indoor_outdoor_paper) ROUTE_S=445 ;;  # 350.2 m: the route is done at 440.1 s
+  indoor_outdoor) ROUTE_S=240 ;;
+  underpass_south) ROUTE_S=155 ;;
+  *) ROUTE_S=${EXP_TEACH_S:?"EXP_TEACH_S is needed for a scenario run.sh does not know"} ;;
 esac
+read -r -a JIGS <<< "${EXP_JIGS:-}"
 TEACH_S=${EXP_TEACH_S:-$ROUTE_S}
 REPEAT_S=$((TEACH_S + 40))
+printf 'scenario=%s\nteach_s=%s\nrepeat_s=%s\n' "$SCENARIO" "$TEACH_S" "$REPEAT_S" \
+  > "$OUT/experiment.txt"
 # The teach at the scenario's start_utc_s (midday); the repeats three days later from 5:19 in the
 # afternoon (5 h 19 min after the teach's clock time), one every 12 minutes, as the paper's.
 T0=$(sed -n 's/^start_utc_s: *\([0-9]*\).*/\1/p' "$SCENARIO")

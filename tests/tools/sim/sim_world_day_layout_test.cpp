@@ -128,7 +128,8 @@ TEST(DayLayout, FromOneDayToTheNextOnlyThatDaysMovesChangeTheWorld) {
   const Scenario s = many_boxes(n, 0, 0, p, 1.0, 10.0, 0.0);
   const auto d3 = boxes_on_day(s, kTeachUtc + 3 * kDay), d4 = boxes_on_day(s, kTeachUtc + 4 * kDay);
   int changed = 0;
-  for (int i = 0; i < n; ++i) changed += !same(d3[static_cast<std::size_t>(i)], d4[static_cast<std::size_t>(i)]);
+  for (int i = 0; i < n; ++i)
+    changed += !same(d3[static_cast<std::size_t>(i)], d4[static_cast<std::size_t>(i)]);
   EXPECT_NEAR(changed / double(n), p, 4.0 * std::sqrt(p * (1 - p) / n));
 }
 
@@ -149,17 +150,19 @@ TEST(DayLayout, ClassesAreCheckedWithTheirLine) {
                ScenarioError);
   EXPECT_THROW(parse_scenario(head + "  changes: {car: {direction: z}}\n", "c"), ScenarioError);
   // A built-in class can be changed: cars that never move.
-  const Scenario s = parse_scenario(
-      head + "  changes: {car: {move_prob_per_day: 0}}\n  boxes:\n"
-             "    - {center: [1, 1], size: [4.5, 1.9, 1.5], movable: car}\n",
-      "c");
+  const Scenario s =
+      parse_scenario(head +
+                         "  changes: {car: {move_prob_per_day: 0}}\n  boxes:\n"
+                         "    - {center: [1, 1], size: [4.5, 1.9, 1.5], movable: car}\n",
+                     "c");
   for (int k = 1; k < 30; ++k) EXPECT_FALSE(boxes_on_day(s, s.start_utc_s + k * kDay)[0].displaced);
 }
 
 // The shipped scenarios' movable objects stay clear of the route on every day: the route is
 // drivable whatever the day.
 TEST(DayLayout, ShippedScenariosMovablesNeverBlockTheRoute) {
-  for (const char* name : {"indoor_outdoor.yaml", "underpass_south.yaml"}) {
+  for (const char* name :
+       {"indoor_outdoor.yaml", "underpass_south.yaml", "indoor_outdoor_paper.yaml"}) {
     const Scenario s = load_scenario(std::string(RELAZY_SOURCE_DIR "/tools/sim/scenarios/") + name);
     const Route r(s.start, s.route);
     int movable = 0;

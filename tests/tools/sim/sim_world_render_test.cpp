@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <string>
 #include <vector>
 
 #include "tests/support/alloc_counter.hpp"
@@ -119,24 +120,41 @@ TEST(StereoRenderer, DisparityHoldsUnderSensorNoise) {
 }
 
 TEST(StereoRenderer, ScenarioImagesHaveTrackableCornersIndoorsAndOut) {
-  const Scenario s = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
-  StereoRenderer r(s, s.world_seed);
-  const int W = r.width(), H = r.height();
-  cv::Mat L(H, W, CV_8UC1), R(H, W, CV_8UC1);
   struct Place {
     double x, y, yaw;
     const char* what;
-  } places[] = {{2.0, 0.0, 0.0, "outdoor start"},
-                {38.0, 28.0, M_PI / 2, "indoors"},
-                {20.0, 66.0, M_PI, "outdoor north side"}};
-  for (const Place& p : places) {
-    r.render_stereo(camera_pose(s, p.x, p.y, p.yaw), 1.0, 7, L.data, R.data);
-    std::vector<cv::KeyPoint> kp;
-    cv::FAST(L, kp, 20, true);
-    EXPECT_GT(kp.size(), 300u) << p.what;
-    const double mean = cv::mean(L)[0];
-    EXPECT_GT(mean, 40.0) << p.what;
-    EXPECT_LT(mean, 215.0) << p.what;
+  };
+  const struct {
+    const char* file;
+    std::vector<Place> places;
+  } scenarios[] = {
+      {"indoor_outdoor.yaml",
+       {{2.0, 0.0, 0.0, "outdoor start"},
+        {38.0, 28.0, M_PI / 2, "indoors"},
+        {20.0, 66.0, M_PI, "outdoor north side"}}},
+      // The experiment's route: the hall's aisles and its U-turn, the car parks outside.
+      {"indoor_outdoor_paper.yaml",
+       {{12.0, 0.0, 0.0, "start, by the car park"},
+        {38.0, 40.0, M_PI / 2, "up the west aisle"},
+        {44.0, 73.0, -0.4, "in the U-turn"},
+        {58.0, 30.0, -M_PI / 2, "down the east aisle"},
+        {76.0, 20.0, M_PI / 2, "east side"}}},
+  };
+  for (const auto& sc : scenarios) {
+    const Scenario s =
+        load_scenario(std::string(RELAZY_SOURCE_DIR "/tools/sim/scenarios/") + sc.file);
+    StereoRenderer r(s, s.world_seed);
+    const int W = r.width(), H = r.height();
+    cv::Mat L(H, W, CV_8UC1), R(H, W, CV_8UC1);
+    for (const Place& p : sc.places) {
+      r.render_stereo(camera_pose(s, p.x, p.y, p.yaw), 1.0, 7, L.data, R.data);
+      std::vector<cv::KeyPoint> kp;
+      cv::FAST(L, kp, 20, true);
+      EXPECT_GT(kp.size(), 300u) << sc.file << ": " << p.what;
+      const double mean = cv::mean(L)[0];
+      EXPECT_GT(mean, 40.0) << sc.file << ": " << p.what;
+      EXPECT_LT(mean, 215.0) << sc.file << ": " << p.what;
+    }
   }
 }
 
@@ -337,7 +355,8 @@ TEST(StereoRenderer, MovedObjectsChangeTheImageOnlyWhereTheyStoodAndStand) {
   later.layout_utc_s = teach.start_utc_s - 86400.0;  // the run is one day after the layout
   const auto home = boxes_on_day(teach, teach.start_utc_s);
   const auto moved = boxes_on_day(later, later.start_utc_s);
-  ASSERT_TRUE(moved[1].displaced && moved[2].displaced && !moved[0].displaced && !moved[3].displaced);
+  ASSERT_TRUE(moved[1].displaced && moved[2].displaced && !moved[0].displaced &&
+              !moved[3].displaced);
   StereoRenderer a(teach, teach.world_seed), b(later, later.world_seed);
   const int W = a.width(), H = a.height();
   std::vector<std::uint8_t> ia(static_cast<std::size_t>(W * H)), ib(ia.size()), r(ia.size());
@@ -374,7 +393,8 @@ TEST(StereoRenderer, MovedObjectsChangeTheImageOnlyWhereTheyStoodAndStand) {
       if (ia[i] == ib[i]) continue;
       ++differ;
       bool in = false;
-      for (const auto& rc : rects) in = in || (u >= rc[0] && u <= rc[2] && v >= rc[1] && v <= rc[3]);
+      for (const auto& rc : rects)
+        in = in || (u >= rc[0] && u <= rc[2] && v >= rc[1] && v <= rc[3]);
       outside += !in;
     }
   }

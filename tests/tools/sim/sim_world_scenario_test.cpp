@@ -70,6 +70,44 @@ TEST(Scenario, UnderpassSouthIsAnotherKindOfRoute) {
   }
 }
 
+// The experiment's default route has the paper's proportions: 350 m, 120 of them indoors (here
+// 123: up one aisle of the hall, a U-turn, down the other), and clears every box by more than the
+// robot's half width (the movable ones on every day:
+// DayLayout.ShippedScenariosMovablesNeverBlockTheRoute).
+TEST(Scenario, IndoorOutdoorPaperHasThePapersIndoorWeight) {
+  const Scenario s =
+      load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor_paper.yaml");
+  EXPECT_EQ(s.name, "indoor_outdoor_paper");
+  const Route r(s.start, s.route);
+  EXPECT_NEAR(r.length(), 20 + 56 + 56 + 2 + 72 + 40 + 10 + 5 * 8 * M_PI / 2 + 10 * M_PI, 1e-6);
+  EXPECT_NEAR(r.length(), 350.0, 1.0);
+  double indoor = 0.0, first_in = -1.0, last_in = -1.0;
+  for (double d = 0.0; d < r.length(); d += 0.1) {
+    const Pose2 p = r.at(d);
+    if (!s.indoors(p.x, p.y)) continue;
+    indoor += 0.1;
+    if (first_in < 0.0) first_in = d;
+    last_in = d;
+  }
+  // Inside from the door at y = 18 (x = 38) to the door at y = 18 (x = 58): 46 + 10 pi + 46 m,
+  // in one stretch.
+  EXPECT_NEAR(indoor, 46 + 10 * M_PI + 46, 0.2);
+  EXPECT_NEAR(last_in - first_in, indoor, 0.2);
+  // Far enough from its end that the GNSS re-fixes outdoors (refix_time_s 35 s: 28 m) before the
+  // last legs: 350 - 123 - 45 m behind the hall.
+  EXPECT_GT(r.length() - last_in, 150.0);
+  for (double d = 0.0; d < r.length(); d += 0.25) {
+    const Pose2 p = r.at(d);
+    for (const Box& b : s.boxes) {
+      const double c = std::cos(b.yaw), sn = std::sin(b.yaw);
+      const double lx = c * (p.x - b.x) + sn * (p.y - b.y),
+                   ly = -sn * (p.x - b.x) + c * (p.y - b.y);
+      const Rect footprint{-b.size_x / 2, -b.size_y / 2, b.size_x / 2, b.size_y / 2};
+      EXPECT_GT(footprint.distance(lx, ly), 0.8) << "s = " << d << " box at " << b.x << ", " << b.y;
+    }
+  }
+}
+
 // The simulated antenna sits ahead of the axle and to the right, and config/sim.yaml tells relazy
 // exactly that: a heading error then moves the reported position, as on the paper's robot.
 TEST(Scenario, AntennaLeverArmIsHorizontalAndMatchesConfigSim) {

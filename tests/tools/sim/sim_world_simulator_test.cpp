@@ -190,6 +190,20 @@ TEST(Simulator, TeachAutopilotDrivesTheUnderpassRouteThroughItsUTurn) {
               1.0);
 }
 
+// The experiment's default route, 350 m with 123 m in the hall, is drivable by the teach
+// autopilot through its doors and its U-turn, and the hall has no fix.
+TEST(Simulator, TeachAutopilotDrivesThePaperProportionedRoute) {
+  const RunOutput r = run_teach(1, 0.0, "paper", "indoor_outdoor_paper.yaml");
+  const double length = 20 + 56 + 56 + 2 + 72 + 40 + 10 + 5 * 8 * M_PI / 2 + 10 * M_PI;
+  EXPECT_NEAR(r.stats.distance_m, length, 0.8);
+  EXPECT_NEAR(r.stats.t_s, length / 0.8 + 2.0 + 2.0, 3.0);  // what run.sh's ROUTE_S 445 covers
+  EXPECT_LT(r.max_lateral, 0.08);
+  const double indoor = 46 + 10 * M_PI + 46;
+  EXPECT_NEAR(static_cast<double>(r.stats.gnss_no_fix - r.stats.gnss_outage) / 10.0, indoor / 0.8,
+              2.0);
+  EXPECT_GT(r.stats.gnss_fixed, r.stats.gnss_epochs / 3);
+}
+
 // In the simulator an epoch's bytes appear on the line only after its latency, as a burst at
 // the scenario's baud rate: relazy reads the position of time t at t + 30..150 ms + the burst.
 TEST(Simulator, GnssEpochsReachTheLineAfterTheirLatency) {

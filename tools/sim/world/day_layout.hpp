@@ -34,8 +34,8 @@
 namespace relazy::sim {
 
 struct PlacedBox {
-  Box box;               // the pose of the day (home when not moved)
-  bool present = true;   // false: gone that day
+  Box box;                 // the pose of the day (home when not moved)
+  bool present = true;     // false: gone that day
   bool displaced = false;  // not at its home (moved or gone)
 };
 

@@ -241,7 +241,8 @@ void read_world(Map& top, Scenario& s) {
                                      [&](const MovableClass& c) { return c.name == cls; });
         if (it == s.movable_classes.end()) {
           std::string names;
-          for (const MovableClass& c : s.movable_classes) names += (names.empty() ? "" : ", ") + c.name;
+          for (const MovableClass& c : s.movable_classes)
+            names += (names.empty() ? "" : ", ") + c.name;
           m.fail(e, "unknown movable class '" + cls + "' (" + names + ", or one of world.changes)");
         }
         b.movable = static_cast<int>(it - s.movable_classes.begin());
