@@ -26,7 +26,8 @@ dead reckoning (GNSS after the building: a global frame's offset shows here).
 
 The jig error is measured as the paper's ruled boards do: where the repeat crosses the line
 through the jig point perpendicular to the taught path, its signed lateral offset (left of the
-teach direction positive) and its heading minus the teach heading there.
+teach direction positive) and its heading minus the teach heading there. A jig farther than 2 m
+from every taught pose (a teach cut short by EXP_TEACH_S) is not crossed ("--").
 """
 import argparse
 import csv
@@ -52,6 +53,8 @@ JIGS = {
     "underpass_south": [("start", 12.0, 0.0), ("underpass", 31.0, -14.0),
                         ("after U-turn", 16.0, -24.0), ("beside", 25.0, -12.0)],
 }
+# A jig farther than this from every taught pose is not on the taught route: no crossing.
+JIG_OFF_ROUTE_M = 2.0
 # A directory without experiment.txt is from before run.sh wrote one: indoor_outdoor's.
 DEFAULT_SCENARIO = "indoor_outdoor"
 
@@ -82,6 +85,8 @@ def jig_error(teach, repeat, jx, jy):
     # The taught pose nearest the jig point defines the jig line (ruled board across the path).
     k = min(range(len(teach)), key=lambda i: (teach[i][1] - jx) ** 2 + (teach[i][2] - jy) ** 2)
     _, tx, ty, tyaw = teach[k]
+    if math.hypot(tx - jx, ty - jy) > JIG_OFF_ROUTE_M:
+        return None  # not on the taught route (a teach cut short: EXP_TEACH_S)
     ux, uy = math.cos(tyaw), math.sin(tyaw)   # along the taught path
     nx, ny = -uy, ux                          # left of it
     prev = None
