@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "hal/camera/stereo_source.hpp"
 #include "tools/sim/world/simulator.hpp"
 
 namespace relazy::sim {
@@ -202,6 +203,62 @@ TEST(Simulator, TeachAutopilotDrivesThePaperProportionedRoute) {
   EXPECT_NEAR(static_cast<double>(r.stats.gnss_no_fix - r.stats.gnss_outage) / 10.0, indoor / 0.8,
               2.0);
   EXPECT_GT(r.stats.gnss_fixed, r.stats.gnss_epochs / 3);
+}
+
+// The simulator's camera sees the world of the run's day (--start-utc): inside a closed hall,
+// where no surface is lit by the sun, the same day at another hour gives the same image bytes,
+// the next day (a crate that moves every day) another image.
+const char* kHall = R"(
+origin: {lat_deg: 43.7822, lon_deg: -79.4660}
+start_utc_s: 1781884800
+route: {start: {x: 5, y: 10, yaw_deg: 0}, segments: [{line: 10}]}
+world:
+  seed: 4
+  changes:
+    trolley: {move_prob_per_day: 1.0, shift_m: 0.6, yaw_deg: 20}
+  indoor:
+    - {area: {min: [0, 0], max: [30, 20]}, ceiling_m: 4}
+  boxes:
+    - {center: [15, 0], size: [30, 0.3, 4]}
+    - {center: [15, 20], size: [30, 0.3, 4]}
+    - {center: [0, 10], size: [0.3, 20, 4]}
+    - {center: [30, 10], size: [0.3, 20, 4]}
+    - {center: [12, 10.5], size: [0.8, 1.2, 1.0], movable: trolley}
+)";
+std::vector<std::uint8_t> first_left_image(double start_utc_s, const std::string& tag) {
+  const Scenario s = parse_scenario(kHall, "hall");
+  SimOptions o;
+  o.mode = SimMode::teach;
+  o.realtime_factor = 0.0;
+  o.duration_s = 0.05;
+  o.start_utc_s = start_utc_s;
+  o.can_uri = o.gnss_link = "none";
+  const std::string ring = "relazy-sim-test-" + std::to_string(::getpid()) + "-" + tag;
+  o.camera_shm = "shm:" + ring;
+  o.verbose = false;
+  Simulator sim(s, o);
+  hal::camera::SourceOptions so;
+  so.timeout_s = 5.0;
+  auto src = hal::camera::open_stereo_source("shm:" + ring, so);
+  while (!sim.done()) sim.step();
+  msg::StereoFrame f;
+  EXPECT_EQ(src->read(f), hal::camera::ReadStatus::ok);
+  const cv::Mat& left = src->pool().left(f.pool_slot);
+  std::vector<std::uint8_t> out(left.datastart, left.dataend);
+  src->pool().release(f.pool_slot);
+  return out;
+}
+
+TEST(Simulator, TheCameraSeesTheWorldOfTheRunsDay) {
+  const double teach = 1781884800.0;  // 10:42 local mean solar time
+  const auto noon = first_left_image(teach, "a"), evening = first_left_image(teach + 6 * 3600, "b"),
+             next_day = first_left_image(teach + 86400, "c");
+  ASSERT_EQ(noon.size(), 640u * 480u);
+  EXPECT_EQ(noon, evening);
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < noon.size(); ++i) differ += noon[i] != next_day[i];
+  EXPECT_GT(differ, 1000u);
+  EXPECT_LT(differ, noon.size() / 4);  // the trolley's part of the image, not all of it
 }
 
 // In the simulator an epoch's bytes appear on the line only after its latency, as a burst at
