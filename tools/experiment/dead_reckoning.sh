@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Dead reckoning in closed loop (issue #10): teach the start of indoor_outdoor in daylight, then
+# Dead reckoning in closed loop (issue #10): teach the start of indoor_outdoor in daylight (with
+# wheel odometry, so the teach learns the slip model the repeat starts from), then
 # repeat it with the camera blind (relazy-sim --fault camera-blind) and the GNSS receiver silent
 # (gnss-silent) for DR_DURATION seconds from DR_START: relazy drives on wheel odometry alone. The
 # repeat is recorded and replayed for its per-frame estimates; dead_reckoning.py compares them
@@ -26,7 +27,9 @@ echo "== teach ${TEACH_S} s, output in $OUT"
   --quiet \
   --truth "$OUT/teach-truth.csv" > "$OUT/sim-teach.log" 2>&1 &
 sleep 2
-"$BUILD/relazy" run --config "$CONFIG" --mode teach --no-drive --duration $((TEACH_S + 3)) \
+# With its motor thread (no --no-drive): the drives' encoders give relazy the wheel odometry the
+# person teaching drove, as on the robot, so the teach learns the slip model the repeat starts from.
+"$BUILD/relazy" run --config "$CONFIG" --mode teach --duration $((TEACH_S + 3)) \
   --map "$MAP" \
   > "$OUT/relazy-teach.log" 2>&1
 wait || true
@@ -43,6 +46,6 @@ wait || true
 "$BUILD/relazy" replay --log "$OUT/repeat.log" --map "$MAP" \
   --estimates "$OUT/repeat-estimates.csv" > "$OUT/replay.log" 2>&1 || echo "   replay: see $OUT/replay.log"
 sed -n 's/^  \(.* differ\)$/   replay: \1/p' "$OUT/replay.log"
-grep -E "^relazy repeat|stop=" "$OUT/relazy-repeat.log" | sed 's/^/   /' || true
+grep -hE "^relazy (repeat|teach)|slip model|stop=" "$OUT/relazy-teach.log" "$OUT/relazy-repeat.log" | sed 's/^/   /' || true
 rm -f "$OUT/repeat.log"
 /usr/bin/python3 tools/experiment/dead_reckoning.py "$OUT" "$START" "$DURATION" | tee "$OUT/report.txt"

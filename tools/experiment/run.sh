@@ -108,7 +108,10 @@ rm -f "$MAP" "$MAP-wal" "$MAP-shm"
   --start-utc "$T0" --truth "$OUT/teach-truth.csv" --gnss-truth "$OUT/teach-gnss.csv" \
   > "$OUT/sim-teach.log" 2>&1 &
 sleep 2
-"$BUILD/relazy" run --config "$CONFIG" --mode teach --no-drive --duration $((TEACH_S + 3)) \
+# relazy's motor thread runs in the teach too (no --no-drive): the drives' encoders give it the
+# wheel odometry of the teach drive, as on the robot, and the teach learns the slip model the
+# repeats' dead reckoning starts from (dead_reckoning.refine_carry_stretches).
+"$BUILD/relazy" run --config "$CONFIG" --mode teach --duration $((TEACH_S + 3)) \
   --map "$MAP" \
   > "$OUT/relazy-teach.log" 2>&1
 wait || true
