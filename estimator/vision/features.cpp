@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <opencv2/core/hal/intrin.hpp>
 
 namespace relazy::vision {
 namespace {
@@ -61,22 +62,38 @@ FeatureExtractor::FeatureExtractor(const FeatureConfig& config, int width, int h
 }
 
 // Separable binomial [1 4 6 4 1] / 16 blur (about a sigma = 1 Gaussian), no allocation. Borders
-// replicate.
+// replicate. Integer throughout: a row sum is at most 16 * 255 and the column sum plus the
+// rounding at most 16 * 4080 + 128 = 65408, so both passes fit 16-bit lanes exactly and the
+// vector form (OpenCV's universal intrinsics: SSE2 here, NEON on the robot) gives the scalar
+// form's bytes.
 void FeatureExtractor::smooth(const cv::Mat& image) {
   const int w = width_, h = height_;
   for (int y = 0; y < h; ++y) {
     const std::uint8_t* r = image.ptr<std::uint8_t>(y);
     std::uint16_t* o = tmp16_.ptr<std::uint16_t>(y);
-    for (int x = 0; x < 2; ++x) {
-      const int a = r[std::max(x - 2, 0)], b = r[std::max(x - 1, 0)], c = r[x], d = r[x + 1],
-                e = r[x + 2];
+    for (int x = 0; x < std::min(2, w); ++x) {
+      const int a = r[std::max(x - 2, 0)], b = r[std::max(x - 1, 0)], c = r[x],
+                d = r[std::min(x + 1, w - 1)], e = r[std::min(x + 2, w - 1)];
       o[x] = static_cast<std::uint16_t>(a + 4 * b + 6 * c + 4 * d + e);
     }
-    for (int x = 2; x < w - 2; ++x) {
+    int x = 2;
+#if CV_SIMD128
+    for (; x + 16 + 2 <= w; x += 16) {
+      cv::v_uint16x8 a0, a1, b0, b1, c0, c1, d0, d1, e0, e1;
+      cv::v_expand(cv::v_load(r + x - 2), a0, a1);
+      cv::v_expand(cv::v_load(r + x - 1), b0, b1);
+      cv::v_expand(cv::v_load(r + x), c0, c1);
+      cv::v_expand(cv::v_load(r + x + 1), d0, d1);
+      cv::v_expand(cv::v_load(r + x + 2), e0, e1);
+      cv::v_store(o + x, a0 + e0 + ((b0 + d0) << 2) + (c0 << 2) + (c0 << 1));
+      cv::v_store(o + x + 8, a1 + e1 + ((b1 + d1) << 2) + (c1 << 2) + (c1 << 1));
+    }
+#endif
+    for (; x < w - 2; ++x) {
       o[x] =
           static_cast<std::uint16_t>(r[x - 2] + 4 * r[x - 1] + 6 * r[x] + 4 * r[x + 1] + r[x + 2]);
     }
-    for (int x = std::max(2, w - 2); x < w; ++x) {
+    for (x = std::max(2, w - 2); x < w; ++x) {
       const int a = r[x - 2], b = r[x - 1], c = r[x], d = r[std::min(x + 1, w - 1)],
                 e = r[std::min(x + 2, w - 1)];
       o[x] = static_cast<std::uint16_t>(a + 4 * b + 6 * c + 4 * d + e);
@@ -89,7 +106,20 @@ void FeatureExtractor::smooth(const cv::Mat& image) {
     const std::uint16_t* d = tmp16_.ptr<std::uint16_t>(std::min(y + 1, h - 1));
     const std::uint16_t* e = tmp16_.ptr<std::uint16_t>(std::min(y + 2, h - 1));
     std::uint8_t* o = smoothed_.ptr<std::uint8_t>(y);
-    for (int x = 0; x < w; ++x) {
+    int x = 0;
+#if CV_SIMD128
+    const cv::v_uint16x8 half = cv::v_setall_u16(128);
+    for (; x + 16 <= w; x += 16) {
+      const cv::v_uint16x8 s0 = cv::v_load(a + x) + cv::v_load(e + x) +
+                                ((cv::v_load(b + x) + cv::v_load(d + x)) << 2) +
+                                (cv::v_load(c + x) << 2) + (cv::v_load(c + x) << 1) + half;
+      const cv::v_uint16x8 s1 = cv::v_load(a + x + 8) + cv::v_load(e + x + 8) +
+                                ((cv::v_load(b + x + 8) + cv::v_load(d + x + 8)) << 2) +
+                                (cv::v_load(c + x + 8) << 2) + (cv::v_load(c + x + 8) << 1) + half;
+      cv::v_store(o + x, cv::v_pack(s0 >> 8, s1 >> 8));
+    }
+#endif
+    for (; x < w; ++x) {
       o[x] = static_cast<std::uint8_t>(
           (static_cast<unsigned>(a[x]) + 4u * b[x] + 6u * c[x] + 4u * d[x] + e[x] + 128u) >> 8);
     }
