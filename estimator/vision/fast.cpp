@@ -132,12 +132,15 @@ void FastDetector::score_row(const cv::Mat& image, int y, int x0, int x1) {
   int x = x0;
 #if CV_SIMD128
   // 16 pixels at a time. First a necessary condition: a 9-arc of the 16 holds two neighbouring
-  // compass pixels (0, 4, 8, 12), both brighter or both darker. Then the exact one: the longest
-  // run of brighter (darker) pixels along the circle and 9 more (the wrap), counted per lane,
-  // is at least 9. Saturating v +- t is exact (nothing is brighter than 255 or darker than 0).
-  // Corners are taken in column order, scored as the scalar path scores them.
+  // compass pixels (0, 4, 8, 12), both brighter or both darker. Then, lane-wise, the score
+  // itself: with the saturating differences dark_k = (v - p_k)+ and bright_k = (p_k - v)+, the
+  // best arc's smallest difference, m = max over the 16 arcs of 9 of the arc's minimum, dark or
+  // bright. The pixel is a corner exactly when m > t (an arc all darker than v - t, or all
+  // brighter than v + t), and then cornerScore<16> is m - 1: a corner's best arc has a minimum
+  // of at least t + 1 >= 1, where saturating at 0 changes no arc that could win. The arc minima
+  // come from a doubling sliding minimum (2, 4, 8, then the 9th pixel) over the circle.
   const cv::v_uint8x16 vt = cv::v_setall_u8(static_cast<std::uint8_t>(t));
-  const cv::v_uint8x16 arc_minus_1 = cv::v_setall_u8(static_cast<std::uint8_t>(kArc - 1));
+  const cv::v_uint8x16 one = cv::v_setall_u8(1);
   for (; x + 16 <= x1; x += 16) {
     const std::uint8_t* p = row + x;
     const cv::v_uint8x16 v = cv::v_load(p);
@@ -149,21 +152,37 @@ void FastDetector::score_row(const cv::Mat& image, int y, int x0, int x1) {
     const cv::v_uint8x16 m = ((b0 & b4) | (b4 & b8) | (b8 & b12) | (b12 & b0)) |
                              ((d0 & d4) | (d4 & d8) | (d8 & d12) | (d12 & d0));
     if (!cv::v_check_any(m)) continue;
-    cv::v_uint8x16 run_b = cv::v_setzero_u8(), run_d = run_b, longest = run_b;
-    for (int k = 0; k < 16 + kArc; ++k) {
+    cv::v_uint8x16 dark[16], bright[16];
+    for (int k = 0; k < 16; ++k) {
       const cv::v_uint8x16 ck = cv::v_load(p + c[k]);
-      const cv::v_uint8x16 bk = ck > hi, dk = ck < lo;
-      run_b = cv::v_sub_wrap(run_b, bk) & bk;  // +1 where brighter, else 0
-      run_d = cv::v_sub_wrap(run_d, dk) & dk;
-      longest = cv::v_max(longest, cv::v_max(run_b, run_d));
+      dark[k] = v - ck;  // saturating
+      bright[k] = ck - v;
     }
-    const cv::v_uint8x16 corner = longest > arc_minus_1;
+    // Sliding minima over 2, 4, 8 consecutive circle pixels (indices mod 16), in place.
+    cv::v_uint8x16 dark2[16], bright2[16];
+    for (int k = 0; k < 16; ++k) {
+      dark2[k] = cv::v_min(dark[k], dark[(k + 1) & 15]);
+      bright2[k] = cv::v_min(bright[k], bright[(k + 1) & 15]);
+    }
+    cv::v_uint8x16 dark4[16], bright4[16];
+    for (int k = 0; k < 16; ++k) {
+      dark4[k] = cv::v_min(dark2[k], dark2[(k + 2) & 15]);
+      bright4[k] = cv::v_min(bright2[k], bright2[(k + 2) & 15]);
+    }
+    cv::v_uint8x16 best = cv::v_setzero_u8();
+    for (int k = 0; k < 16; ++k) {
+      const cv::v_uint8x16 dark9 =
+          cv::v_min(cv::v_min(dark4[k], dark4[(k + 4) & 15]), dark[(k + 8) & 15]);
+      const cv::v_uint8x16 bright9 =
+          cv::v_min(cv::v_min(bright4[k], bright4[(k + 4) & 15]), bright[(k + 8) & 15]);
+      best = cv::v_max(best, cv::v_max(dark9, bright9));
+    }
+    const cv::v_uint8x16 corner = best > vt;
     if (!cv::v_check_any(corner)) continue;
+    cv::v_store(score + x, (best - one) & corner);
     for (unsigned bits = static_cast<unsigned>(cv::v_signmask(corner)); bits != 0;
          bits &= bits - 1) {
-      const int xc = x + __builtin_ctz(bits);
-      cols[n++] = xc;
-      score[xc] = static_cast<std::uint8_t>(corner_score(row + xc, c, t));
+      cols[n++] = x + __builtin_ctz(bits);
     }
   }
 #endif
