@@ -80,16 +80,13 @@ FastDetector::FastDetector(int width, int height, int capacity)
     : width_(width),
       height_(height),
       scores_(4 * static_cast<std::size_t>(std::max(width, 0)), 0),  // the 4th row stays zero
-      columns_(3 * static_cast<std::size_t>(std::max(width, 0))),
       corners_(static_cast<std::size_t>(std::max(capacity, 0))) {}
 
 // The scores of row y over columns [x0, x1), into its rolling slot.
 void FastDetector::score_row(const cv::Mat& image, int y, int x0, int x1) {
   const int slot = y % 3;
   std::uint8_t* score = scores_.data() + static_cast<std::size_t>(slot) * width_;
-  int* cols = columns_.data() + static_cast<std::size_t>(slot) * width_;
   std::memset(score, 0, static_cast<std::size_t>(width_));
-  int n = 0;
   const std::uint8_t* row = image.ptr<std::uint8_t>(y);
   const int* c = circle_.data();
   const std::uint8_t* tab = tab_.data() + 255;
@@ -126,7 +123,6 @@ void FastDetector::score_row(const cv::Mat& image, int y, int x0, int x1) {
       }
     }
     if (!corner) return;
-    cols[n++] = x;
     score[x] = static_cast<std::uint8_t>(corner_score(p, c, t));
   };
   int x = x0;
@@ -180,14 +176,9 @@ void FastDetector::score_row(const cv::Mat& image, int y, int x0, int x1) {
     const cv::v_uint8x16 corner = best > vt;
     if (!cv::v_check_any(corner)) continue;
     cv::v_store(score + x, (best - one) & corner);
-    for (unsigned bits = static_cast<unsigned>(cv::v_signmask(corner)); bits != 0;
-         bits &= bits - 1) {
-      cols[n++] = x + __builtin_ctz(bits);
-    }
   }
 #endif
   for (; x < x1; ++x) test(x);
-  row_count_[static_cast<std::size_t>(slot)] = n;
 }
 
 int FastDetector::detect(const cv::Mat& image, int threshold, int margin) {
@@ -221,19 +212,37 @@ int FastDetector::detect(const cv::Mat& image, int threshold, int margin) {
     const std::uint8_t* above = scores_of(y - 1);
     const std::uint8_t* here = scores_of(y);
     const std::uint8_t* below = scores_of(y + 1);
-    const int slot = y % 3;
-    const int* cols = columns_.data() + static_cast<std::size_t>(slot) * width_;
-    for (int i = 0; i < row_count_[static_cast<std::size_t>(slot)]; ++i) {
-      const int x = cols[i];
-      if (x < ex0 || x >= ex1) continue;
-      const int s = here[x];
-      if (s > here[x - 1] && s > here[x + 1] && s > above[x - 1] && s > above[x] &&
-          s > above[x + 1] && s > below[x - 1] && s > below[x] && s > below[x + 1]) {
-        if (size_ == capacity()) {
-          ++dropped_;
-          continue;
-        }
-        corners_[static_cast<std::size_t>(size_++)] = {x, y, s};
+    // The strict 3x3 maximum (a non-corner scores 0, so it never passes), 16 columns at a time;
+    // corners are appended in column order either way.
+    const auto keep = [&](int x, int sc) {
+      if (size_ == capacity()) {
+        ++dropped_;
+        return;
+      }
+      corners_[static_cast<std::size_t>(size_++)] = {x, y, sc};
+    };
+    int x = ex0;
+#if CV_SIMD128
+    for (; x + 16 <= ex1; x += 16) {
+      const cv::v_uint8x16 sc = cv::v_load(here + x);
+      const cv::v_uint8x16 peak =
+          (sc > cv::v_load(here + x - 1)) & (sc > cv::v_load(here + x + 1)) &
+          (sc > cv::v_load(above + x - 1)) & (sc > cv::v_load(above + x)) &
+          (sc > cv::v_load(above + x + 1)) & (sc > cv::v_load(below + x - 1)) &
+          (sc > cv::v_load(below + x)) & (sc > cv::v_load(below + x + 1));
+      if (!cv::v_check_any(peak)) continue;
+      for (unsigned bits = static_cast<unsigned>(cv::v_signmask(peak)); bits != 0;
+           bits &= bits - 1) {
+        const int xc = x + __builtin_ctz(bits);
+        keep(xc, here[xc]);
+      }
+    }
+#endif
+    for (; x < ex1; ++x) {
+      const int sc = here[x];
+      if (sc > here[x - 1] && sc > here[x + 1] && sc > above[x - 1] && sc > above[x] &&
+          sc > above[x + 1] && sc > below[x - 1] && sc > below[x] && sc > below[x + 1]) {
+        keep(x, sc);
       }
     }
   }

@@ -44,8 +44,6 @@ class FastDetector {
   std::array<std::uint8_t, 511> tab_{};  // (pixel - centre + 255) -> 1 darker, 2 brighter
   std::array<int, 25> circle_{};         // offsets of the 16 circle pixels, then 9 again
   std::vector<std::uint8_t> scores_;     // 3 rows of scores (0: not a corner), rolling
-  std::vector<int> columns_;             // 3 rows of corner columns, rolling
-  std::array<int, 3> row_count_{};       // corners in each rolling row
   std::vector<FastCorner> corners_;
   int size_ = 0;
   long dropped_ = 0;
