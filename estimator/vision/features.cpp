@@ -183,10 +183,17 @@ int FeatureExtractor::extract(const cv::Mat& image, FeatureSet& out) {
       const FastCorner& k = corners[*it];
       const int x = k.x, y = k.y;
       const std::uint8_t* center = smoothed_.ptr<std::uint8_t>(y) + x;
+      // Bit b of the descriptor is test b; each word is shifted in from its top bit down, which
+      // compiles to a compare and an add-with-carry per test.
       Descriptor d{};
-      for (std::size_t b = 0; b < 256; ++b) {
-        const std::uint64_t bit = center[offsets_[b][0]] < center[offsets_[b][1]] ? 1u : 0u;
-        d[b >> 6] |= bit << (b & 63u);
+      for (std::size_t word = 0; word < 4; ++word) {
+        const std::array<int, 2>* o = offsets_.data() + 64 * word;
+        std::uint64_t bits = 0;
+#pragma GCC unroll 16
+        for (int j = 63; j >= 0; --j) {
+          bits = bits + bits + (center[o[j][0]] < center[o[j][1]] ? 1u : 0u);
+        }
+        d[word] = bits;
       }
       const auto s = static_cast<std::size_t>(out.size++);
       out.u[s] = static_cast<float>(x);
