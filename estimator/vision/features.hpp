@@ -22,9 +22,30 @@ namespace relazy::vision {
 
 using Descriptor = std::array<std::uint64_t, 4>;  // 256 bits
 
+// Bits that differ. Where the target has a population-count instruction (AArch64's CNT, x86
+// with -mpopcnt) the builtin is that instruction; the portable x86-64 baseline has none and GCC
+// would call libgcc's __popcountdi2 four times, so there the four words are counted in parallel
+// bit slices (per-byte counts of at most 8, summed over the words to at most 32 per byte, paired
+// into 16-bit counts of at most 64, then those by one multiply: up to 256 fits 16 bits, which a
+// sum of bytes would not). Both give the exact count.
 inline int hamming(const Descriptor& a, const Descriptor& b) {
+#if defined(__POPCNT__) || defined(__aarch64__)
   return __builtin_popcountll(a[0] ^ b[0]) + __builtin_popcountll(a[1] ^ b[1]) +
          __builtin_popcountll(a[2] ^ b[2]) + __builtin_popcountll(a[3] ^ b[3]);
+#else
+  constexpr std::uint64_t k1 = 0x5555555555555555ULL, k2 = 0x3333333333333333ULL,
+                          k4 = 0x0f0f0f0f0f0f0f0fULL, k8 = 0x00ff00ff00ff00ffULL,
+                          kShorts = 0x0001000100010001ULL;
+  std::uint64_t bytes = 0;
+  for (int w = 0; w < 4; ++w) {
+    std::uint64_t x = a[static_cast<std::size_t>(w)] ^ b[static_cast<std::size_t>(w)];
+    x -= (x >> 1) & k1;
+    x = (x & k2) + ((x >> 2) & k2);
+    bytes += (x + (x >> 4)) & k4;
+  }
+  const std::uint64_t shorts = (bytes & k8) + ((bytes >> 8) & k8);
+  return static_cast<int>((shorts * kShorts) >> 48);
+#endif
 }
 
 // Fixed-capacity structure of arrays. size <= capacity() always.
