@@ -4,6 +4,7 @@
 #include <climits>
 #include <cmath>
 #include <cstdlib>
+#include <opencv2/core/hal/intrin.hpp>
 
 #include "estimator/vision/triangulation.hpp"
 
@@ -12,6 +13,24 @@ namespace {
 
 int sad(const cv::Mat& a, int ax, int ay, const cv::Mat& b, int bx, int by, int half) {
   int s = 0;
+#if CV_SIMD128
+  // A row of the patch (at most 16 pixels) as one 16-byte load from each image, the lanes past
+  // the patch zeroed in both, summed by the absolute-difference instruction (psadbw, NEON's
+  // UABAL); the exact integer sum. Only where both loads stay inside the images' buffers.
+  const int width = 2 * half + 1;
+  if (width <= 16 && a.ptr<std::uint8_t>(ay + half) + ax - half + 16 <= a.dataend &&
+      b.ptr<std::uint8_t>(by + half) + bx - half + 16 <= b.dataend) {
+    alignas(16) std::uint8_t mask_bytes[16];
+    for (int i = 0; i < 16; ++i) mask_bytes[i] = i < width ? 0xff : 0;
+    const cv::v_uint8x16 mask = cv::v_load_aligned(mask_bytes);
+    for (int dy = -half; dy <= half; ++dy) {
+      const cv::v_uint8x16 ra = cv::v_load(a.ptr<std::uint8_t>(ay + dy) + ax - half) & mask;
+      const cv::v_uint8x16 rb = cv::v_load(b.ptr<std::uint8_t>(by + dy) + bx - half) & mask;
+      s += static_cast<int>(cv::v_reduce_sad(ra, rb));
+    }
+    return s;
+  }
+#endif
   for (int dy = -half; dy <= half; ++dy) {
     const std::uint8_t* ra = a.ptr<std::uint8_t>(ay + dy) + ax;
     const std::uint8_t* rb = b.ptr<std::uint8_t>(by + dy) + bx;
