@@ -74,6 +74,21 @@ int corner_score(const std::uint8_t* p, const int* circle, int threshold) {
 #endif
 }
 
+#if CV_SIMD128
+// Lane-wise max over the 16 arcs of 9 consecutive circle pixels (indices mod 16) of the arc's
+// minimum, by a doubling sliding minimum: 2, 4, 8 pixels, then the 9th.
+cv::v_uint8x16 best_arc_minimum(const cv::v_uint8x16 (&diff)[16]) {
+  cv::v_uint8x16 min2[16], min4[16];
+  for (int k = 0; k < 16; ++k) min2[k] = cv::v_min(diff[k], diff[(k + 1) & 15]);
+  for (int k = 0; k < 16; ++k) min4[k] = cv::v_min(min2[k], min2[(k + 2) & 15]);
+  cv::v_uint8x16 best = cv::v_setzero_u8();
+  for (int k = 0; k < 16; ++k) {
+    best = cv::v_max(best, cv::v_min(cv::v_min(min4[k], min4[(k + 4) & 15]), diff[(k + 8) & 15]));
+  }
+  return best;
+}
+#endif
+
 }  // namespace
 
 FastDetector::FastDetector(int width, int height, int capacity)
@@ -145,33 +160,19 @@ void FastDetector::score_row(const cv::Mat& image, int y, int x0, int x1) {
     const cv::v_uint8x16 c8 = cv::v_load(p + c[8]), c12 = cv::v_load(p + c[12]);
     const cv::v_uint8x16 b0 = c0 > hi, b4 = c4 > hi, b8 = c8 > hi, b12 = c12 > hi;
     const cv::v_uint8x16 d0 = c0 < lo, d4 = c4 < lo, d8 = c8 < lo, d12 = c12 < lo;
-    const cv::v_uint8x16 m = ((b0 & b4) | (b4 & b8) | (b8 & b12) | (b12 & b0)) |
-                             ((d0 & d4) | (d4 & d8) | (d8 & d12) | (d12 & d0));
-    if (!cv::v_check_any(m)) continue;
-    cv::v_uint8x16 dark[16], bright[16];
-    for (int k = 0; k < 16; ++k) {
-      const cv::v_uint8x16 ck = cv::v_load(p + c[k]);
-      dark[k] = v - ck;  // saturating
-      bright[k] = ck - v;
+    const cv::v_uint8x16 bright_candidate = (b0 & b4) | (b4 & b8) | (b8 & b12) | (b12 & b0);
+    const cv::v_uint8x16 dark_candidate = (d0 & d4) | (d4 & d8) | (d8 & d12) | (d12 & d0);
+    // A polarity no lane is a candidate for cannot give a corner, and a corner of the other
+    // polarity wins over it anyway (no pixel is both: two 9-arcs of 16 share a pixel), so it is
+    // skipped and scores 0.
+    cv::v_uint8x16 best = cv::v_setzero_u8(), diff[16];
+    if (cv::v_check_any(bright_candidate)) {
+      for (int k = 0; k < 16; ++k) diff[k] = cv::v_load(p + c[k]) - v;  // saturating
+      best = best_arc_minimum(diff);
     }
-    // Sliding minima over 2, 4, 8 consecutive circle pixels (indices mod 16), in place.
-    cv::v_uint8x16 dark2[16], bright2[16];
-    for (int k = 0; k < 16; ++k) {
-      dark2[k] = cv::v_min(dark[k], dark[(k + 1) & 15]);
-      bright2[k] = cv::v_min(bright[k], bright[(k + 1) & 15]);
-    }
-    cv::v_uint8x16 dark4[16], bright4[16];
-    for (int k = 0; k < 16; ++k) {
-      dark4[k] = cv::v_min(dark2[k], dark2[(k + 2) & 15]);
-      bright4[k] = cv::v_min(bright2[k], bright2[(k + 2) & 15]);
-    }
-    cv::v_uint8x16 best = cv::v_setzero_u8();
-    for (int k = 0; k < 16; ++k) {
-      const cv::v_uint8x16 dark9 =
-          cv::v_min(cv::v_min(dark4[k], dark4[(k + 4) & 15]), dark[(k + 8) & 15]);
-      const cv::v_uint8x16 bright9 =
-          cv::v_min(cv::v_min(bright4[k], bright4[(k + 4) & 15]), bright[(k + 8) & 15]);
-      best = cv::v_max(best, cv::v_max(dark9, bright9));
+    if (cv::v_check_any(dark_candidate)) {
+      for (int k = 0; k < 16; ++k) diff[k] = v - cv::v_load(p + c[k]);
+      best = cv::v_max(best, best_arc_minimum(diff));
     }
     const cv::v_uint8x16 corner = best > vt;
     if (!cv::v_check_any(corner)) continue;
