@@ -174,11 +174,18 @@ int FeatureExtractor::extract(const cv::Mat& image, FeatureSet& out) {
     const auto stronger = [corners](int a, int b) {
       return corners[a].score > corners[b].score || (corners[a].score == corners[b].score && a < b);
     };
-    if (last - first > per_cell_) {
-      std::nth_element(first, first + per_cell_, last, stronger);
-      last = first + per_cell_;
+    // The per_cell_ strongest, strongest first, by insertion into the front of the cell's own
+    // range (stronger() is a total order, so this is the set and order a sort would give); a
+    // corner weaker than the weakest kept costs one comparison.
+    int kept = 0;
+    for (int* it = first; it != last; ++it) {
+      const int idx = *it;
+      if (kept == per_cell_ && !stronger(idx, first[kept - 1])) continue;
+      int pos = kept < per_cell_ ? kept++ : kept - 1;
+      for (; pos > 0 && stronger(idx, first[pos - 1]); --pos) first[pos] = first[pos - 1];
+      first[pos] = idx;
     }
-    std::sort(first, last, stronger);
+    last = first + kept;
     for (int* it = first; it != last && out.size < cap; ++it) {
       const FastCorner& k = corners[*it];
       const int x = k.x, y = k.y;
