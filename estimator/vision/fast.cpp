@@ -76,14 +76,20 @@ int corner_score(const std::uint8_t* p, const int* circle, int threshold) {
 
 #if CV_SIMD128
 // Lane-wise max over the 16 arcs of 9 consecutive circle pixels (indices mod 16) of the arc's
-// minimum, by a doubling sliding minimum: 2, 4, 8 pixels, then the 9th.
+// minimum, by van Herk / Gil-Werman: with the circle as two halves of 8, an arc starting at k
+// is the suffix of its half from k and the prefix of the next half up to k + 8, so the prefix
+// and suffix minima of the two halves (28 minima) give every arc in one more.
 cv::v_uint8x16 best_arc_minimum(const cv::v_uint8x16 (&diff)[16]) {
-  cv::v_uint8x16 min2[16], min4[16];
-  for (int k = 0; k < 16; ++k) min2[k] = cv::v_min(diff[k], diff[(k + 1) & 15]);
-  for (int k = 0; k < 16; ++k) min4[k] = cv::v_min(min2[k], min2[(k + 2) & 15]);
+  cv::v_uint8x16 suffix[16], prefix[16];
+  for (int h = 0; h < 16; h += 8) {
+    suffix[h + 7] = diff[h + 7];
+    for (int k = h + 6; k >= h; --k) suffix[k] = cv::v_min(diff[k], suffix[k + 1]);
+    prefix[h] = diff[h];
+    for (int k = h + 1; k < h + 8; ++k) prefix[k] = cv::v_min(prefix[k - 1], diff[k]);
+  }
   cv::v_uint8x16 best = cv::v_setzero_u8();
   for (int k = 0; k < 16; ++k) {
-    best = cv::v_max(best, cv::v_min(cv::v_min(min4[k], min4[(k + 4) & 15]), diff[(k + 8) & 15]));
+    best = cv::v_max(best, cv::v_min(suffix[k], prefix[(k + 8) & 15]));
   }
   return best;
 }
@@ -148,8 +154,7 @@ void FastDetector::score_row(const cv::Mat& image, int y, int x0, int x1) {
   // best arc's smallest difference, m = max over the 16 arcs of 9 of the arc's minimum, dark or
   // bright. The pixel is a corner exactly when m > t (an arc all darker than v - t, or all
   // brighter than v + t), and then cornerScore<16> is m - 1: a corner's best arc has a minimum
-  // of at least t + 1 >= 1, where saturating at 0 changes no arc that could win. The arc minima
-  // come from a doubling sliding minimum (2, 4, 8, then the 9th pixel) over the circle.
+  // of at least t + 1 >= 1, where saturating at 0 changes no arc that could win.
   const cv::v_uint8x16 vt = cv::v_setall_u8(static_cast<std::uint8_t>(t));
   const cv::v_uint8x16 one = cv::v_setall_u8(1);
   for (; x + 16 <= x1; x += 16) {
