@@ -172,10 +172,12 @@ void FastDetector::score_row(const cv::Mat& image, int y, int x0, int x1) {
     // skipped and scores 0.
     cv::v_uint8x16 best = cv::v_setzero_u8(), diff[16];
     if (cv::v_check_any(bright_candidate)) {
+#pragma GCC unroll 16
       for (int k = 0; k < 16; ++k) diff[k] = cv::v_load(p + c[k]) - v;  // saturating
       best = best_arc_minimum(diff);
     }
     if (cv::v_check_any(dark_candidate)) {
+#pragma GCC unroll 16
       for (int k = 0; k < 16; ++k) diff[k] = v - cv::v_load(p + c[k]);
       best = cv::v_max(best, best_arc_minimum(diff));
     }
