@@ -8,9 +8,10 @@
 // order, each with its score (the largest t at which it is still a corner). No allocation.
 //
 // The same corners, scores and order as OpenCV's cv::FAST(image, kp, t, true, TYPE_9_16) gives
-// for the pixels inside the margin (its score function and its strict 3x3 maximum, unchanged;
-// tests/estimator/vision/fast_test.cpp compares the two), without cv::FAST's row buffers and
-// keypoint vector allocated on every call. A corner beyond the capacity is counted, not stored.
+// for the pixels inside the margin (its score, cornerScore<16>, computed lane-wise 16 pixels at
+// a time, and its strict 3x3 maximum; tests/estimator/vision/fast_test.cpp compares the two),
+// without cv::FAST's row buffers and keypoint vector allocated on every call. A corner beyond
+// the capacity is counted, not stored.
 #include <array>
 #include <cstdint>
 #include <vector>

@@ -32,9 +32,9 @@
 // kBadInput.
 //
 // Memory: all buffers are sized in the constructor (features, landmarks, keyframe window,
-// solver workspaces). After the first frames, process() allocates only inside OpenCV's cv::FAST
-// (a few row buffers per image) and inside the solver if it does; see the README of
-// tools/bench/vision for the measured counts. Not thread-safe: one VO per thread.
+// solver workspaces). After the first frames, process() allocates only inside the solver (the
+// window BA's structure, rebuilt per keyframe); see the README of tools/bench/vision for the
+// measured counts. Not thread-safe: one VO per thread.
 // The Keyframe pointer in a VoResult stays valid until the next process() call.
 #include <cstdint>
 #include <memory>
