@@ -1,5 +1,7 @@
 #pragma once
 // Runtime: relazy as a service (`relazy run`): the threads of DESIGN.md section 3 wired together.
+// Each thread is a stage of src/app/runtime_stages.hpp; run_runtime (runtime.cpp) opens them,
+// starts them in the order the data flows, supervises and stops them in reverse.
 //
 //   camera ──StereoFrame slot──► localization ──EstimateMail (seqlock)──► motor ──CAN──► drives
 //   gnss   ──GnssFix──────────►      ▲                                     │
