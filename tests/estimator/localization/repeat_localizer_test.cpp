@@ -185,6 +185,71 @@ TEST(RepeatLocalizer, VisionCovarianceIsConsistentInVehicleFrames) {
   EXPECT_NEAR(nees, 6.0, 0.6);
 }
 
+// The map's landmarks are not exact: the teach triangulated them from its own stereo pair with
+// the same pixel noise. Each landmark here is triangulated from a noisy teach measurement (1 px)
+// and carries that triangulation's covariance, J⁻¹ σ² J⁻ᵀ; the live measurements have 1 px
+// too. Weighted by σ_px² I + J Σ_p Jᵀ the NEES of T_qm is χ²(6)'s mean; by pixel noise alone
+// (landmark_covariance off) the covariance is too small by about √2 in σ and the NEES about
+// twice that.
+TEST(RepeatLocalizer, TheLandmarksOwnCovarianceIsInTheVisionWeights) {
+  LocalizerConfig cfg = make_config();
+  std::mt19937 rng(17);
+  std::normal_distribution<double> px(0.0, 1.0);
+  std::uniform_real_distribution<double> ux(-6, 6), uy(-2, 2), uz(3, 25);
+  Vec6 xi;
+  xi << 0.3, -0.1, 0.0, 0.0, 0.0, 5 * kDeg;
+  const Mat4 T_true = lie::se3_exp(xi);
+  const Mat4 T_cc = lie::se3_inverse(cfg.T_vehicle_camera) * T_true * cfg.T_vehicle_camera;
+  const solver::StereoCamera& cam = cfg.camera;
+  auto trial_set = [&]() {
+    std::vector<VisionMatch> out;
+    while (out.size() < 60) {
+      const Vec3 p_m(ux(rng), uy(rng), uz(rng));
+      Vec3 uvu_m, uvu_q;
+      const Vec3 p_q = T_cc.topLeftCorner<3, 3>() * p_m + T_cc.topRightCorner<3, 1>();
+      if (!cam.project(p_m, &uvu_m) || !cam.project(p_q, &uvu_q)) continue;
+      uvu_m += Vec3(px(rng), px(rng), px(rng));  // the teach's measurement
+      const double disparity = uvu_m(0) - uvu_m(2);
+      if (disparity < 2.0) continue;
+      const double z = cam.fx * cam.baseline_m / disparity;
+      const Vec3 p_hat((uvu_m(0) - cam.cx) * z / cam.fx, (uvu_m(1) - cam.cy) * z / cam.fy, z);
+      const lie::Mat3 J_inv = cam.project_jacobian(p_hat).inverse();
+      VisionMatch m;
+      m.p_in_map_camera = p_hat;
+      m.cov_p = J_inv * J_inv.transpose();  // σ = 1 px
+      m.uvu = uvu_q + Vec3(px(rng), px(rng), px(rng));
+      out.push_back(m);
+    }
+    return out;
+  };
+  double nees[2] = {0.0, 0.0};
+  constexpr int kTrials = 300;
+  cfg.landmark_covariance = true;
+  RepeatLocalizer with(cfg);
+  cfg.landmark_covariance = false;
+  RepeatLocalizer without(cfg);
+  for (int t = 0; t < kTrials; ++t) {
+    const auto matches = trial_set();
+    LocalizationInput in;
+    in.T_qm_prior = T_true;
+    in.cov_prior = diag6(1e3, 1e2);  // uninformative
+    in.matches = matches;
+    RepeatLocalizer* locs[2] = {&with, &without};
+    for (int k = 0; k < 2; ++k) {
+      const LocalizationResult r = locs[k]->localize(in);
+      const Vec6 e = lie::se3_log(T_true * lie::se3_inverse(r.T_qm));
+      nees[k] += e.dot(r.cov.inverse() * e) / kTrials;
+    }
+  }
+  std::printf("vision NEES over %d trials of 60 triangulated landmarks: %.2f with their "
+              "covariance, %.2f by pixel noise alone (6 expected)\n",
+              kTrials, nees[0], nees[1]);
+  // 300 samples of chi-square(6): 6 +- 3 sqrt(12 / 300) = 6 +- 0.6; the weights are linearized
+  // at the prior and the far points' triangulation is not Gaussian, so a little more room.
+  EXPECT_NEAR(nees[0], 6.0, 0.9);
+  EXPECT_GT(nees[1], 9.0);
+}
+
 TEST(RepeatLocalizer, GnssOnlyFusesWithPriorLikeTheClosedForm) {
   const LocalizerConfig cfg = make_config();
   RepeatLocalizer loc(cfg);
