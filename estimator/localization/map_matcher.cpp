@@ -27,8 +27,7 @@ MapMatchResult MapMatcher::match(std::span<const lie::Vec3> map_points,
                                  std::span<const vision::Descriptor> map_desc,
                                  const vision::StereoFeatureSet& live, const lie::Mat4* prior,
                                  std::span<VisionMatch> out,
-                                 std::span<const std::uint8_t> map_group,
-                                 std::span<const lie::Mat3> map_cov) {
+                                 std::span<const std::uint8_t> map_group) {
   MapMatchResult res;
   const int n_map =
       std::min<int>({static_cast<int>(map_points.size()), static_cast<int>(map_desc.size()),
@@ -141,8 +140,6 @@ MapMatchResult MapMatcher::match(std::span<const lie::Vec3> map_points,
     o.uvu = m_c_[static_cast<std::size_t>(k)];
     o.frame = 0;
     o.map_index = pair_map_[static_cast<std::size_t>(k)];
-    const auto mi = static_cast<std::size_t>(o.map_index);
-    o.cov_p = mi < map_cov.size() ? map_cov[mi] : lie::Mat3::Zero();
   }
   res.inliers = w;
   res.ok = w >= config_.ransac.min_inliers;

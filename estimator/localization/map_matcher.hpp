@@ -58,13 +58,11 @@ class MapMatcher {
              int max_live);
 
   // `out` needs room for min(live.size, n_map) matches; returns what was written in result.
-  // `map_group` (empty: all one group) tags each map landmark with the vertex it came from;
-  // `map_cov` (empty: none) gives each its covariance, copied into its match (cov_p).
+  // `map_group` (empty: all one group) tags each map landmark with the vertex it came from.
   MapMatchResult match(std::span<const lie::Vec3> map_points,
                        std::span<const vision::Descriptor> map_desc,
                        const vision::StereoFeatureSet& live, const lie::Mat4* T_cq_cm_prior,
-                       std::span<VisionMatch> out, std::span<const std::uint8_t> map_group = {},
-                       std::span<const lie::Mat3> map_cov = {});
+                       std::span<VisionMatch> out, std::span<const std::uint8_t> map_group = {});
 
  private:
   MapMatcherConfig config_;

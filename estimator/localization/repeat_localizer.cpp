@@ -153,23 +153,6 @@ LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
     gnss_.set_sqrt_information(sqrt_information(cov_gnss) * Ad_vc_);
     problem_.add_cost_term(&gnss_);
   }
-  // Each vision term's whitening: (σ_px² I + J Σ_p Jᵀ)^(-1/2), J the projection's Jacobian in the
-  // live camera at the prior (a fixed weight per solve, as the pixel noise is).
-  const lie::Mat4 T_cc_prior = T_cv_ * in.T_qm_prior * T_vc_;
-  const lie::Mat3 R_cc = T_cc_prior.topLeftCorner<3, 3>();
-  const lie::Mat3 L_px = lie::Mat3::Identity() / config_.pixel_sigma;
-  auto whitening = [&](const VisionMatch& m) -> lie::Mat3 {
-    if (!config_.landmark_covariance || m.cov_p.isZero(0.0) || !m.cov_p.allFinite()) return L_px;
-    const lie::Vec3 p_c = R_cc * m.p_in_map_camera + T_cc_prior.topRightCorner<3, 1>();
-    if (!(p_c.z() > config_.camera.min_depth)) return L_px;
-    const lie::Mat3 J = config_.camera.project_jacobian(p_c) * R_cc;
-    const lie::Mat3 S = config_.pixel_sigma * config_.pixel_sigma * lie::Mat3::Identity() +
-                        J * m.cov_p * J.transpose();
-    const Eigen::LLT<lie::Mat3> llt(S);
-    if (llt.info() != Eigen::Success) return L_px;
-    // S = U Uᵀ (U lower): U⁻¹ whitens, (U⁻¹)ᵀ U⁻¹ = S⁻¹.
-    return llt.matrixL().solve(lie::Mat3::Identity());
-  };
   // Which neighbour transforms have a usable covariance; their corrections join on first use.
   std::array<std::int8_t, kMaxLandmarkFrames + 1> frame_state{};  // 0 unknown, 1 used, -1 not
   n_vision_ = n_relay_ = 0;
@@ -197,12 +180,10 @@ LocalizationResult RepeatLocalizer::localize(const LocalizationInput& in) {
     if (relay) {
       solver::StereoRelayLandmarkCost& term = relay_[static_cast<std::size_t>(n_relay_++)];
       term.set(&frame_corr_[static_cast<std::size_t>(g)], m.p_in_map_camera, m.uvu);
-      term.set_sqrt_information(whitening(m));
       problem_.add_cost_term(&term);
     } else {
       solver::StereoLandmarkCost& term = vision_[static_cast<std::size_t>(n_vision_++)];
       term.set(m.p_in_map_camera, m.uvu);
-      term.set_sqrt_information(whitening(m));
       problem_.add_cost_term(&term);
     }
   }

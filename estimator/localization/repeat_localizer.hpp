@@ -6,9 +6,7 @@
 //   - J_prior:  the last T_qm carried forward by repeat VO and the teach edges (LocalizationChain),
 //               a pose prior with its propagated covariance;
 //   - J_vision: map landmarks of vertex m (3D, in m's camera frame) matched to live stereo
-//               measurements (u_l, v, u_r) in q's camera, stereo reprojection under DCS, each
-//               weighted by its pixel noise plus the landmark's triangulation covariance
-//               projected at the prior (LocalizerConfig::landmark_covariance);
+//               measurements (u_l, v, u_r) in q's camera, stereo reprojection under DCS;
 //               landmarks of neighbour vertices, brought into m's frame by the teach edges,
 //               through one correction E_g per neighbour with the edges' covariance as its prior:
 //               the edges' error is common to all of that neighbour's landmarks, so it is one
@@ -54,12 +52,6 @@ struct LocalizerConfig {
   lie::Mat4 T_vehicle_camera = lie::Mat4::Identity();
   solver::StereoCamera camera;
   double pixel_sigma = 1.0;  // stereo measurement noise (px)
-  // Each vision term's residual covariance is the live measurement's pixel noise plus the map
-  // landmark's own (VisionMatch::cov_p) projected into the live camera at the prior,
-  // σ_px² I + J Σ_p Jᵀ: a teach landmark is triangulated with the same pixel noise, so taking it
-  // as exact made T_qm's σ too small by about √2 (more for far points, whose depth is weak).
-  // false: pixel noise alone.
-  bool landmark_covariance = true;
   double vision_dcs_k = 2.0;
   int min_vision_inliers = 12;  // fewer: vision is not counted as a correction
   // Σ_GNSS (vehicle frame, liberal on z, roll, pitch) and its DCS k. The regression's own
@@ -77,8 +69,6 @@ struct VisionMatch {
   // LocalizationInput::frame_cov (a neighbour vertex's landmark through the teach edges).
   int frame = 0;
   int map_index = -1;  // index of the landmark in the matcher's input
-  // The landmark's covariance in m's frame (m², the teach's triangulation); zero: exact.
-  lie::Mat3 cov_p = lie::Mat3::Zero();
 };
 
 // Transforms that bring neighbour landmarks into m's frame, at most this many per call.

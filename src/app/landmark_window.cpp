@@ -11,8 +11,7 @@ LandmarkWindowResult gather_landmark_window(const map::VertexCache& cache, std::
                                             std::span<lie::Vec3> points,
                                             std::span<vision::Descriptor> desc,
                                             std::span<std::uint8_t> group,
-                                            std::span<lie::Mat6> group_cov,
-                                            std::span<lie::Mat3> cov) {
+                                            std::span<lie::Mat6> group_cov) {
   LandmarkWindowResult res;
   const std::size_t budget = std::min({points.size(), desc.size(), group.size()});
   std::size_t n = 0;
@@ -28,7 +27,6 @@ LandmarkWindowResult gather_landmark_window(const map::VertexCache& cache, std::
     for (const map::Landmark& l : v.vertex.landmarks) {
       if (n >= budget) break;
       points[n] = R * l.p_in_vertex + t;
-      if (n < cov.size()) cov[n] = R * l.cov * R.transpose();
       static_assert(sizeof(vision::Descriptor) == sizeof l.descriptor);
       std::memcpy(desc[n].data(), l.descriptor.data(), sizeof l.descriptor);
       group[n] = g;

@@ -8,9 +8,7 @@
 // Out: points p_m = T_{m,k} p_k, descriptors and a group per landmark (0 for m, then 1, 2, ... per
 //      neighbour in the order taken), per group the covariance of its T_{m,k} (left perturbation
 //      in m's frame, first order through the chained edges: lie::compose / lie::inverse; zero
-//      for m), each point's covariance in m's frame (R_mk Σ_k R_mkᵀ: the triangulation's; the
-//      edges' error is the group's, not the point's) when `cov` is given, and how many of each
-//      were written.
+//      for m), and how many of each were written.
 // Order and budget: m's own landmarks first, then the neighbours by distance d = 1..k, at equal d
 //      the side q is on first (m+d when q is ahead of m), each whole until the buffers are full
 //      (the last one taken may be cut). A side ends at the first vertex or edge the cache does
@@ -39,7 +37,6 @@ LandmarkWindowResult gather_landmark_window(const map::VertexCache& cache, std::
                                             std::span<lie::Vec3> points,
                                             std::span<vision::Descriptor> desc,
                                             std::span<std::uint8_t> group,
-                                            std::span<lie::Mat6> group_cov,
-                                            std::span<lie::Mat3> cov = {});
+                                            std::span<lie::Mat6> group_cov);
 
 }  // namespace relazy::app

@@ -92,7 +92,6 @@ RepeatSession::RepeatSession(const RepeatSessionConfig& config, map::MapStore& s
       map_points_(config.max_window_landmarks),
       map_desc_(config.max_window_landmarks),
       map_group_(config.max_window_landmarks),
-      map_cov_(config.max_window_landmarks),
       live_(config.vo.features.max_features),
       matches_(config.max_landmarks),
       teach_points_(gnss::GnssWindow::kCapacity * 4),
@@ -549,7 +548,7 @@ void RepeatSession::match_vision(const vision::Keyframe& kf, std::uint32_t m, Ke
   const bool q_ahead = lie::se3_inverse(chain_.T_qm())(0, 3) >= 0.0;
   const LandmarkWindowResult win =
       gather_landmark_window(cache_, run_, teach_vertices_, m, config_.window_vertices, q_ahead,
-                             map_points_, map_desc_, map_group_, group_cov_, map_cov_);
+                             map_points_, map_desc_, map_group_, group_cov_);
   const int n_map = win.landmarks;
   rep.map_landmarks = win.landmarks;
   rep.window_vertices = win.vertices;
@@ -566,8 +565,7 @@ void RepeatSession::match_vision(const vision::Keyframe& kf, std::uint32_t m, Ke
   rep.match =
       matcher_.match({map_points_.data(), static_cast<std::size_t>(n_map)},
                      {map_desc_.data(), static_cast<std::size_t>(n_map)}, live_, &T_cc_prior,
-                     matches_, {map_group_.data(), static_cast<std::size_t>(n_map)},
-                     {map_cov_.data(), static_cast<std::size_t>(n_map)});
+                     matches_, {map_group_.data(), static_cast<std::size_t>(n_map)});
 
   // Which vertex of the window each match came from (its transform's covariance: group_cov_).
   for (int i = 0; i < rep.match.inliers; ++i) {

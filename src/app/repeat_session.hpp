@@ -250,7 +250,6 @@ class RepeatSession {
   std::vector<lie::Vec3> map_points_;
   std::vector<vision::Descriptor> map_desc_;
   std::vector<std::uint8_t> map_group_;  // which window vertex each landmark came from
-  std::vector<lie::Mat3> map_cov_;       // each landmark's covariance in m's frame
   std::array<lie::Mat6, 2 * kMaxWindowVertices + 1> group_cov_{};  // of each one's T_{m,n}
   vision::StereoFeatureSet live_;
   std::vector<localization::VisionMatch> matches_;
