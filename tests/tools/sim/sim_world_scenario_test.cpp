@@ -11,6 +11,20 @@
 namespace relazy::sim {
 namespace {
 
+// The route stays clear of every box of s (at its home pose) by more than the robot's half width.
+void expect_route_clears_boxes(const Scenario& s, const Route& r) {
+  for (double d = 0.0; d < r.length(); d += 0.25) {
+    const Pose2 p = r.at(d);
+    for (const Box& b : s.boxes) {
+      const double c = std::cos(b.yaw), sn = std::sin(b.yaw);
+      const double lx = c * (p.x - b.x) + sn * (p.y - b.y),
+                   ly = -sn * (p.x - b.x) + c * (p.y - b.y);
+      const Rect footprint{-b.size_x / 2, -b.size_y / 2, b.size_x / 2, b.size_y / 2};
+      EXPECT_GT(footprint.distance(lx, ly), 0.8) << "s = " << d << " box at " << b.x << ", " << b.y;
+    }
+  }
+}
+
 TEST(Scenario, IndoorOutdoorExampleLoads) {
   const Scenario s = load_scenario(RELAZY_SOURCE_DIR "/tools/sim/scenarios/indoor_outdoor.yaml");
   EXPECT_EQ(s.name, "indoor_outdoor");
@@ -58,16 +72,7 @@ TEST(Scenario, UnderpassSouthIsAnotherKindOfRoute) {
   EXPECT_NEAR(under, 8.0, 0.2);
   EXPECT_NEAR(r.length(), 25 + 20 + 15 + 8 + 14 + M_PI * (6 / 2.0 + 4 / 2.0 + 3 + 5 / 2.0), 1e-6);
   // The route stays clear of every box by more than the half width of the robot.
-  for (double d = 0.0; d < r.length(); d += 0.25) {
-    const Pose2 p = r.at(d);
-    for (const Box& b : s.boxes) {
-      const double c = std::cos(b.yaw), sn = std::sin(b.yaw);
-      const double lx = c * (p.x - b.x) + sn * (p.y - b.y),
-                   ly = -sn * (p.x - b.x) + c * (p.y - b.y);
-      const Rect footprint{-b.size_x / 2, -b.size_y / 2, b.size_x / 2, b.size_y / 2};
-      EXPECT_GT(footprint.distance(lx, ly), 0.8) << "s = " << d << " box at " << b.x << ", " << b.y;
-    }
-  }
+  expect_route_clears_boxes(s, r);
 }
 
 // The experiment's default route has the paper's proportions: 350 m, 120 of them indoors (here
@@ -96,16 +101,7 @@ TEST(Scenario, IndoorOutdoorPaperHasThePapersIndoorWeight) {
   // Far enough from its end that the GNSS re-fixes outdoors (refix_time_s 35 s: 28 m) before the
   // last legs: 350 - 123 - 45 m behind the hall.
   EXPECT_GT(r.length() - last_in, 150.0);
-  for (double d = 0.0; d < r.length(); d += 0.25) {
-    const Pose2 p = r.at(d);
-    for (const Box& b : s.boxes) {
-      const double c = std::cos(b.yaw), sn = std::sin(b.yaw);
-      const double lx = c * (p.x - b.x) + sn * (p.y - b.y),
-                   ly = -sn * (p.x - b.x) + c * (p.y - b.y);
-      const Rect footprint{-b.size_x / 2, -b.size_y / 2, b.size_x / 2, b.size_y / 2};
-      EXPECT_GT(footprint.distance(lx, ly), 0.8) << "s = " << d << " box at " << b.x << ", " << b.y;
-    }
-  }
+  expect_route_clears_boxes(s, r);
 }
 
 // The simulated antenna sits ahead of the axle and to the right, and config/sim.yaml tells relazy
